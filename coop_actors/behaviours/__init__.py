@@ -1,0 +1,35 @@
+"""Pure creature brains (no clock, no I/O, no global randomness): Table 2, avoidance, the locate chain, help."""
+
+from coop_actors.behaviours.brain import decide
+from coop_actors.behaviours.types import (
+    Answer,
+    Claim,
+    Mark,
+    Memory,
+    Note,
+    Output,
+    Persona,
+    Relay,
+    Rescue,
+    Task,
+    initial_memory,
+    persona_from_spec,
+    trim_memory,
+)
+
+__all__ = [
+    "Answer",
+    "Claim",
+    "Mark",
+    "Memory",
+    "Note",
+    "Output",
+    "Persona",
+    "Relay",
+    "Rescue",
+    "Task",
+    "decide",
+    "initial_memory",
+    "persona_from_spec",
+    "trim_memory",
+]

@@ -1,0 +1,270 @@
+"""`:help-with obstacle`, both sides: one confirmed helper per episode, heartbeats, timeouts and repairs."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import msgspec
+
+from coop_actors.behaviours import locate
+from coop_actors.behaviours.types import (
+    CLAIM_RESEND_EVERY,
+    CLAIM_RESENDS,
+    CLAIM_WAIT,
+    COST_PRECONDITION,
+    MAX_EPISODES,
+    PROGRESS_EVERY,
+    PROGRESS_TIMEOUT,
+    REQUEST_RESENDS,
+    Claim,
+    Ctx,
+    Rescue,
+    Task,
+    msg_id,
+)
+from protocol.messages import (
+    ArmCommand,
+    HelpCancel,
+    HelpClaim,
+    HelpConfirm,
+    HelpDone,
+    HelpProgress,
+    HelpRequest,
+)
+
+__all__ = [
+    "end_task",
+    "is_free",
+    "maintain",
+    "on_cancel",
+    "on_claim",
+    "on_confirm",
+    "on_done",
+    "on_progress",
+    "on_request",
+    "request_help",
+    "send_done",
+    "task_fields",
+    "withdraw",
+]
+
+
+def is_free(ctx: Ctx) -> bool:
+    """A retriever that may take a help request: no task, no pending claim, awake."""
+    return ctx.p.kind == "retriever" and ctx.mem.task is None and ctx.mem.claim is None and not ctx.mem.asleep
+
+
+def task_fields(task: Task) -> dict[str, Any]:
+    """The Event fields naming a task: its object, or a move's destination."""
+    if task.kind == "move" and task.goal is not None:
+        return {"x": task.goal[0], "y": task.goal[1]}
+    if task.kind == "help":
+        return {"object": task.object, "other": task.helping}
+    return {"object": task.object}
+
+
+def end_task(ctx: Ctx, kind: str | None, notify: bool = True, **fields: Any) -> None:
+    """Clear all retrieval data: withdraw help, forget locates, open the arm, emit the closing event."""
+    task = ctx.mem.task
+    if task is None:
+        return
+    if ctx.mem.rescue is not None:
+        withdraw(ctx)
+    if task.locate_key >= 0:
+        locate.cancel_own(ctx, task.locate_key)
+    if task.kind == "help" and notify and not task.done_sent:
+        send_done(ctx, success=False)
+    if ctx.obs.holding is not None or ctx.obs.arm_extended:
+        ctx.arm = ArmCommand(extend=False, release=True)
+    if kind == "task_failed" and task.kind == "help":
+        kind = "help_done"  # a help is no operator task: it ends, with the failure as its reason
+    if kind is not None:
+        ctx.event(kind, **{**task_fields(task), **fields})
+    ctx.update(task=None, marks=[], marks_target=None, help_requests=0)
+
+
+# ---------------------------------------------------------------- the stuck creature
+
+
+def request_help(ctx: Ctx, x: int, y: int, dist: float) -> None:
+    """:set-blocking-obstacles :after — broadcast :help-with the obstacle near (x, y)."""
+    if ctx.mem.help_requests >= MAX_EPISODES:
+        end_task(ctx, "task_failed", reason="stuck_without_help")
+        return
+    episode = ctx.mem.episodes % 65535 + 1
+    msg = ctx.send(HelpRequest, episode=episode, x=x, y=y)
+    rescue = Rescue(episode=episode, x=x, y=y, request_id=msg_id(msg), request_tick=ctx.now, dist=dist)
+    ctx.update(episodes=episode, help_requests=ctx.mem.help_requests + 1, rescue=rescue)
+    ctx.event("help_requested", x=x, y=y)
+
+
+def withdraw(ctx: Ctx) -> None:
+    """Withdraw the current help episode (the creature got free, or its task ended)."""
+    r = ctx.mem.rescue
+    if r is None:
+        return
+    ctx.send(HelpCancel, episode=r.episode, helper=r.helper)
+    ctx.update(rescue=None)
+
+
+def on_claim(ctx: Ctx, msg: HelpClaim) -> None:
+    """Confirm the first claimer of the episode; answer every later claim with the same confirm."""
+    ctx.charge(COST_PRECONDITION)
+    r = ctx.mem.rescue
+    if r is None or msg.episode != r.episode:
+        return
+    if r.helper is None:
+        ctx.send(HelpConfirm, helper=msg.sender, episode=r.episode, cause=msg_id(msg))
+        ctx.update(
+            rescue=msgspec.structs.replace(r, helper=msg.sender, confirm_cause=msg_id(msg), progress_tick=ctx.now)
+        )
+    elif r.confirm_cause is not None:
+        # Repairs a lost confirm for the helper, and tells any other claimer it was not chosen.
+        ctx.send(HelpConfirm, helper=r.helper, episode=r.episode, cause=r.confirm_cause)
+
+
+def on_progress(ctx: Ctx, msg: HelpProgress) -> None:
+    """Note the confirmed helper's heartbeat."""
+    ctx.charge(COST_PRECONDITION)
+    r = ctx.mem.rescue
+    if r is not None and msg.episode == r.episode and msg.sender == r.helper:
+        ctx.update(rescue=msgspec.structs.replace(r, progress_tick=ctx.now))
+
+
+def on_done(ctx: Ctx, msg: HelpDone) -> None:
+    """The helper removed the obstacle (or could not): clear blocking-obstacles and help-is-on-the-way."""
+    ctx.charge(COST_PRECONDITION)
+    r = ctx.mem.rescue
+    if r is None or msg.episode != r.episode or msg.sender != r.helper:
+        return
+    # A fresh distance-and-time history, so the creature is not judged stuck by the wait itself.
+    ctx.update(rescue=None, marks=[], marks_target=None, last_move_to=-1000)
+
+
+# ---------------------------------------------------------------- the helper
+
+
+def on_request(ctx: Ctx, msg: HelpRequest) -> None:
+    """A free retriever claims a help request and waits to be confirmed."""
+    ctx.charge(COST_PRECONDITION)
+    if not is_free(ctx):
+        return
+    claim = Claim(
+        requester=msg.sender,
+        requester_inc=msg.inc,
+        episode=msg.episode,
+        request_id=msg_id(msg),
+        x=msg.x,
+        y=msg.y,
+        heard=ctx.xy,
+        tick=ctx.now,
+    )
+    ctx.send(HelpClaim, to=msg.sender, episode=msg.episode, cause=msg_id(msg))
+    ctx.update(claim=claim)
+
+
+def on_confirm(ctx: Ctx, msg: HelpConfirm) -> None:
+    """Start helping if confirmed; give up the claim if someone else was."""
+    ctx.charge(COST_PRECONDITION)
+    c = ctx.mem.claim
+    if c is None or c.requester != msg.sender or c.requester_inc != msg.inc or c.episode != msg.episode:
+        return
+    ctx.update(claim=None)
+    if msg.helper != ctx.me:
+        return
+    task = Task(
+        kind="help",
+        started=ctx.now,
+        old=c.heard,
+        helping=c.requester,
+        help_inc=c.requester_inc,
+        help_episode=c.episode,
+        help_cause=c.request_id,
+        progress_tick=ctx.now,
+    )
+    ctx.update(task=task, marks=[], marks_target=None, help_requests=0)
+    ctx.event("help_claimed", other=c.requester, x=c.x, y=c.y)
+    # :locate-object-at the obstacle's coordinates, to learn its name and where it really is.
+    ctx.set_task(locate_key=locate.start_own(ctx, at=(c.x, c.y)))
+
+
+def on_cancel(ctx: Ctx, msg: HelpCancel) -> None:
+    """The requester withdrew an episode: drop the claim or the help."""
+    ctx.charge(COST_PRECONDITION)
+    c = ctx.mem.claim
+    if c is not None and c.requester == msg.sender and c.episode == msg.episode:
+        ctx.update(claim=None)
+    task = ctx.mem.task
+    if task is not None and task.kind == "help" and task.helping == msg.sender and task.help_episode == msg.episode:
+        end_task(ctx, "help_done", notify=False, reason="cancelled")
+
+
+def send_done(ctx: Ctx, success: bool) -> None:
+    """Tell the helped creature the obstacle is out of its way (or that this helper failed)."""
+    task = ctx.mem.task
+    if task is None or task.helping is None:
+        return
+    ctx.send(
+        HelpDone,
+        to=task.helping,
+        episode=task.help_episode,
+        success=success,
+        object=task.object,
+        cause=task.help_cause,
+    )
+    ctx.set_task(done_sent=success, progress_tick=ctx.now)
+
+
+def _phase(task: Task) -> str:
+    if task.object is None:
+        return "identifying"
+    return "towing" if task.grasped else "approaching"
+
+
+def maintain(ctx: Ctx) -> None:
+    """Per-tick help upkeep on both sides: claim re-sends, heartbeats, claim waits and helper timeouts."""
+    ctx.charge(COST_PRECONDITION)
+    c = ctx.mem.claim
+    if c is not None:
+        if c.requester not in ctx.roster or ctx.now < c.tick:
+            ctx.update(claim=None)
+        elif ctx.now - c.tick >= CLAIM_RESEND_EVERY:
+            if c.sends <= CLAIM_RESENDS:
+                ctx.send(HelpClaim, to=c.requester, episode=c.episode, cause=c.request_id)
+                ctx.update(claim=msgspec.structs.replace(c, sends=c.sends + 1, tick=ctx.now))
+            else:
+                ctx.update(claim=None)
+    task = ctx.mem.task
+    if task is not None and task.kind == "help" and task.helping is not None:
+        if task.helping not in ctx.roster:
+            end_task(ctx, "help_done", notify=False, reason="requester_gone")
+        elif ctx.now - task.progress_tick >= PROGRESS_EVERY or ctx.now < task.progress_tick:
+            if task.done_sent:
+                send_done(ctx, success=True)  # a lost HelpDone would leave the requester waiting
+            else:
+                ctx.send(HelpProgress, to=task.helping, episode=task.help_episode, phase=_phase(task))
+                ctx.set_task(progress_tick=ctx.now)
+    _maintain_rescue(ctx)
+
+
+def _maintain_rescue(ctx: Ctx) -> None:
+    r = ctx.mem.rescue
+    if r is None:
+        return
+    if ctx.mem.task is None:
+        withdraw(ctx)
+        return
+    if r.helper is None:
+        if ctx.now - r.request_tick < CLAIM_WAIT:
+            return
+        if r.resends < REQUEST_RESENDS:
+            ctx.send(HelpRequest, episode=r.episode, x=r.x, y=r.y)
+            ctx.update(rescue=msgspec.structs.replace(r, request_tick=ctx.now, resends=r.resends + 1))
+        else:
+            end_task(ctx, "task_failed", reason="stuck_without_help")
+        return
+    if r.helper in ctx.roster and ctx.now - r.progress_tick <= PROGRESS_TIMEOUT:
+        return
+    ctx.event("help_timeout", helper=r.helper, x=r.x, y=r.y)
+    withdraw(ctx)
+    request_help(ctx, r.x, r.y, r.dist)

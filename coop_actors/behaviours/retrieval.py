@@ -1,0 +1,317 @@
+"""Round-creature-with-arm: Table 2's reaction plan, :move-to with :see-if-stalled, directed moves, commands."""
+
+from __future__ import annotations
+
+from coop_actors.behaviours import help, locate
+from coop_actors.behaviours.motion import (
+    bearing,
+    distance,
+    feel_force,
+    move,
+    obstacle_point,
+    record_obstacle,
+    round_half_up,
+    runaway,
+    sense,
+)
+from coop_actors.behaviours.types import (
+    COST_COMMAND,
+    COST_PRECONDITION,
+    HELP_REFUSALS,
+    LOCATE_ATTEMPTS,
+    LOCATE_RETRY_EVERY,
+    MAX_MARKS,
+    RELOCATE_EVERY,
+    RETRIEVE_SPEED,
+    STUCK_DISTANCE,
+    STUCK_TIME,
+    USURP_TICKS,
+    Ctx,
+    Mark,
+    Task,
+)
+from protocol.messages import ArmCommand, MoveTo, Ping, Retrieve, Sleep, Wakeup
+
+__all__ = ["apply_outcomes", "handle_commands", "is_stuck", "move_to", "relevant_ping", "step"]
+
+
+# ---------------------------------------------------------------- commands
+
+
+def handle_commands(ctx: Ctx) -> None:
+    """Operator commands: sleep and wake for anyone; retrieve and move for awake retrievers."""
+    for cmd in ctx.obs.commands:
+        ctx.charge(COST_COMMAND)
+        if isinstance(cmd, Sleep):
+            ctx.update(asleep=True, claim=None)
+        elif isinstance(cmd, Wakeup):
+            ctx.update(asleep=False)
+        elif isinstance(cmd, Retrieve | MoveTo):
+            if ctx.p.kind != "retriever":
+                ctx.event("command_ignored", reason="not_a_retriever")
+            elif ctx.mem.asleep:
+                ctx.event("command_ignored", reason="asleep")
+            else:
+                _start(ctx, cmd)
+
+
+def _start(ctx: Ctx, cmd: Retrieve | MoveTo) -> None:
+    task = ctx.mem.task
+    if task is not None:
+        # The world's task book marks a replaced operator task "superseded" itself; an event here would land
+        # on the new task. A help is not in the book, so it is closed out loud.
+        help.end_task(ctx, "help_done" if task.kind == "help" else None, reason="preempted")
+    if isinstance(cmd, Retrieve):
+        task = Task(kind="retrieve", started=ctx.now, old=ctx.xy, object=cmd.object)
+        ctx.event("task_started", object=cmd.object, reason="retrieve")
+    else:
+        goal = (cmd.x, cmd.y)
+        task = Task(kind="move", started=ctx.now, old=ctx.xy, target=goal, goal=goal, phase="out")
+        ctx.event("task_started", x=cmd.x, y=cmd.y, reason="move")
+    ctx.update(task=task, claim=None, marks=[], marks_target=None, help_requests=0)
+
+
+# ---------------------------------------------------------------- locate outcomes
+
+
+def apply_outcomes(ctx: Ctx) -> None:
+    """Take this tick's answers to the task's own locate requests."""
+    for out in ctx.outcomes:
+        task = ctx.mem.task
+        if task is None or out.key != task.locate_key:
+            continue
+        ctx.set_task(locate_key=-1)
+        if out.found:
+            ctx.event("located", object=out.object, by=out.by, hops=out.hops, x=out.x, y=out.y)
+            ctx.set_task(
+                object=task.object if task.object is not None else out.object, located_tick=ctx.now, locate_fails=0
+            )
+            if not task.grasped:  # an answer that arrives after the grasp must not redirect the trip home
+                target = (out.x, out.y)
+                moved = task.target is not None and distance(task.target, target) > STUCK_DISTANCE
+                ctx.set_task(target=target, usurped_until=-1 if moved else task.usurped_until)
+            continue
+        ctx.event("locate_failed", object=task.object, reason=out.reason)
+        # Only a failure while the place is unknown (or was just contradicted by a refused grasp) counts:
+        # a failed re-locate of a target still believed in place leaves the trip going.
+        counts = task.target is None or task.usurped_until >= ctx.now
+        if task.kind == "help" and task.object is None:
+            # The helper cannot tell what the obstacle is: say so and go idle.
+            help.end_task(ctx, "help_done", reason="not_identified")
+        elif counts and task.locate_fails + 1 >= LOCATE_ATTEMPTS:
+            obstructed = out.reason.startswith("obstructed")
+            reason = "no_beacon_line_of_sight" if obstructed else "target_never_located"
+            help.end_task(ctx, "task_failed", reason=reason)
+        else:
+            ctx.set_task(locate_fails=task.locate_fails + int(counts), next_locate=ctx.now + LOCATE_RETRY_EVERY)
+
+
+def _want_locate(ctx: Ctx, task: Task) -> None:
+    """:locate target-object when it is unknown, stale (it may move), or after a refused grasp."""
+    if task.locate_key >= 0 or task.object is None or task.grasped or ctx.now < task.next_locate:
+        return
+    if task.target is not None and ctx.now - task.located_tick < RELOCATE_EVERY and task.usurped_until < ctx.now:
+        return
+    key = locate.start_own(ctx, object=task.object)
+    ctx.set_task(locate_key=key, next_locate=ctx.now + RELOCATE_EVERY // 2)
+
+
+# ---------------------------------------------------------------- sensing, :move-to, :see-if-stalled
+
+
+def _bump(ctx: Ctx) -> Ping | None:
+    """A platform told to make an unobstructed move that did not move hit something its ring cannot see (a tow)."""
+    m = ctx.mem
+    if (
+        ctx.obs.moved
+        or m.marks_target is None
+        or not m.marks
+        or m.marks[-1].tick != ctx.now - 1
+        or min(m.marks[-1].dist, ctx.p.speed) < 1  # it was not told to move a whole unit
+    ):
+        return None
+    return Ping(angle=bearing(ctx.xy, m.marks_target), distance=min(65535, round_half_up(ctx.p.radius)))
+
+
+def relevant_ping(ctx: Ctx) -> Ping | None:
+    """:sense for a creature with an arm: a ping at the target is no obstacle (the ring already ignores a tow)."""
+    ping = sense(ctx)
+    if ping is None:
+        ping = _bump(ctx)
+        if ping is not None:
+            record_obstacle(ctx, ping)
+        return ping
+    task = ctx.mem.task
+    target = task.target if task is not None and task.kind != "move" and not task.grasped else None
+    # The target itself: the arm must get within reach of it, so it cannot be run away from. Any object the
+    # arm can grab from contact has its surface within arm_length - radius of its centre.
+    if target is not None and distance(obstacle_point(ctx.xy, ping), target) <= ctx.p.arm_length - ctx.p.radius:
+        return None
+    record_obstacle(ctx, ping)
+    return ping
+
+
+def is_stuck(marks: list[Mark], now: int, dist: float) -> bool:
+    """:see-if-stalled — too little progress over STUCK_TIME ticks, or no unobstructed :move-to for too long."""
+    if not marks:
+        return False
+    if now - marks[-1].tick > STUCK_TIME:
+        return True
+    old = [m for m in marks if m.tick <= now - STUCK_TIME]
+    return bool(old) and abs(dist - old[-1].dist) < STUCK_DISTANCE
+
+
+def _kept(marks: list[Mark], now: int) -> list[Mark]:
+    """Drop records older than the newest one that is at least STUCK_TIME old (it is the reference)."""
+    old = [i for i, m in enumerate(marks) if m.tick <= now - STUCK_TIME]
+    start = old[-1] if old else 0
+    return marks[start:][-MAX_MARKS:]
+
+
+def move_to(ctx: Ctx, target: tuple[int, int], ping: Ping | None) -> None:
+    """:move-to target: local sensing; if obstructed, :see-if-stalled then runaway averaged with purpose."""
+    r = ctx.mem.rescue
+    if r is not None and r.helper is not None:
+        # Blocked with help on the way: sit and wait, but stay out of trouble.
+        ctx.plan = "waiting-for-help"
+        feel_force(ctx, ping)
+        return
+    dist = distance(ctx.xy, target)
+    if ctx.mem.marks_target != target or ctx.now - ctx.mem.last_move_to > 1 or ctx.now < ctx.mem.last_move_to:
+        # A new target or a gap in :move-tos: the old history says nothing about progress now.
+        ctx.update(marks=[Mark(dist, ctx.now)], marks_target=target)
+    ctx.update(last_move_to=ctx.now)
+    purpose = bearing(ctx.xy, target)
+    speed = min(ctx.p.speed, dist)
+    if ping is not None:
+        if r is None and is_stuck(ctx.mem.marks, ctx.now, dist):
+            note = ctx.mem.notes[-1] if ctx.mem.notes else None
+            x, y = (note.ox, note.oy) if note is not None else obstacle_point(ctx.xy, ping)
+            ctx.event("stuck", x=x, y=y)
+            help.request_help(ctx, x, y, dist)
+            if ctx.mem.task is None:
+                return
+        runaway(ctx, ping, (purpose, speed))
+        return
+    move(ctx, purpose, round_half_up(speed))
+    ctx.update(marks=_kept([*ctx.mem.marks, Mark(dist, ctx.now)], ctx.now))
+    if r is not None and dist < r.dist - 2 * STUCK_DISTANCE:
+        help.withdraw(ctx)  # it got free on its own before anyone came
+
+
+# ---------------------------------------------------------------- Table 2 and directed moves
+
+
+def _check(ctx: Ctx) -> None:
+    ctx.charge(COST_PRECONDITION)
+
+
+def _stay_out_of_trouble(ctx: Ctx, ping: Ping | None) -> None:
+    if feel_force(ctx, ping) and ctx.plan == "idle":
+        ctx.plan = "runaway"
+
+
+def _observe_grasp(ctx: Ctx, task: Task) -> Task:
+    """target-object-grasped as the world reports it; a refused grasp means the object is usurped (or gone)."""
+    grasped = task.object is not None and ctx.obs.holding == task.object
+    changes: dict[str, object] = {"grasped": grasped}
+    if task.grasped and not grasped:
+        # Lost it on the way home: find it again.
+        changes.update(target=None, next_locate=ctx.now, usurped_until=-1)
+    elif task.grasp_tick >= 0 and not grasped:
+        changes.update(
+            usurped_until=ctx.now + USURP_TICKS, next_locate=ctx.now, grasp_tick=-1, refusals=task.refusals + 1
+        )
+    elif grasped:
+        changes.update(grasp_tick=-1)
+    ctx.set_task(**changes)
+    return ctx.mem.task or task
+
+
+def _retrieve(ctx: Ctx, task: Task, ping: Ping | None) -> None:
+    task = _observe_grasp(ctx, task)
+    if task.kind == "help" and task.refusals >= HELP_REFUSALS:
+        # A retriever chases a usurped target until it is released; a helper must not keep its requester waiting.
+        ctx.plan = "idle"
+        help.end_task(ctx, "help_done", reason="usurped")
+        _stay_out_of_trouble(ctx, ping)
+        return
+    _check(ctx)
+    if task.grasped and distance(ctx.xy, task.old) < RETRIEVE_SPEED:
+        ctx.plan = "done"
+        if task.kind == "help":
+            if not task.done_sent:
+                help.send_done(ctx, success=True)  # grabbed within reach of home: row 3 never ran
+            help.end_task(ctx, "help_done", notify=False)
+        else:
+            help.end_task(ctx, "task_done", reason="retrieve")
+        ctx.arm = ArmCommand(extend=False, release=True)
+        return
+    _check(ctx)
+    if task.grasped and task.target == task.old:
+        ctx.plan = "heading-home"
+        move_to(ctx, task.old, ping)
+        return
+    _check(ctx)
+    if task.grasped:
+        ctx.plan = "turning-for-home"
+        ctx.set_task(target=task.old)
+        if task.kind == "help":
+            help.send_done(ctx, success=True)
+        _stay_out_of_trouble(ctx, ping)
+        return
+    _check(ctx)
+    if task.target is not None and distance(ctx.xy, task.target) <= ctx.p.arm_length and ctx.now >= task.usurped_until:
+        ctx.plan = "grab-object"
+        ctx.arm = ArmCommand(extend=True, direction=bearing(ctx.xy, task.target), grasp=task.object)
+        ctx.set_task(grasp_tick=ctx.now)
+        _stay_out_of_trouble(ctx, ping)
+        return
+    _check(ctx)
+    if task.object is not None:
+        ctx.plan = "still-trying"
+        _want_locate(ctx, task)
+        task = ctx.mem.task or task
+        if task.target is None or distance(ctx.xy, task.target) <= ctx.p.arm_length:
+            _stay_out_of_trouble(ctx, ping)  # nowhere to go yet, or waiting for a usurped object
+        else:
+            move_to(ctx, task.target, ping)
+        return
+    ctx.plan = "identifying"  # a helper waiting to learn what the obstacle is
+    _stay_out_of_trouble(ctx, ping)
+
+
+def _directed_move(ctx: Ctx, task: Task, ping: Ping | None) -> None:
+    _check(ctx)
+    if task.phase == "out" and task.goal is not None:
+        if distance(ctx.xy, task.goal) < RETRIEVE_SPEED:
+            ctx.plan = "arrived"
+            ctx.event("arrived", x=task.goal[0], y=task.goal[1])
+            ctx.set_task(phase="home", target=task.old)
+            _stay_out_of_trouble(ctx, ping)
+            return
+        ctx.plan = "move-out"
+        move_to(ctx, task.goal, ping)
+        return
+    _check(ctx)
+    if distance(ctx.xy, task.old) < RETRIEVE_SPEED:
+        ctx.plan = "done"
+        help.end_task(ctx, "task_done", reason="move")
+        return
+    ctx.plan = "move-home"
+    move_to(ctx, task.old, ping)
+
+
+def step(ctx: Ctx) -> None:
+    """One pass of the retriever's control loop (after the radio and the locate chain were handled)."""
+    apply_outcomes(ctx)
+    ping = relevant_ping(ctx)
+    task = ctx.mem.task
+    if task is None:
+        _check(ctx)
+        ctx.plan = "idle"  # row 6: no target-object, stay out of trouble
+        _stay_out_of_trouble(ctx, ping)
+    elif task.kind == "move":
+        _directed_move(ctx, task, ping)
+    else:
+        _retrieve(ctx, task, ping)

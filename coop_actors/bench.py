@@ -1,0 +1,212 @@
+"""`coop bench`: lockstep throughput of real fleets beside the raw Zenoh round trip, in one run.
+
+Figures are medians over repeats; the machine is shared, so ratios matter more than
+absolute numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import statistics
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["add_bench_parser", "swarm_scenario"]
+
+
+def swarm_scenario(n: int, max_ticks: int, radius: float = 0.0) -> dict[str, Any]:
+    """A work area with n wanderers on a ring, big enough that they rarely touch."""
+    import math
+
+    radius = radius or max(300.0, 60.0 * math.sqrt(n) * 3)
+    creatures = []
+    for i in range(n):
+        a = 2 * math.pi * i / n
+        r = radius * (0.3 + 0.5 * (i % 3) / 2)
+        creatures.append(
+            {
+                "name": f"w{i + 1}",
+                "kind": "wanderer",
+                "x": round(r * math.cos(a), 1),
+                "y": round(r * math.sin(a), 1),
+                "heading": round(math.degrees(a)) % 360,
+            }
+        )
+    return {"name": f"swarm{n}", "radius": radius, "max_ticks": max_ticks, "creatures": creatures}
+
+
+# ---------------------------------------------------------------- raw round trip
+
+
+def _echo(mode: str, endpoint: str) -> int:
+    """Child side of the round-trip probe: answer every ping on bench/pong."""
+    import zenoh
+
+    from coop_actors.bus import client_config, router_config
+
+    conf = router_config([endpoint]) if mode == "peer" else client_config([endpoint])
+    if mode == "peer":
+        conf.insert_json5("mode", '"peer"')
+    stop = threading.Event()
+    with zenoh.open(conf) as s:
+        pub = s.declare_publisher("bench/pong", congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+
+        def on_ping(sample: zenoh.Sample) -> None:
+            if sample.payload.to_bytes() == b"stop":
+                stop.set()
+            else:
+                pub.put(sample.payload.to_bytes())
+
+        sub = s.declare_subscriber("bench/ping", on_ping)
+        sys.stdout.write("ready\n")
+        sys.stdout.flush()
+        stop.wait(120)
+        sub.undeclare()  # type: ignore[no-untyped-call]
+    return 0
+
+
+def round_trip(mode: str, count: int = 2000) -> dict[str, float]:
+    """Median and p99 round trip in microseconds between this process and a child, peer-to-peer or via a router."""
+    import zenoh
+
+    from coop_actors.bus import client_config, free_port, router_config
+
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    procs: list[subprocess.Popen[str]] = []
+    try:
+        if mode == "router":
+            router = subprocess.Popen(
+                [sys.executable, "-m", "coop_actors", "router", "--listen", endpoint], stdout=subprocess.PIPE, text=True
+            )
+            procs.append(router)
+            assert router.stdout is not None
+            router.stdout.readline()
+        echo = subprocess.Popen(
+            [sys.executable, "-m", "coop_actors", "bench", "--echo", mode, endpoint], stdout=subprocess.PIPE, text=True
+        )
+        procs.append(echo)
+        assert echo.stdout is not None
+        echo.stdout.readline()
+        if mode == "peer":
+            conf = router_config([])
+            conf.insert_json5("mode", '"peer"')
+            conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+            conf.insert_json5("listen/endpoints", "[]")
+        else:
+            conf = client_config([endpoint])
+        got = threading.Event()
+        samples: list[float] = []
+        with zenoh.open(conf) as s:
+            sub = s.declare_subscriber("bench/pong", lambda _s: got.set())
+            pub = s.declare_publisher("bench/ping", congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+            payload = b"x" * 64
+            for i in range(count + 200):
+                got.clear()
+                t0 = time.perf_counter()
+                pub.put(payload)
+                if not got.wait(2.0):
+                    continue
+                if i >= 200:  # warm-up
+                    samples.append((time.perf_counter() - t0) * 1e6)
+            pub.put(b"stop")
+            sub.undeclare()  # type: ignore[no-untyped-call]
+        samples.sort()
+        return {
+            "median_us": statistics.median(samples),
+            "p99_us": samples[int(len(samples) * 0.99) - 1],
+            "n": len(samples),
+        }
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.terminate()
+            try:
+                p.wait(5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+            if p.stdout:
+                p.stdout.close()
+
+
+# ---------------------------------------------------------------- fleets
+
+
+def fleet_run(n: int, ticks: int) -> dict[str, Any]:
+    """Run a swarm of n wanderer processes for `ticks` lockstep ticks and return its summary."""
+    from coop_actors.launcher import RunConfig, launch, new_run_id
+    from protocol.scenario import parse_scenario
+
+    sc = parse_scenario(swarm_scenario(n, ticks))
+    cfg = RunConfig(scenario=sc, seed=1, run_id=new_run_id(sc.name, 1), argv=[])
+    return asyncio.run(launch(cfg))
+
+
+def _bench(args: argparse.Namespace) -> int:
+    if args.echo:
+        return _echo(args.echo[0], args.echo[1])
+    sizes = [int(x) for x in args.sizes.split(",")]
+    out: dict[str, Any] = {"round_trip": {}, "fleets": []}
+    for mode in ("peer", "router"):
+        rts = [round_trip(mode, args.rt_count)["median_us"] for _ in range(args.repeat)]
+        out["round_trip"][mode] = {"median_us": round(statistics.median(rts), 1), "runs": [round(x, 1) for x in rts]}
+        print(
+            f"zenoh round trip {mode:>6}: median {statistics.median(rts):8.1f} us over {args.repeat} x {args.rt_count}",
+            flush=True,
+        )
+    rt_router = out["round_trip"]["router"]["median_us"]
+    for n in sizes:
+        ticks = args.ticks if args.ticks else max(300, 3000 // max(1, n // 5))
+        runs = [fleet_run(n, ticks) for _ in range(args.repeat)]
+        tps = [r["timing"]["ticks_per_s"] or 0.0 for r in runs]
+        start = [r["timing"]["startup_s"] or 0.0 for r in runs]
+        rss = [kb for r in runs for kb in r.get("peak_rss_kb", {}).values()]
+        missed = sum(c["missed_ticks"] for r in runs for c in r["counters"].values())
+        med = statistics.median(tps)
+        period_us = 1e6 / med if med else float("inf")
+        row = {
+            "creatures": n,
+            "ticks": ticks,
+            "ticks_per_s": round(med, 1),
+            "runs_ticks_per_s": tps,
+            "tick_period_us": round(period_us, 1),
+            "period_over_round_trip": round(period_us / rt_router, 2),
+            "startup_s": round(statistics.median(start), 3),
+            "peak_rss_mb_max": round(max(rss) / 1024, 1) if rss else None,
+            "peak_rss_mb_median": round(statistics.median(rss) / 1024, 1) if rss else None,
+            "missed_ticks": missed,
+        }
+        out["fleets"].append(row)
+        print(
+            f"fleet of {n:>3} creature processes: {med:8.1f} ticks/s (period {period_us:7.0f} us ="
+            f" {row['period_over_round_trip']}x router round trip), first tick {row['startup_s']} s after launch"
+            f" ({n + 2} processes), peak RSS per creature {row['peak_rss_mb_median']} MB median /"
+            f" {row['peak_rss_mb_max']} MB max, missed ticks {missed}",
+            flush=True,
+        )
+    if args.json:
+        print(json.dumps(out))
+    if args.out:
+        Path(args.out).write_text(json.dumps(out, indent=1))
+    return 0
+
+
+def add_bench_parser(sub: Any) -> None:
+    p = sub.add_parser("bench", help="measure lockstep throughput beside the raw Zenoh round trip")
+    p.add_argument("--sizes", default="5,20,50", help="fleet sizes (creature processes)")
+    p.add_argument("--ticks", type=int, default=0, help="ticks per fleet run (default: by size)")
+    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--rt-count", type=int, default=2000)
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--out", default=None)
+    p.add_argument("--echo", nargs=2, default=None, help=argparse.SUPPRESS)
+
+
+BENCH_COMMANDS = {"bench": _bench}

@@ -1,0 +1,246 @@
+"""The shell around one Zenoh session: typed, counted, loop-safe pub/sub and presence.
+
+Zenoh callbacks run on Zenoh's own threads; here they only hand raw bytes to the
+asyncio loop with ``call_soon_threadsafe``. Decoding, validation and counting happen
+on the loop, so a bad payload can never raise inside a Zenoh thread.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import socket
+from collections.abc import Callable
+from contextlib import AbstractContextManager, suppress
+from pathlib import Path
+from typing import Any, Generic, TypeVar
+
+import structlog
+import zenoh
+
+from protocol.codec import TopicCodec, encode
+from protocol.errors import BusError, DecodeError
+
+__all__ = ["Bus", "Inbox", "RejectCounter", "client_config", "free_port", "router_config"]
+
+T = TypeVar("T")
+log = structlog.get_logger("coop.bus")
+
+LEASE_MS = 1000  # a hung creature is noticed within about a second
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago (the router retries if it is taken)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _base_config(config_file: str | None) -> zenoh.Config:
+    if config_file:
+        if not Path(config_file).is_file():
+            raise BusError(f"zenoh config file {config_file!r} does not exist")
+        return zenoh.Config.from_file(config_file)
+    conf = zenoh.Config()
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/gossip/enabled", "false")
+    # Without this a router spends 500 ms scouting at open, a third of the start-up budget.
+    conf.insert_json5("scouting/delay", "0")
+    return conf
+
+
+def client_config(connect: list[str], config_file: str | None = None, lease_ms: int = LEASE_MS) -> zenoh.Config:
+    """A client session connecting to the given endpoints, multicast scouting off."""
+    conf = _base_config(config_file)
+    if not config_file:
+        conf.insert_json5("mode", '"client"')
+        conf.insert_json5("connect/endpoints", json.dumps(connect))
+        conf.insert_json5("transport/link/tx/lease", str(lease_ms))
+    return conf
+
+
+def router_config(listen: list[str], config_file: str | None = None) -> zenoh.Config:
+    """A router session listening on the given endpoints."""
+    conf = _base_config(config_file)
+    if not config_file:
+        conf.insert_json5("mode", '"router"')
+        conf.insert_json5("listen/endpoints", json.dumps(listen))
+        conf.insert_json5("connect/endpoints", "[]")
+    return conf
+
+
+class RejectCounter:
+    """Counts rejected payloads by topic and reason, and logs each with a structured event."""
+
+    def __init__(self) -> None:
+        self.total = 0
+        self.by_reason: dict[str, int] = {}
+
+    def reject(self, topic: str, key: str, exc: DecodeError, size: int) -> None:
+        self.total += 1
+        tag = f"{topic}:{exc.reason}"
+        self.by_reason[tag] = self.by_reason.get(tag, 0) + 1
+        log.warning("message_rejected", topic=topic, key=key, reason=exc.reason, error=str(exc), size=size)
+
+
+class Inbox(Generic[T]):
+    """A bounded asyncio queue of decoded messages for one subscription; overflow is counted."""
+
+    def __init__(
+        self,
+        codec: TopicCodec[T],
+        run_id: str,
+        rejects: RejectCounter,
+        maxsize: int,
+        sender_from_key: Callable[[str], str] | None,
+    ) -> None:
+        self.codec = codec
+        self.run_id = run_id
+        self.rejects = rejects
+        self.queue: asyncio.Queue[tuple[str, T]] = asyncio.Queue(maxsize)
+        self.overflow = 0
+        self._sender_from_key = sender_from_key
+        self.on_message: Callable[[str, T], None] | None = None
+
+    def offer(self, key: str, data: bytes) -> None:
+        """Runs on the loop: decode, validate, then queue or hand to on_message."""
+        sender = self._sender_from_key(key) if self._sender_from_key else None
+        try:
+            msg = self.codec.decode(data, self.run_id, sender)
+        except DecodeError as exc:
+            self.rejects.reject(self.codec.topic, key, exc, len(data))
+            return
+        if self.on_message is not None:
+            self.on_message(key, msg)
+            return
+        try:
+            self.queue.put_nowait((key, msg))
+        except asyncio.QueueFull:
+            self.overflow += 1
+            log.error("queue_overflow", topic=self.codec.topic, key=key, overflow=self.overflow)
+
+
+class Bus(AbstractContextManager["Bus"]):
+    """One Zenoh session with the project's conventions: BLOCK puts, loop hand-off, tokens kept."""
+
+    def __init__(self, conf: zenoh.Config, run_id: str, loop: asyncio.AbstractEventLoop | None = None) -> None:
+        self.run_id = run_id
+        self.loop = loop or asyncio.get_running_loop()
+        self.rejects = RejectCounter()
+        self._conf = conf
+        self._session: zenoh.Session | None = None
+        self._entities: list[Any] = []  # kept: an entity that is garbage-collected is undeclared
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self.closed = False
+
+    def __enter__(self) -> Bus:
+        try:
+            self._session = zenoh.open(self._conf)
+        except zenoh.ZError as exc:
+            raise BusError(f"cannot open zenoh session: {exc}") from None
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        for ent in reversed(self._entities):
+            with suppress(zenoh.ZError):
+                ent.undeclare()
+        self._entities.clear()
+        for pub in self._publishers.values():
+            with suppress(zenoh.ZError):
+                pub.undeclare()  # type: ignore[no-untyped-call]
+        self._publishers.clear()
+        if self._session is not None:
+            self._session.close()  # type: ignore[no-untyped-call]
+
+    @property
+    def session(self) -> zenoh.Session:
+        if self._session is None or self.closed:
+            raise BusError("bus is not open")
+        return self._session
+
+    def _handoff(self, target: Callable[[str, bytes], None]) -> Callable[[zenoh.Sample], None]:
+        loop = self.loop
+
+        def callback(sample: zenoh.Sample) -> None:
+            # Zenoh thread: copy out the bytes and hand off; never block, never call Zenoh.
+            try:  # noqa: SIM105  (a with-block costs more on this per-sample path)
+                loop.call_soon_threadsafe(target, str(sample.key_expr), sample.payload.to_bytes())
+            except RuntimeError:
+                pass  # the loop has closed during shutdown; nothing is waiting for this sample
+
+        return callback
+
+    def subscribe(
+        self,
+        key: str,
+        codec: TopicCodec[T],
+        maxsize: int = 10_000,
+        sender_from_key: Callable[[str], str] | None = None,
+    ) -> Inbox[T]:
+        """Subscribe key; decoded messages land in the returned Inbox."""
+        inbox: Inbox[T] = Inbox(codec, self.run_id, self.rejects, maxsize, sender_from_key)
+        sub = self.session.declare_subscriber(key, self._handoff(inbox.offer))
+        self._entities.append(sub)
+        return inbox
+
+    def subscribe_raw(self, key: str, handler: Callable[[str, bytes], None]) -> None:
+        """Subscribe key with a raw-bytes handler that runs on the loop."""
+        self._entities.append(self.session.declare_subscriber(key, self._handoff(handler)))
+
+    def put(self, key: str, msg: Any) -> int:
+        """Publish msg on key with congestion control BLOCK (never silently dropped); returns bytes sent."""
+        data = encode(msg)
+        self.put_bytes(key, data)
+        return len(data)
+
+    def _publisher(self, key: str) -> zenoh.Publisher:
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self.session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+            self._publishers[key] = pub
+        return pub
+
+    def put_bytes(self, key: str, data: bytes) -> None:
+        self._publisher(key).put(data)
+
+    def has_subscribers(self, key: str) -> bool:
+        """Whether anyone listens on key now (a put nobody hears still costs the caller)."""
+        status: Any = self._publisher(key).matching_status  # the stubs say bool; it is a MatchingStatus
+        return bool(status.matching)
+
+    def declare_token(self, key: str) -> None:
+        """Announce presence on key until the session closes (or the process dies)."""
+        self._entities.append(self.session.liveliness().declare_token(key))
+
+    def watch_liveliness(self, pattern: str, on_change: Callable[[str, bool], None]) -> None:
+        """Call on_change(key, alive) on the loop whenever a token matching pattern appears or goes."""
+
+        def deliver(key: str, kind: bytes) -> None:
+            on_change(key, kind == b"+")
+
+        loop = self.loop
+
+        def callback(sample: zenoh.Sample) -> None:
+            alive = b"+" if sample.kind == zenoh.SampleKind.PUT else b"-"
+            with suppress(RuntimeError):
+                loop.call_soon_threadsafe(deliver, str(sample.key_expr), alive)
+
+        self._entities.append(self.session.liveliness().declare_subscriber(pattern, callback, history=True))
+
+    def declare_queryable(self, key: str, handler: Callable[[zenoh.Query], None]) -> None:
+        """A queryable whose queries are handed to handler on the loop (the handler replies and drops)."""
+        loop = self.loop
+
+        def callback(query: zenoh.Query) -> None:
+            try:
+                loop.call_soon_threadsafe(handler, query)
+            except RuntimeError:
+                query.drop()  # type: ignore[no-untyped-call]
+
+        self._entities.append(self.session.declare_queryable(key, callback))

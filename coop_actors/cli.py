@@ -1,0 +1,310 @@
+"""The ``coop`` command line: run fleets, start single processes, talk to a live run."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import logging
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import structlog
+
+from protocol.errors import CoopError, ScenarioError
+
+__all__ = ["main"]
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+def configure_logging(json_lines: bool, level: int = logging.INFO) -> None:
+    """The only place that decides where and how logs are written (stderr)."""
+    processors: list[Any] = [
+        structlog.contextvars.merge_contextvars,
+        structlog.processors.add_log_level,
+        structlog.processors.TimeStamper(fmt="iso", utc=True),
+    ]
+    renderer: Any = structlog.processors.JSONRenderer() if json_lines else structlog.dev.ConsoleRenderer(colors=False)
+    structlog.configure(
+        processors=[*processors, renderer],
+        wrapper_class=structlog.make_filtering_bound_logger(level),
+        logger_factory=structlog.PrintLoggerFactory(file=sys.stderr),
+        cache_logger_on_first_use=True,
+    )
+
+
+def parse_range(text: str, what: str) -> tuple[int, int]:
+    """``3`` or ``1..3`` as an inclusive (lo, hi) pair."""
+    try:
+        if ".." in text:
+            a, b = text.split("..", 1)
+            lo, hi = int(a), int(b)
+        else:
+            lo = hi = int(text)
+    except ValueError:
+        raise ScenarioError(f"{what}: {text!r} is not N or A..B") from None
+    if lo < 1 or hi < lo:
+        raise ScenarioError(f"{what}: {text!r} must be a non-empty range of ticks >= 1")
+    return lo, hi
+
+
+def parse_probability(text: str, what: str) -> float:
+    try:
+        p = float(text)
+    except ValueError:
+        raise ScenarioError(f"{what}: {text!r} is not a number") from None
+    if not 0.0 <= p <= 1.0:
+        raise ScenarioError(f"{what}: {p} is outside 0..1")
+    return p
+
+
+def _process_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--run-id", required=True)
+    p.add_argument("--scenario", required=True, help="resolved scenario JSON written by the launcher")
+    p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--connect", action="append", required=True)
+    p.add_argument("--zenoh-config", default=None)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="coop", description="Creature Co-op: a robot co-op as real processes over a Zenoh RF bus."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run a scenario as a fleet of processes")
+    run.add_argument("scenario", nargs="?", default="paper", help="built-in name or path to a TOML file")
+    run.add_argument("--seed", type=int, default=1)
+    run.add_argument("--max-ticks", type=int, default=None)
+    run.add_argument("--loss", default=None, help="RF loss probability on every link")
+    run.add_argument("--latency", default=None, help="RF latency in ticks: N or A..B")
+    run.add_argument("--dup", default=None, help="RF duplication probability")
+    run.add_argument(
+        "--realtime", type=float, default=0.0, metavar="HZ", help="tick on a wall clock instead of lockstep"
+    )
+    run.add_argument("--zenoh-config", default=None, help="Zenoh config file for the sessions (see deploy/zenoh)")
+    run.add_argument("--trace", default=None, metavar="PATH", help="record an MCAP trace here")
+    run.add_argument("--no-trace", action="store_true", help="do not record a trace")
+    run.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    run.add_argument("--workdir", default=None, help="keep process logs and the summary in this folder")
+
+    creature = sub.add_parser("creature", help="one creature process (started by the launcher)")
+    _process_args(creature)
+    creature.add_argument("--name", required=True)
+    creature.add_argument("--inc", type=int, default=1)
+    creature.add_argument("--realtime", action="store_true")
+
+    world = sub.add_parser("world-service", help="the world service process (started by the launcher)")
+    _process_args(world)
+    world.add_argument("--summary", required=True)
+    world.add_argument("--launch-time", type=float, default=0.0)
+    world.add_argument("--realtime", type=float, default=0.0)
+
+    router = sub.add_parser("router", help="a Zenoh router for one run (started by the launcher)")
+    router.add_argument("--listen", action="append", required=True)
+    router.add_argument("--run-id", default=None, help="the run this router serves (for ps and logs)")
+    router.add_argument("--zenoh-config", default=None)
+
+    from coop_actors.bench import add_bench_parser
+    from coop_actors.operator import add_operator_parsers
+
+    add_operator_parsers(sub)
+    add_bench_parser(sub)
+    return parser
+
+
+def _resolve_run(args: argparse.Namespace) -> Any:
+    import msgspec
+
+    from coop_actors.launcher import RunConfig, new_run_id
+    from coop_actors.scenarios import resolve_scenario
+    from protocol.faults import FaultPlan
+    from protocol.scenario import parse_scenario
+
+    sc = resolve_scenario(args.scenario)
+    argv = [args.scenario, "--seed", str(args.seed)]
+    faults: FaultPlan = sc.faults
+    changes: dict[str, Any] = {}
+    if args.loss is not None:
+        changes["loss"] = parse_probability(args.loss, "--loss")
+        argv += ["--loss", args.loss]
+    if args.latency is not None:
+        changes["latency"] = parse_range(args.latency, "--latency")
+        argv += ["--latency", args.latency]
+    if args.dup is not None:
+        changes["dup"] = parse_probability(args.dup, "--dup")
+        argv += ["--dup", args.dup]
+    if changes:
+        faults = msgspec.structs.replace(faults, **changes)
+    data = msgspec.to_builtins(sc)
+    data["faults"] = msgspec.to_builtins(faults)
+    if args.max_ticks is not None:
+        if args.max_ticks < 1:
+            raise ScenarioError(f"--max-ticks: {args.max_ticks} must be >= 1")
+        data["max_ticks"] = args.max_ticks
+        argv += ["--max-ticks", str(args.max_ticks)]
+    if args.realtime < 0:
+        raise ScenarioError(f"--realtime: {args.realtime} must be > 0 Hz")
+    if args.realtime:
+        argv += ["--realtime", str(args.realtime)]
+    sc = parse_scenario(data)
+    trace = None if args.no_trace else args.trace
+    return RunConfig(
+        scenario=sc,
+        seed=args.seed,
+        run_id=new_run_id(sc.name, args.seed),
+        argv=argv,
+        realtime_hz=args.realtime,
+        config_file=args.zenoh_config,
+        trace=trace,
+        workdir=args.workdir,
+        keep_workdir=args.workdir is not None,
+    )
+
+
+def _print_summary(summary: dict[str, Any]) -> None:
+    out = sys.stdout
+    timing = summary.get("timing", {})
+    out.write(f"run {summary['run_id']}  scenario {summary.get('scenario')}  seed {summary['seed']}\n")
+    out.write(
+        f"outcome {summary['outcome']} after {summary['ticks']} ticks "
+        f"({timing.get('ticks_per_s')} ticks/s, first tick {timing.get('startup_s')} s after launch)\n"
+    )
+    for t in summary.get("tasks", []):
+        reason = f" ({t['reason']})" if t.get("reason") else ""
+        out.write(
+            f"  task {t['creature']:>4} {t['kind']:<8} {t['target']:<12} {t['status']}{reason} in {t['ticks']} ticks\n"
+        )
+    for name, c in summary.get("counters", {}).items():
+        out.write(
+            f"  {name:>4}: rf sent {c['rf_sent']} delivered {c['rf_delivered']} dropped {c['rf_dropped']} "
+            f"duplicated {c['rf_duplicated']} overruns {c['ops_overruns'] + c['state_overruns'] + c['rf_overruns']} "
+            f"missed ticks {c['missed_ticks']} rejected {c['rejected']}\n"
+        )
+    notable = [e for e in summary.get("events", []) if e["kind"] not in ("encounter",)]
+    if notable:
+        out.write(f"  {len(summary['events'])} events; first ones:\n")
+        for e in notable[:12]:
+            extra = " ".join(f"{k}={v}" for k, v in e.items() if k not in ("tick", "kind", "creature"))
+            out.write(f"    t={e['tick']:<5} {e['creature']:>8} {e['kind']} {extra}\n")
+    out.write(f"trace digest {summary['trace_digest']}\n")
+    if summary.get("trace"):
+        out.write(f"trace file {summary['trace']}\n")
+    out.write(f"reproduce: {summary['reproduce']}\n")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from coop_actors.launcher import launch
+
+    cfg = _resolve_run(args)
+    summary = asyncio.run(launch(cfg))
+    if args.json:
+        sys.stdout.write(json.dumps(summary) + "\n")
+    else:
+        _print_summary(summary)
+    statuses = [t["status"] for t in summary.get("tasks", [])]
+    if summary["outcome"] in ("error", "interrupted", "startup_failed"):
+        return EXIT_FAILED
+    return EXIT_OK if all(s == "done" for s in statuses) else EXIT_FAILED
+
+
+def _load_resolved(path: str) -> Any:
+    import msgspec
+
+    from protocol.scenario import Scenario
+
+    with open(path, "rb") as f:
+        return msgspec.json.decode(f.read(), type=Scenario)
+
+
+def _cmd_creature(args: argparse.Namespace) -> int:
+    from coop_actors.process import CreatureOptions, run_creature
+
+    sc = _load_resolved(args.scenario)
+    opts = CreatureOptions(
+        args.run_id, args.name, args.inc, args.seed, args.connect, args.zenoh_config, realtime=args.realtime
+    )
+    structlog.contextvars.bind_contextvars(run=args.run_id, creature=args.name)
+    import os
+
+    if os.environ.get("COOP_PROFILE"):
+        import cProfile
+
+        prof = cProfile.Profile()
+        prof.runcall(asyncio.run, run_creature(opts, sc))
+        prof.dump_stats(os.environ["COOP_PROFILE"] + "." + args.name)
+    else:
+        asyncio.run(run_creature(opts, sc))
+    return EXIT_OK
+
+
+def _cmd_world(args: argparse.Namespace) -> int:
+    from world_service.service import WorldOptions, run_world
+
+    sc = _load_resolved(args.scenario)
+    opts = WorldOptions(
+        args.run_id, args.seed, args.connect, args.summary, args.zenoh_config, args.launch_time, args.realtime
+    )
+    import os
+
+    if os.environ.get("COOP_PROFILE"):
+        import cProfile
+
+        prof = cProfile.Profile()
+        outcome = prof.runcall(asyncio.run, run_world(opts, sc))
+        prof.dump_stats(os.environ["COOP_PROFILE"])
+    else:
+        outcome = asyncio.run(run_world(opts, sc))
+    return EXIT_OK if outcome != "startup_failed" else EXIT_FAILED
+
+
+def _cmd_router(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
+    import zenoh
+
+    from coop_actors.bus import router_config
+
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    try:
+        session = zenoh.open(router_config(args.listen, args.zenoh_config))
+    except zenoh.ZError as exc:
+        sys.stderr.write(f"router: cannot listen on {args.listen}: {exc}\n")
+        return EXIT_FAILED
+    with session:
+        sys.stdout.write(f"ready {' '.join(args.listen)}\n")
+        sys.stdout.flush()
+        stop.wait()
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    import os
+
+    if os.environ.get("COOP_SWITCH"):
+        sys.setswitchinterval(float(os.environ["COOP_SWITCH"]))
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    child = args.command in ("creature", "world-service", "router", "record")
+    configure_logging(json_lines=child, level=logging.INFO if child else logging.WARNING)
+    handlers = {"run": _cmd_run, "creature": _cmd_creature, "world-service": _cmd_world, "router": _cmd_router}
+    from coop_actors.bench import BENCH_COMMANDS
+    from coop_actors.operator import OPERATOR_COMMANDS
+
+    handlers.update(OPERATOR_COMMANDS)
+    handlers.update(BENCH_COMMANDS)
+    try:
+        return handlers[args.command](args)
+    except ScenarioError as exc:
+        sys.stderr.write(f"coop {args.command}: {exc}\n")
+        return EXIT_USAGE
+    except CoopError as exc:
+        sys.stderr.write(f"coop {args.command}: {exc}\n")
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        return EXIT_FAILED

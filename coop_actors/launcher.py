@@ -1,0 +1,303 @@
+"""The launcher: starts a router, the world service and one process per creature, and stops them all.
+
+Every child is started with exec (never fork after a session is open) and stopped by
+its own pid: on the end of the run, on Ctrl-C, and when the world or router dies.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import os
+import secrets
+import shutil
+import signal
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import msgspec
+import structlog
+
+from coop_actors.bus import Bus, client_config, free_port
+from coop_actors.operator import register_run, unregister_run
+from protocol.codec import proc_codec
+from protocol.keys import Keys
+from protocol.messages import ProcDone, ProcRequest
+from protocol.scenario import Scenario
+
+__all__ = ["Child", "RunConfig", "launch", "new_run_id", "reproduce_command"]
+
+log = structlog.get_logger("coop.launcher")
+
+STOP_GRACE_S = 3.0
+ROUTER_READY_S = 10.0
+
+
+def new_run_id(scenario: str, seed: int) -> str:
+    """A run id unique on this machine: scenario, seed and a random suffix."""
+    base = "".join(ch if ch.isalnum() else "-" for ch in scenario.lower())[:20].strip("-") or "run"
+    return f"{base}-{seed}-{secrets.token_hex(3)}"
+
+
+@dataclass(slots=True)
+class RunConfig:
+    """Everything `coop run` needs to start a fleet."""
+
+    scenario: Scenario
+    seed: int
+    run_id: str
+    argv: list[str] = field(default_factory=list)  # the options that reproduce this run
+    realtime_hz: float = 0.0
+    config_file: str | None = None
+    trace: str | None = None
+    workdir: str | None = None
+    keep_workdir: bool = False
+
+
+@dataclass(slots=True)
+class Child:
+    """A child process the launcher owns."""
+
+    name: str
+    proc: asyncio.subprocess.Process
+    role: str
+    log_path: str
+    exit_code: int | None = None
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+
+def reproduce_command(cfg: RunConfig) -> str:
+    """The one line that reruns this run."""
+    return " ".join(["coop", "run", *cfg.argv])
+
+
+def _python() -> list[str]:
+    return [sys.executable, "-m", "coop_actors"]
+
+
+class Fleet:
+    """The children of one run and the launcher's side of process faults."""
+
+    def __init__(self, cfg: RunConfig, workdir: Path) -> None:
+        self.cfg = cfg
+        self.workdir = workdir
+        self.children: list[Child] = []
+        self.scenario_path = workdir / "scenario.json"
+        self.summary_path = workdir / "summary.json"
+        self.scenario_path.write_bytes(msgspec.json.encode(cfg.scenario))
+        self.endpoint = ""
+        self.log = log.bind(run=cfg.run_id)
+
+    async def _spawn(self, name: str, role: str, args: list[str], stdout: bool = False) -> Child:
+        log_path = self.workdir / f"{name}.log"
+        with open(log_path, "ab") as err:
+            proc = await asyncio.create_subprocess_exec(
+                *_python(),
+                *args,
+                stdin=asyncio.subprocess.DEVNULL,
+                stdout=asyncio.subprocess.PIPE if stdout else asyncio.subprocess.DEVNULL,
+                stderr=err,
+                # Own process group: a Ctrl-C reaches the launcher only, which stops children by pid.
+                start_new_session=True,
+            )
+        child = Child(name, proc, role, str(log_path))
+        self.children.append(child)
+        return child
+
+    async def start_router(self) -> None:
+        for _attempt in range(5):
+            port = free_port()
+            endpoint = f"tcp/127.0.0.1:{port}"
+            child = await self._spawn("router", "router", ["router", "--listen", endpoint, "--run-id", self.cfg.run_id], stdout=True)
+            assert child.proc.stdout is not None
+            try:
+                line = await asyncio.wait_for(child.proc.stdout.readline(), ROUTER_READY_S)
+            except TimeoutError:
+                line = b""
+            if line.startswith(b"ready"):
+                self.endpoint = endpoint
+                return
+            await self._stop(child)
+            self.children.remove(child)
+        raise RuntimeError("the router did not start after 5 attempts; see its log")
+
+    def _common(self) -> list[str]:
+        args = [
+            "--run-id",
+            self.cfg.run_id,
+            "--scenario",
+            str(self.scenario_path),
+            "--seed",
+            str(self.cfg.seed),
+            "--connect",
+            self.endpoint,
+        ]
+        if self.cfg.config_file:
+            args += ["--zenoh-config", self.cfg.config_file]
+        return args
+
+    async def start_world(self, launch_time: float) -> Child:
+        args = [
+            "world-service",
+            *self._common(),
+            "--summary",
+            str(self.summary_path),
+            "--launch-time",
+            repr(launch_time),
+        ]
+        if self.cfg.realtime_hz:
+            args += ["--realtime", str(self.cfg.realtime_hz)]
+        return await self._spawn("world", "world", args)
+
+    async def start_creature(self, name: str, inc: int) -> Child:
+        args = ["creature", *self._common(), "--name", name, "--inc", str(inc)]
+        if self.cfg.realtime_hz:
+            args += ["--realtime"]
+        return await self._spawn(f"{name}.{inc}", "creature", args)
+
+    async def start_recorder(self, path: str) -> Child:
+        return await self._spawn("recorder", "recorder", ["record", *self._common(), "--out", path], stdout=True)
+
+    def find(self, name: str, inc: int) -> Child | None:
+        for c in self.children:
+            if c.name == f"{name}.{inc}":
+                return c
+        return None
+
+    async def on_proc(self, bus: Bus, keys: Keys, msg: ProcRequest) -> None:
+        """Carry out a process fault the world asked for, then confirm it."""
+        ok, pid = True, 0
+        if msg.action == "kill":
+            for c in self.children:
+                if c.role == "creature" and c.name.split(".")[0] == msg.creature and c.proc.returncode is None:
+                    pid = c.pid
+                    c.proc.send_signal(signal.SIGKILL)
+                    c.exit_code = await c.proc.wait()
+        else:
+            child = await self.start_creature(msg.creature, msg.new_inc)
+            pid = child.pid
+        done = ProcDone(
+            run=self.cfg.run_id,
+            sender="launcher",
+            inc=0,
+            seq=msg.seq,
+            tick=msg.tick,
+            action=msg.action,
+            creature=msg.creature,
+            ok=ok,
+            pid=pid,
+        )
+        bus.put(keys.proc, done)
+
+    async def _stop(self, child: Child) -> None:
+        if child.proc.returncode is None:
+            try:
+                child.proc.send_signal(signal.SIGTERM)
+                child.exit_code = await asyncio.wait_for(child.proc.wait(), STOP_GRACE_S)
+            except TimeoutError:
+                child.proc.send_signal(signal.SIGKILL)
+                child.exit_code = await child.proc.wait()
+            except ProcessLookupError:
+                child.exit_code = await child.proc.wait()
+        else:
+            child.exit_code = child.proc.returncode
+
+    async def stop_all(self, grace_s: float = STOP_GRACE_S) -> None:
+        """Let creatures and world end by themselves for grace_s, then stop what is left, router last."""
+        others = [c for c in self.children if c.role != "router"]
+        deadline = time.monotonic() + grace_s
+        for c in others:
+            if c.proc.returncode is None:
+                with contextlib.suppress(TimeoutError):
+                    c.exit_code = await asyncio.wait_for(c.proc.wait(), max(0.01, deadline - time.monotonic()))
+        await asyncio.gather(*(self._stop(c) for c in others))
+        for c in self.children:
+            if c.role == "router":
+                await self._stop(c)
+        for c in self.children:
+            c.exit_code = c.proc.returncode
+
+
+async def launch(cfg: RunConfig) -> dict[str, Any]:
+    """Run one fleet to its end and return the run's summary (world summary plus processes)."""
+    launch_time = time.monotonic()
+    workdir = Path(cfg.workdir) if cfg.workdir else Path(tempfile.mkdtemp(prefix="coop-run-"))
+    workdir.mkdir(parents=True, exist_ok=True)
+    fleet = Fleet(cfg, workdir)
+    loop = asyncio.get_running_loop()
+    interrupted = asyncio.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, interrupted.set)
+    world: Child | None = None
+    summary: dict[str, Any] = {}
+    try:
+        await fleet.start_router()
+        register_run(cfg.run_id, fleet.endpoint, os.getpid())
+        keys = Keys(cfg.run_id)
+        with Bus(client_config([fleet.endpoint], cfg.config_file), cfg.run_id, loop) as bus:
+            async with asyncio.TaskGroup() as tg:
+
+                def on_proc(_key: str, msg: ProcRequest | ProcDone) -> None:
+                    if isinstance(msg, ProcRequest):
+                        tg.create_task(fleet.on_proc(bus, keys, msg))
+
+                bus.subscribe(keys.proc, proc_codec).on_message = on_proc
+                if cfg.trace:
+                    rec = await fleet.start_recorder(cfg.trace)
+                    assert rec.proc.stdout is not None
+                    await asyncio.wait_for(rec.proc.stdout.readline(), ROUTER_READY_S)
+                world = await fleet.start_world(launch_time)
+                await asyncio.gather(*(fleet.start_creature(c.name, 1) for c in cfg.scenario.creatures))
+                world_done = tg.create_task(world.proc.wait())
+                router = fleet.children[0]
+                router_done = tg.create_task(router.proc.wait())
+                stop_wait = tg.create_task(interrupted.wait())
+                await asyncio.wait({world_done, router_done, stop_wait}, return_when=asyncio.FIRST_COMPLETED)
+                if not world_done.done():
+                    # Ctrl-C or a dead router: ask the world to finish, then stop everything.
+                    if world.proc.returncode is None:
+                        world.proc.send_signal(signal.SIGTERM)
+                    with contextlib.suppress(TimeoutError):
+                        await asyncio.wait_for(asyncio.shield(world_done), STOP_GRACE_S)
+                for t in (world_done, router_done, stop_wait):
+                    t.cancel()
+        await fleet.stop_all(STOP_GRACE_S if not interrupted.is_set() else 0.5)
+        if fleet.summary_path.exists():
+            summary = json.loads(fleet.summary_path.read_text())
+    finally:
+        unregister_run(cfg.run_id)
+        await fleet.stop_all(0.0)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.remove_signal_handler(sig)
+        if not cfg.keep_workdir and not cfg.workdir:
+            shutil.rmtree(workdir, ignore_errors=True)
+    if not summary:
+        summary = {
+            "run_id": cfg.run_id,
+            "seed": cfg.seed,
+            "scenario": cfg.scenario.name,
+            "outcome": "error",
+            "ticks": 0,
+            "tasks": [],
+            "counters": {},
+            "events": [],
+            "timing": {},
+            "trace_digest": "",
+        }
+    if interrupted.is_set():
+        summary["outcome"] = "interrupted"
+    summary["processes"] = [
+        {"name": c.name, "role": c.role, "pid": c.pid, "exit_code": c.exit_code} for c in fleet.children
+    ]
+    summary["reproduce"] = reproduce_command(cfg)
+    if cfg.trace:
+        summary["trace"] = os.path.abspath(cfg.trace)
+    return summary

@@ -1,0 +1,153 @@
+"""Operator commands to a live run: ``coop cmd ...`` and ``coop world ...`` over Zenoh.
+
+A running launcher registers its run (id and router endpoint) in a small file, so a
+command can be addressed by run id alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from protocol.errors import BusError, CoopError
+
+__all__ = ["OPERATOR_COMMANDS", "add_operator_parsers", "register_run", "runs_dir", "unregister_run"]
+
+
+def runs_dir() -> Path:
+    """Where live runs register themselves (per user, on this machine)."""
+    base = os.environ.get("XDG_RUNTIME_DIR") or tempfile.gettempdir()
+    return Path(base) / f"coop-runs-{os.getuid()}"
+
+
+def register_run(run_id: str, endpoint: str, pid: int) -> Path:
+    d = runs_dir()
+    d.mkdir(parents=True, exist_ok=True)
+    path = d / f"{run_id}.json"
+    path.write_text(json.dumps({"run_id": run_id, "endpoint": endpoint, "pid": pid}))
+    return path
+
+
+def unregister_run(run_id: str) -> None:
+    (runs_dir() / f"{run_id}.json").unlink(missing_ok=True)
+
+
+def _live_runs() -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
+    d = runs_dir()
+    if not d.is_dir():
+        return out
+    for p in d.glob("*.json"):
+        try:
+            info = json.loads(p.read_text())
+            os.kill(int(info["pid"]), 0)
+        except (OSError, ValueError, KeyError):
+            continue
+        out[info["run_id"]] = info
+    return out
+
+
+def _endpoint(args: argparse.Namespace) -> tuple[str, str]:
+    runs = _live_runs()
+    if args.run is None:
+        if len(runs) != 1:
+            raise CoopError(f"--run is needed: {len(runs)} live runs ({', '.join(sorted(runs)) or 'none'})")
+        args.run = next(iter(runs))
+    if args.connect:
+        return args.run, args.connect
+    if args.run not in runs:
+        raise CoopError(f"no live run {args.run!r} on this machine (live: {', '.join(sorted(runs)) or 'none'})")
+    return args.run, str(runs[args.run]["endpoint"])
+
+
+def _build(args: argparse.Namespace, run: str) -> Any:
+    from protocol.messages import AddObstacle, MoveObject, MoveTo, RemoveObject, Retrieve, Sleep, Wakeup
+
+    env: dict[str, Any] = {"run": run, "sender": "operator", "inc": 0, "seq": os.getpid() % 65536, "tick": 0}
+    verb = args.verb
+    if verb == "retrieve":
+        return Retrieve(**env, creature=args.creature, object=args.object)
+    if verb == "move":
+        return MoveTo(**env, creature=args.creature, x=args.x, y=args.y)
+    if verb == "sleep":
+        return Sleep(**env, creature=args.creature)
+    if verb == "wakeup":
+        return Wakeup(**env, creature=args.creature)
+    if verb == "move-object":
+        return MoveObject(**env, name=args.name, x=args.x, y=args.y)
+    if verb == "add-obstacle":
+        return AddObstacle(**env, name=args.name, shape=args.shape, size=args.size, x=args.x, y=args.y)
+    if verb == "remove":
+        return RemoveObject(**env, name=args.name)
+    raise CoopError(f"unknown verb {verb!r}")
+
+
+def send_command(run: str, endpoint: str, cmd: Any, timeout_s: float = 5.0) -> Any:
+    """Send one command to the world of a live run and return its CmdReply."""
+    import msgspec
+    import zenoh
+
+    from coop_actors.bus import client_config
+    from protocol.codec import encode
+    from protocol.keys import Keys
+    from protocol.messages import CmdReply
+
+    try:
+        session = zenoh.open(client_config([endpoint]))
+    except zenoh.ZError as exc:
+        raise BusError(f"cannot reach run {run!r} at {endpoint}: {exc}") from None
+    with session:
+        replies = session.get(Keys(run).cmd, payload=encode(cmd), timeout=timeout_s)
+        for reply in replies:
+            if reply.ok is not None:
+                return msgspec.msgpack.decode(reply.ok.payload.to_bytes(), type=CmdReply)
+    raise BusError(f"the world of run {run!r} did not answer within {timeout_s} s")
+
+
+def _cmd(args: argparse.Namespace) -> int:
+    from protocol.keys import check_name
+
+    run, endpoint = _endpoint(args)
+    for attr in ("creature", "object", "name"):
+        if getattr(args, attr, None) is not None:
+            check_name(getattr(args, attr))
+    reply = send_command(run, endpoint, _build(args, run))
+    if reply.ok:
+        sys.stdout.write(f"ok: {args.verb} applies at tick {reply.tick}\n")
+        return 0
+    sys.stdout.write(f"error: {reply.error}\n")
+    return 1
+
+
+def add_operator_parsers(sub: Any) -> None:
+    """The ``cmd`` and ``world`` sub-commands."""
+    for group, verbs in (
+        ("cmd", ("retrieve", "move", "sleep", "wakeup")),
+        ("world", ("move-object", "add-obstacle", "remove")),
+    ):
+        p = sub.add_parser(group, help=f"send a {'creature' if group == 'cmd' else 'world'} command to a live run")
+        p.add_argument("--run", default=None, help="run id (default: the only live run)")
+        p.add_argument("--connect", default=None, help="router endpoint, if the run is not registered here")
+        vs = p.add_subparsers(dest="verb", required=True)
+        for verb in verbs:
+            v = vs.add_parser(verb)
+            if verb in ("retrieve", "move", "sleep", "wakeup"):
+                v.add_argument("creature")
+            if verb == "retrieve":
+                v.add_argument("object")
+            if verb in ("move-object", "add-obstacle", "remove"):
+                v.add_argument("name")
+            if verb == "add-obstacle":
+                v.add_argument("--shape", choices=("cylinder", "block", "triangle"), default="block")
+                v.add_argument("--size", type=int, default=12)
+            if verb in ("move", "move-object", "add-obstacle"):
+                v.add_argument("x", type=int)
+                v.add_argument("y", type=int)
+
+
+OPERATOR_COMMANDS = {"cmd": _cmd, "world": _cmd}

@@ -1,0 +1,179 @@
+"""The creature process: one asyncio loop, one Zenoh session, one CreatureLoop.
+
+It waits until it holds the world's tick (which carries its observation) and every RF
+message the tick's manifest names, then runs the loop and publishes RF and its act.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import resource
+import signal
+import time
+from dataclasses import dataclass
+
+import structlog
+
+from coop_actors.behaviours import persona_from_spec
+from coop_actors.bus import Bus, client_config
+from coop_actors.loop import CreatureLoop
+from protocol.codec import rf_codec, tick_codec
+from protocol.keys import Keys
+from protocol.messages import Bye, FaultDecisions, FaultItem, Hello, RfMsg, RunEnd, Tick
+from protocol.scenario import Scenario
+
+__all__ = ["CreatureOptions", "run_creature"]
+
+log = structlog.get_logger("coop.creature")
+
+HELLO_EVERY_S = 0.1  # until the world's first tick arrives
+FAULTS_EVERY = 50  # ticks between fault-trace batches: the trace is not on the lockstep path
+WORLD_SILENCE_S = 30.0  # a world gone this long means the run is over for us
+
+
+@dataclass(frozen=True, slots=True)
+class CreatureOptions:
+    """How one creature process is started."""
+
+    run_id: str
+    name: str
+    inc: int
+    seed: int
+    connect: list[str]
+    config_file: str | None = None
+    rf_wait_s: float = 0.5  # how long to wait for messages a manifest names before giving up on them
+    realtime: bool = False
+
+
+class _Shell:
+    def __init__(self, opts: CreatureOptions, scenario: Scenario, bus: Bus) -> None:
+        self.opts = opts
+        self.keys = Keys(opts.run_id)
+        spec = scenario.creature(opts.name)
+        self.persona = persona_from_spec(spec, opts.run_id, opts.inc, opts.seed)
+        self.loop = CreatureLoop(self.persona, spec.budget, scenario.faults, opts.seed)
+        self.bus = bus
+        self.ticks: dict[int, Tick] = {}
+        self.ended = False
+        self.started = False
+        self._waiter: asyncio.Future[None] | None = None
+        self._faults: list[FaultItem] = []
+        self.log = log.bind(run=opts.run_id, creature=opts.name)
+
+    def _wake(self) -> None:
+        w = self._waiter
+        if w is not None and not w.done():
+            w.set_result(None)
+
+    async def _wait(self, timeout: float) -> None:
+        """Wait until something arrives or timeout passes (no task per wait: this is the hot path)."""
+        loop = asyncio.get_running_loop()
+        self._waiter = w = loop.create_future()
+        handle = loop.call_later(max(0.0, timeout), self._wake)
+        try:
+            await w
+        finally:
+            handle.cancel()
+            self._waiter = None
+
+    def on_tick(self, _key: str, msg: Tick | RunEnd) -> None:
+        self.last_heard = time.monotonic()
+        if isinstance(msg, RunEnd):
+            self.ended = True
+        elif self.opts.name not in msg.obs:
+            return  # not on the roster yet (or any more)
+        elif msg.tick > self.loop.last_tick:
+            self.ticks[msg.tick] = msg
+        elif msg.tick == self.loop.last_tick and self.loop.last_act is not None:
+            self.bus.put(self.keys.act(self.opts.name), self.loop.last_act)  # the world missed our act: repeat it
+        self.started = True
+        self._wake()
+
+    def on_rf(self, _key: str, msg: RfMsg) -> None:
+        self.loop.receive(msg)
+        self._wake()
+
+    def _flush_faults(self, tick: int) -> None:
+        if self._faults:
+            p = self.persona
+            batch = FaultDecisions(
+                run=p.run, sender=p.name, inc=p.inc, seq=tick, tick=tick, receiver=p.name, items=self._faults
+            )
+            self.bus.put(self.keys.trace_faults(p.name), batch)
+            self._faults = []
+
+    async def run(self) -> None:
+        me = self.opts.name
+        self.last_heard = time.monotonic()
+        self.bus.subscribe(self.keys.tick, tick_codec).on_message = self.on_tick
+        rf = self.bus.subscribe(self.keys.rf_all, rf_codec, sender_from_key=self.keys.sender_in_rf)
+        rf.on_message = self.on_rf
+        self.bus.declare_token(self.keys.alive(me))
+        hello = Hello(
+            run=self.opts.run_id, sender=me, inc=self.opts.inc, seq=0, tick=0, kind=self.persona.kind, pid=os.getpid()
+        )
+        next_hello = 0.0
+        while not self.ended:
+            now = time.monotonic()
+            if not self.started and now >= next_hello:
+                self.bus.put(self.keys.act(me), hello)
+                next_hello = now + HELLO_EVERY_S
+            if now - self.last_heard > WORLD_SILENCE_S:
+                self.log.error("world_silent", seconds=WORLD_SILENCE_S)
+                break
+            if not self.ticks:
+                await self._wait(HELLO_EVERY_S if not self.started else 1.0)
+                continue
+            # Lockstep acts on the oldest tick it holds; realtime skips to the newest.
+            t = max(self.ticks) if self.opts.realtime else min(self.ticks)
+            tick = self.ticks[t]
+            missing = self.loop.missing(tick)
+            if missing:
+                deadline = time.monotonic() + self.opts.rf_wait_s
+                while missing and time.monotonic() < deadline and not self.ended:
+                    await self._wait(deadline - time.monotonic())
+                    missing = self.loop.missing(tick)
+                if missing:
+                    self.log.warning("rf_missing", tick=t, missing=missing)
+            for old in [k for k in self.ticks if k <= t]:
+                del self.ticks[old]
+            self.loop.c.rejected = self.bus.rejects.total
+            self.loop.c.queue_overflow = rf.overflow
+            out = self.loop.step(tick, tick.obs[me], missing)
+            for kind, data in out.rf:
+                self.bus.put_bytes(self.keys.rf(me, kind), data)
+            self.bus.put(self.keys.act(me), out.act)
+            if out.faults is not None:
+                self._faults.extend(out.faults.items)
+            if len(self._faults) >= 256 or t % FAULTS_EVERY == 0:
+                self._flush_faults(t)
+        self._flush_faults(self.loop.last_tick)
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        bye = Bye(
+            run=self.opts.run_id,
+            sender=me,
+            inc=self.opts.inc,
+            seq=0,
+            tick=self.loop.last_tick,
+            counters=self.loop.counters(),
+            peak_rss_kb=rss,
+        )
+        self.bus.put(self.keys.act(me), bye)
+        self.log.info("creature_stopped", tick=self.loop.last_tick)
+
+
+async def run_creature(opts: CreatureOptions, scenario: Scenario) -> None:
+    """Run one creature until the world ends the run or the process is told to stop."""
+    loop = asyncio.get_running_loop()
+    with Bus(client_config(opts.connect, opts.config_file), opts.run_id, loop) as bus:
+        shell = _Shell(opts, scenario, bus)
+
+        def stop() -> None:
+            shell.ended = True
+            shell._wake()
+
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            loop.add_signal_handler(sig, stop)
+        async with asyncio.TaskGroup() as tg:
+            tg.create_task(shell.run())

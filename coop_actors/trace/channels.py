@@ -1,0 +1,150 @@
+"""The trace's layout: which key decodes how, one topic per message kind, chunk groups, schemas, trace time."""
+
+from __future__ import annotations
+
+from functools import cache
+from typing import Any
+
+import msgspec
+
+from protocol.codec import act_codec, obs_codec, proc_codec, rf_codec, tick_codec, trace_codec
+from protocol.keys import Keys
+from protocol.messages import (
+    Act,
+    Bye,
+    Chirp,
+    FaultDecisions,
+    HelpCancel,
+    HelpClaim,
+    HelpConfirm,
+    HelpDone,
+    HelpProgress,
+    HelpRequest,
+    Hello,
+    LocateReply,
+    LocateRequest,
+    Msg,
+    Observation,
+    ProcDone,
+    ProcRequest,
+    RunEnd,
+    Tick,
+    WorldFrame,
+)
+
+__all__ = [
+    "RF_TYPES",
+    "SCENE_TOPIC",
+    "TICK_NS",
+    "TOPIC_TYPES",
+    "decode_key",
+    "decoder_for",
+    "group_of",
+    "kind_of",
+    "log_time",
+    "schema_bytes",
+    "tag_of",
+    "tick_of_time",
+    "topic_of",
+]
+
+# One tick is one millisecond of trace time, so Foxglove's timeline reads in ticks and stays deterministic.
+TICK_NS = 1_000_000
+SCENE_TOPIC = "/world/scene"
+
+RF_TYPES: tuple[type[Msg], ...] = (
+    Chirp, LocateRequest, LocateReply, HelpRequest, HelpClaim, HelpConfirm, HelpProgress, HelpDone, HelpCancel,
+)
+
+
+def tag_of(cls: type[Any]) -> str:
+    """The struct tag of a message type (its kind on the wire)."""
+    return str(cls.__struct_config__.tag)
+
+
+TOPIC_TYPES: dict[str, type[Msg]] = {
+    "/world/tick": Tick,
+    "/world/run_end": RunEnd,
+    "/world/obs": Observation,
+    "/world/frame": WorldFrame,
+    "/act/hello": Hello,
+    "/act/act": Act,
+    "/act/bye": Bye,
+    "/trace/faults": FaultDecisions,
+    "/ctl/proc_req": ProcRequest,
+    "/ctl/proc_done": ProcDone,
+    **{f"/rf/{tag_of(c)}": c for c in RF_TYPES},
+}
+_TOPIC_OF_TYPE: dict[type[Any], str] = {cls: topic for topic, cls in TOPIC_TYPES.items()}
+
+
+def topic_of(msg: Msg) -> str:
+    """The trace topic of a message: one per kind."""
+    return _TOPIC_OF_TYPE[type(msg)]
+
+
+def kind_of(topic: str) -> str:
+    """The message kind a topic holds (its last path chunk)."""
+    return topic.rsplit("/", 1)[-1]
+
+
+def group_of(topic: str) -> str:
+    """Which chunk stream a topic's messages go to, so a reader of one group skips the others' chunks."""
+    if topic == SCENE_TOPIC:
+        return "scene"
+    if topic in ("/world/obs", "/act/act", "/trace/faults"):
+        return topic.rsplit("/", 1)[-1]
+    if topic.startswith("/rf/"):
+        return "rf"
+    return "world"
+
+
+def log_time(tick: int, n: int) -> int:
+    """Trace time of the n-th message recorded for a tick."""
+    return tick * TICK_NS + min(n, TICK_NS - 1)
+
+
+def tick_of_time(t: int) -> int:
+    """The tick a trace time belongs to."""
+    return t // TICK_NS
+
+
+@cache
+def schema_bytes(cls: type[Any]) -> bytes:
+    """The JSON Schema of a message type, as the channel's schema data."""
+    return msgspec.json.encode(msgspec.json.schema(cls))
+
+
+@cache
+def decoder_for(topic: str) -> msgspec.json.Decoder[Any]:
+    """A typed JSON decoder for one topic's messages."""
+    return msgspec.json.Decoder(TOPIC_TYPES[topic])
+
+
+def decode_key(keys: Keys, key: str, data: bytes) -> Msg | None:
+    """Decode a payload with the codec its key calls for; None for keys the trace does not hold.
+
+    Raises DecodeError for a payload that is not a valid message for its key.
+    """
+    rel = key[len(keys.root) + 1:] if key.startswith(keys.root + "/") else ""
+    parts = rel.split("/")
+    run = keys.run_id
+    head = parts[0]
+    msg: Any
+    if head == "world" and parts[1:] == ["tick"]:
+        msg = tick_codec.decode(data, run)
+    elif head == "world" and len(parts) == 3 and parts[1] == "obs":
+        msg = obs_codec.decode(data, run)
+    elif head == "act" and len(parts) == 2:
+        msg = act_codec.decode(data, run, parts[1])
+    elif head == "rf" and len(parts) == 3:
+        msg = rf_codec.decode(data, run, parts[1])
+    elif head == "trace" and len(parts) == 3 and parts[1] == "faults":
+        msg = trace_codec.decode(data, run, parts[2])
+    elif head == "trace" and parts[1:] == ["world"]:
+        msg = trace_codec.decode(data, run)
+    elif head == "ctl" and parts[1:] == ["proc"]:
+        msg = proc_codec.decode(data, run)
+    else:
+        return None
+    return msg if isinstance(msg, Msg) else None

@@ -1,0 +1,140 @@
+"""Plain-text renderings of the `coop trace` verbs' results, one line per fact."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from typing import Any
+
+__all__ = ["TEXT"]
+
+Out = dict[str, Any]
+
+
+def _w(line: str = "") -> None:
+    sys.stdout.write(line + "\n")
+
+
+def _info(out: Out, _args: argparse.Namespace) -> None:
+    f = out["file"]
+    state = "complete" if f["complete"] else f"cut: no summary, read {f['readable_bytes']} of {f['bytes']} bytes"
+    _w(f"trace {f['path']}  {f['bytes']} bytes  {f['chunks']} chunks  ({state})")
+    _w(f"run {out['run'] or '?'}  scenario {out['scenario'] or '?'}  seed {out['seed']}")
+    _w(f"ticks {out['ticks']} ({out['frames']} world frames)  outcome {out['outcome'] or '-'}  "
+       f"messages {out['messages']}  (counts from {out['source']})")
+    faults = {k: v for k, v in out["faults"].items() if v not in ([], {}, 0.0, [1, 1])}
+    _w("faults " + (" ".join(f"{k}={v}" for k, v in faults.items()) if faults else "none"))
+    _w("channels:")
+    for topic, n in out["channels"].items():
+        _w(f"  {topic:<22} {n:>9}")
+    _w("per sender:")
+    for sender, kinds in out["senders"].items():
+        rest = " ".join(f"{k}={n}" for k, n in kinds.items() if k != "total")
+        _w(f"  {sender:>10} {kinds['total']:>9}  {rest}")
+    if out["decisions"]:
+        _w("injector decisions per kind (delivered / dropped):")
+        for kind, c in out["decisions"].items():
+            _w(f"  {kind:<14} {c['delivered']:>8} / {c['dropped']:<8} " + _causes(c))
+    if out["links"]:
+        _w("links (delivered / dropped):")
+        for link, c in out["links"].items():
+            _w(f"  {link:<14} {c['delivered']:>8} / {c['dropped']:<8} " + _causes(c))
+
+
+def _causes(c: dict[str, int]) -> str:
+    return " ".join(f"{k}={v}" for k, v in c.items() if k not in ("delivered", "dropped"))
+
+
+def _show(out: Out, _args: argparse.Namespace) -> None:
+    for r in out["rows"]:
+        _w(f"t={r['tick']:<6} {r['kind']:<14} {r['text']}")
+    if not out["rows"]:
+        _w("(nothing matches)")
+
+
+def _lost(out: Out, args: argparse.Namespace) -> None:
+    c = out["counts"]
+    kind = f" of kind {out['kind']}" if out["kind"] else ""
+    _w(f"{c['dropped']} deliveries{kind} dropped ({c['addressed']} at the creature addressed), "
+       f"{c['unanswered']} requests unanswered")
+    if c["by_cause"]:
+        _w("  by decision: " + " ".join(f"{k}={v}" for k, v in c["by_cause"].items()))
+        _w("  by kind:     " + " ".join(f"{k}={v}" for k, v in c["by_kind"].items()))
+    show_all = getattr(args, "all", False)
+    # Chirps are broadcast beacons of position: their drops are counted above but listed only when asked for.
+    rows = [r for r in out["dropped"] if show_all or (r["addressed"] and (r["kind"] != "chirp" or out["kind"]))]
+    if rows:
+        _w("dropped:" if show_all else "dropped at the creature addressed (--all for every receiver and chirps):")
+        for r in rows:
+            _w(f"  t={r['sent_tick']:<6} {r['msg']:<14} {r['kind']:<13} {r['sender']}->{r['receiver']:<6} {r['cause']}")
+    if out["unanswered"]:
+        _w("unanswered requests:")
+        for r in out["unanswered"]:
+            at = f"  dropped at {', '.join(r['dropped_at'])}" if r["dropped_at"] else ""
+            _w(f"  t={r['tick']:<6} {r['msg']:<14} {r['kind']:<11} {r['sender']} -> {r['to'] or '*'} {r['text']}{at}")
+    ck = out["check"]
+    verdict = "equal" if ck["equal"] else "DIFFERENT"
+    _w(f"check: {ck['dropped_in_trace']} drops in the trace, {ck['rf_dropped_in_last_acts']} rf_dropped in the "
+       f"creatures' last acts ({verdict})")
+    if "rf_dropped_in_byes" in ck:
+        late = ck["decided_after_last_act"]
+        both = ck["dropped_in_trace"] + late
+        _w(f"       {ck['rf_dropped_in_byes']} rf_dropped in their byes = {ck['dropped_in_trace']} + {late} decided after "
+           f"the last act (final-tick messages, recomputed from the seed) = {both} "
+           f"({'equal' if both == ck['rf_dropped_in_byes'] else 'DIFFERENT'})")
+
+
+def _why(out: Out, _args: argparse.Namespace) -> None:
+    _w(f"{out['creature']} (incarnation {out['inc']}) at tick {out['tick']} (its act of tick {out['act_tick']})")
+    _w(f"  plan: {out['plan'] or '-'}")
+    if len(out["plan_history"]) > 1:
+        _w("  plan history: " + " | ".join(f"t={h['tick']} {h['plan'] or '-'}" for h in out["plan_history"]))
+    _w("open requests:" if out["open_requests"] else "open requests: none")
+    for r in out["open_requests"]:
+        _w(f"  t={r['tick']:<6} {r['text']}")
+    if out["help_episodes"]:
+        _w("help episodes:")
+        for ep in out["help_episodes"]:
+            until = f" until t={ep['until']}" if "until" in ep else ""
+            _w(f"  {ep['owner']} episode {ep['episode']} since t={ep['since']}{until}: {ep['status']}; "
+               f"claimed by {', '.join(ep['claims']) or 'nobody'}; helper {ep['helper'] or 'none'}")
+    if out["events"]:
+        _w("events (stuck, help, located, ...):")
+        for e in out["events"]:
+            extra = " ".join(f"{k}={v}" for k, v in e.items() if k not in ("tick", "kind", "creature"))
+            _w(f"  t={e['tick']:<6} {e['creature']} {e['kind']} {extra}".rstrip())
+    links = out["faults"]["links"]
+    _w("faults on its links:" if links else "faults on its links: none")
+    for link, per in links.items():
+        _w(f"  {link:<14} " + " ".join(f"{k}={v}" for k, v in per.items()))
+    for n, chain in enumerate(out["chains"]):
+        _w("causal chain back from its last message:" if n == 0 and chain[0].get("sender") == out["creature"]
+           else "causal chain back from the last answer addressed to it:")
+        for i, row in enumerate(chain):
+            _w(f"  {'  ' * i}t={row['tick']} {row['text']}")
+    if out["delivered_last"]:
+        _w("delivered at its last act: " + ", ".join(out["delivered_last"]))
+
+
+def _diff(out: Out, _args: argparse.Namespace) -> None:
+    if out["same"]:
+        _w(f"same: no difference over {out['a']['ticks']} ticks")
+        return
+    _w(f"traces diverge at tick {out['first_tick']}")
+    for d in out["differences"]:
+        if d["what"] == "act" and "fields" in d:
+            for k, v in d["fields"].items():
+                _w(f"  act {d['name']}.{k}: {v['a']} | {v['b']}")
+        else:
+            name = f" {d['name']}" if "name" in d else ""
+            _w(f"  {d['what']}{name}: {d.get('a')} | {d.get('b')}")
+
+
+def _render(out: Out, _args: argparse.Namespace) -> None:
+    _w(f"wrote {out['frames']} pictures to {out['out']}")
+
+
+TEXT: dict[str, Callable[[Out, argparse.Namespace], None]] = {
+    "info": _info, "show": _show, "lost": _lost, "why": _why, "diff": _diff, "render": _render,
+}

@@ -1,0 +1,126 @@
+"""Run checkers (pure): safety every tick, and the RF ledger that audits the injector.
+
+The ledger knows every RF message sent and every delivery each receiver reported, and
+recomputes the injector's pure decision for each (message, receiver): a message must be
+delivered exactly at each tick it was due, as often as it was due, and never when dropped.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+from protocol.faults import FaultPlan, decide
+from protocol.messages import MsgId
+from world_service.geometry import circle_inside_area, circle_overlaps_object, circles_overlap
+from world_service.state import WorldState
+
+__all__ = ["RfLedger", "Violation", "safety_violations"]
+
+
+@dataclass(frozen=True, slots=True)
+class Violation:
+    """One failed check: which checker, at which tick, and what was wrong."""
+
+    checker: str
+    tick: int
+    detail: str
+
+
+@dataclass(slots=True)
+class _Sent:
+    kind: str
+    tick: int
+
+
+@dataclass(slots=True)
+class RfLedger:
+    """Everything needed to audit RF delivery after the run."""
+
+    plan: FaultPlan
+    seed: int
+    sent: dict[tuple[str, int, int], _Sent] = field(default_factory=dict)
+    delivered: dict[tuple[str, int], list[MsgId]] = field(default_factory=dict)  # (receiver, tick) -> ids
+    acted: dict[str, list[tuple[int, int]]] = field(default_factory=dict)  # receiver -> [(tick, inc)]
+    joined: dict[tuple[str, int], int] = field(default_factory=dict)  # (receiver, inc) -> first tick acted
+
+    def on_sent(self, sender: str, inc: int, seq: int, kind: str, tick: int) -> None:
+        self.sent[(sender, inc, seq)] = _Sent(kind, tick)
+
+    def on_act(self, receiver: str, inc: int, tick: int, delivered: list[MsgId]) -> None:
+        self.acted.setdefault(receiver, []).append((tick, inc))
+        self.joined.setdefault((receiver, inc), tick)
+        if delivered:
+            self.delivered[(receiver, tick)] = list(delivered)
+
+    def audit(self, last_tick: int) -> tuple[int, list[Violation]]:
+        """Check every (message, receiver) pair; returns how many were checked and what failed."""
+        violations: list[Violation] = []
+        got: Counter[tuple[str, int, int, str, int]] = Counter()
+        for (receiver, tick), ids in self.delivered.items():
+            for mid in ids:
+                got[(mid.sender, mid.inc, mid.seq, receiver, tick)] += 1
+        acted_at = {r: dict(ticks) for r, ticks in self.acted.items()}
+        checked = 0
+        expected: Counter[tuple[str, int, int, str, int]] = Counter()
+        for (sender, inc, seq), s in sorted(self.sent.items()):
+            for receiver, ticks in acted_at.items():
+                if receiver == sender:
+                    continue
+                d = decide(self.plan, self.seed, s.kind, sender, inc, seq, receiver, s.tick)
+                for due in d.due:
+                    r_inc = ticks.get(due)
+                    # Only audit receivers that acted at the due tick in an incarnation that was
+                    # already listening when the message went out.
+                    if r_inc is None or due > last_tick or self.joined.get((receiver, r_inc), 10**9) > s.tick:
+                        continue
+                    expected[(sender, inc, seq, receiver, due)] += 1
+                checked += 1
+        for key, n in expected.items():
+            have = got.get(key, 0)
+            if have != n:
+                sender, inc, seq, receiver, due = key
+                what = "never delivered" if have == 0 else f"delivered {have} times, due {n}"
+                violations.append(Violation("rf_delivery", due, f"{sender}.{inc}.{seq} to {receiver}: {what}"))
+        for key in got:
+            if key not in expected:
+                sender, inc, seq, receiver, tick = key
+                if (sender, inc, seq) not in self.sent:
+                    violations.append(
+                        Violation(
+                            "rf_delivery", tick, f"{sender}.{inc}.{seq} delivered to {receiver} but never seen sent"
+                        )
+                    )
+                    continue
+                s = self.sent[(sender, inc, seq)]
+                d = decide(self.plan, self.seed, s.kind, sender, inc, seq, receiver, s.tick)
+                why = f"dropped by the injector ({d.cause})" if d.dropped else f"due at {list(d.due)}"
+                violations.append(
+                    Violation("rf_delivery", tick, f"{sender}.{inc}.{seq} delivered to {receiver} at {tick} but {why}")
+                )
+        violations.sort(key=lambda v: (v.tick, v.detail))
+        return checked, violations
+
+
+def safety_violations(state: WorldState) -> list[Violation]:
+    """Invariants of one world state: one holder per object, no overlap, nothing outside the area."""
+    out: list[Violation] = []
+    t = state.tick
+    holders: dict[str, list[str]] = {}
+    for b in state.bodies:
+        if b.holding is not None:
+            holders.setdefault(b.holding, []).append(b.name)
+    for objname, who in holders.items():
+        if len(who) > 1:
+            out.append(Violation("one_holder", t, f"{objname} held by {', '.join(sorted(who))}"))
+    alive = [b for b in state.bodies if b.alive]
+    for i, a in enumerate(alive):
+        if not circle_inside_area(a.x, a.y, a.radius, state.radius):
+            out.append(Violation("inside_area", t, f"{a.name} at ({a.x:.1f}, {a.y:.1f}) leaves the work area"))
+        for b in alive[i + 1 :]:
+            if circles_overlap(a.x, a.y, a.radius, b.x, b.y, b.radius):
+                out.append(Violation("no_overlap", t, f"{a.name} and {b.name} interpenetrate"))
+        for o in state.objects:
+            if o.held_by != a.name and circle_overlaps_object(a.x, a.y, a.radius, o):
+                out.append(Violation("no_overlap", t, f"{a.name} interpenetrates {o.name}"))
+    return out

@@ -1,0 +1,57 @@
+"""World frames for the trace and observer annotations (pure)."""
+
+from __future__ import annotations
+
+import math
+
+from protocol.messages import BodyPose, Event, ObjectPose, WorldFrame
+from protocol.wire import to_degrees, to_int16
+from world_service.state import WorldState
+
+__all__ = ["frame_of", "nearest_object"]
+
+
+def frame_of(run: str, state: WorldState, events: list[Event], plans: dict[str, str]) -> WorldFrame:
+    """The wire frame of a state: every pose, arm and grasp, with the tick's events."""
+    bodies = [
+        BodyPose(
+            b.name,
+            to_int16(b.x),
+            to_int16(b.y),
+            to_degrees(b.heading),
+            max(1, round(b.radius)),
+            b.arm_extended,
+            to_degrees(b.arm_direction),
+            b.holding,
+            b.alive,
+        )
+        for b in state.bodies
+    ]
+    objects = [
+        ObjectPose(
+            o.name, o.shape, max(1, round(o.size)), to_int16(o.x), to_int16(o.y), to_degrees(o.heading), o.held_by
+        )
+        for o in state.objects
+    ]
+    return WorldFrame(
+        run=run,
+        sender="world",
+        inc=0,
+        seq=state.tick,
+        tick=state.tick,
+        radius=max(1, round(state.radius)),
+        bodies=bodies,
+        objects=objects,
+        events=events,
+        plans=plans,
+    )
+
+
+def nearest_object(state: WorldState, x: float, y: float) -> str | None:
+    """The object whose centre is nearest (x, y), for naming an obstacle a creature only knows as UNKNOWN."""
+    best: tuple[float, str] | None = None
+    for o in state.objects:
+        d = math.hypot(o.x - x, o.y - y)
+        if best is None or (d, o.name) < best:
+            best = (d, o.name)
+    return best[1] if best else None

@@ -1,0 +1,324 @@
+"""One world tick: arms, then moves computed from the old state and applied together, then encounters."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+
+import numpy as np
+from msgspec import structs
+
+from protocol.messages import Act, Event
+from protocol.wire import to_int16
+from world_service.geometry import (
+    EPS,
+    Footprint,
+    area_excess,
+    body_footprint,
+    gap_to_object,
+    object_footprint,
+    penetration,
+    translated,
+)
+from world_service.state import Body, Obj, WorldState
+
+__all__ = ["GRASP_SLACK", "step"]
+
+GRASP_SLACK = 1e-6
+"""Reach tolerance added to arm_length so that a creature stopped exactly at arm's length can grasp."""
+
+_KIND_ORDER = {"released": 0, "grasped": 1, "grasp_refused": 2, "encounter": 3}
+_BISECTIONS = 10
+
+
+class _Unit:
+    """A moving body and what it tows, with its planned and granted displacement."""
+
+    __slots__ = ("body", "dx", "dy", "gx", "gy", "heading", "parts", "reach")
+
+    def __init__(self, body: Body, heading: float, dx: float, dy: float, towed: Obj | None) -> None:
+        self.body = body
+        self.heading = heading
+        self.dx, self.dy = dx, dy
+        self.parts: tuple[Footprint, ...] = (body_footprint(body),)
+        self.reach = body.radius
+        if towed is not None:
+            fp = object_footprint(towed)
+            self.parts += (fp,)
+            # A bounding disc about the body centre that also covers the towed object, for the broad phase.
+            self.reach = max(self.reach, math.hypot(fp.x - body.x, fp.y - body.y) + fp.r)
+        self.gx, self.gy = 0.0, 0.0
+
+
+def _worse(new: float, old: float) -> bool:
+    # A pair that already overlapped (a bad scenario or a revived body) may stay or separate, never go deeper.
+    return new > EPS and new > old + EPS
+
+
+def _event_key(e: Event) -> tuple[int, str, str]:
+    return _KIND_ORDER.get(e.kind, 99), e.creature, e.object or e.other or ""
+
+
+def _arms(
+    state: WorldState, bodies: dict[str, Body], objects: dict[str, Obj], actions: Mapping[str, Act], tick: int
+) -> list[Event]:
+    events: list[Event] = []
+    grasps: list[tuple[str, str]] = []
+    for b in state.bodies:
+        act = actions.get(b.name)
+        if not b.alive or act is None or act.arm is None:
+            continue
+        arm = act.arm
+        holding = b.holding
+        if holding is not None and (arm.release or not arm.extend):
+            o = objects.get(holding)
+            if o is not None and o.held_by == b.name:
+                objects[holding] = structs.replace(o, held_by=None)
+                events.append(
+                    Event(tick=tick, kind="released", creature=b.name, object=holding, x=to_int16(o.x), y=to_int16(o.y))
+                )
+            holding = None
+        direction = b.arm_direction if arm.direction is None else float(arm.direction % 360)
+        bodies[b.name] = structs.replace(b, arm_extended=arm.extend, arm_direction=direction, holding=holding)
+        if arm.grasp is not None:
+            grasps.append((b.name, arm.grasp))
+
+    contenders: dict[str, list[tuple[float, str]]] = {}
+    for name, target in grasps:
+        b = bodies[name]
+        o = objects.get(target)
+        if o is not None and b.holding == target:
+            continue  # grasping what it already holds is a no-op, so a plan may repeat the command
+        if o is None:
+            reason = "no_such_object"
+        elif not b.arm_extended:
+            reason = "arm_retracted"
+        elif b.holding is not None:
+            reason = "already_holding"
+        elif o.held_by is not None:
+            reason = "usurped"
+        else:
+            gap = gap_to_object(b.x, b.y, b.radius, o)
+            if gap <= b.arm_length + GRASP_SLACK:
+                contenders.setdefault(target, []).append((gap, name))
+                continue
+            reason = "out_of_reach"
+        events.append(Event(tick=tick, kind="grasp_refused", creature=name, object=target, reason=reason))
+
+    for target, ranked in contenders.items():
+        ranked.sort()  # nearest first, ties by name
+        winner = ranked[0][1]
+        o = objects[target]
+        objects[target] = structs.replace(o, held_by=winner)
+        bodies[winner] = structs.replace(bodies[winner], holding=target)
+        events.append(
+            Event(tick=tick, kind="grasped", creature=winner, object=target, x=to_int16(o.x), y=to_int16(o.y))
+        )
+        for _, loser in ranked[1:]:
+            events.append(Event(tick=tick, kind="grasp_refused", creature=loser, object=target, reason="usurped"))
+    return events
+
+
+def _inner(fp: Footprint) -> float:
+    # Triangles have the smallest inscribed circle: half their circumradius.
+    return fp.r / 2 if fp.verts else fp.r
+
+
+def _area_limit(fp: Footprint, ux: float, uy: float, radius: float) -> float:
+    """How far a footprint can travel along the unit vector u before it pokes out of the area."""
+    points = [(fp.x, fp.y, radius - fp.r)] if not fp.verts else [(vx, vy, radius) for vx, vy in fp.verts]
+    best = math.inf
+    for qx, qy, lim in points:
+        proj = qx * ux + qy * uy
+        disc = proj * proj - (qx * qx + qy * qy - lim * lim)
+        if disc < 0.0 or qx * qx + qy * qy > lim * lim:
+            return math.inf  # already outside (a bad start): leave it to the tolerant check
+        best = min(best, -proj + math.sqrt(disc))
+    return max(0.0, best)
+
+
+def _largest_fraction(unit: _Unit, statics: list[Footprint], radius: float) -> float:
+    length = math.hypot(unit.dx, unit.dy)
+    ux, uy = unit.dx / length, unit.dy / length
+    stop = min(1.0, *(_area_limit(p, ux, uy, radius) / length for p in unit.parts))
+    samples = {stop}
+    pairs: list[tuple[Footprint, Footprint, float]] = []
+    for p in unit.parts:
+        for s in statics:
+            # The stretch of the path where the two circumscribing circles overlap is the only place
+            # they can touch; sample it densely enough that the move cannot skip over the obstacle.
+            ox, oy = s.x - p.x, s.y - p.y
+            reach = p.r + s.r
+            proj = ox * ux + oy * uy
+            disc = reach * reach - (ox * ox + oy * oy - proj * proj)
+            if disc <= 0.0:
+                continue
+            root = math.sqrt(disc)
+            t, t_out = max(0.0, proj - root), min(length * stop, proj + root)
+            if t_out <= 0.0 or t >= length * stop:
+                continue
+            pairs.append((p, s, penetration(p, s)))
+            spacing = max(0.25, _inner(p) + _inner(s))
+            while t < t_out:
+                samples.add(t / length)
+                t += spacing
+            samples.add(t_out / length)
+    areas = [(p, area_excess(p, radius)) for p in unit.parts]
+
+    def ok(f: float) -> bool:
+        dx, dy = f * unit.dx, f * unit.dy
+        for p, s, old in pairs:
+            if _worse(penetration(translated(p, dx, dy), s), old):
+                return False
+        return all(not _worse(area_excess(translated(p, dx, dy), radius), old) for p, old in areas)
+
+    return _bisect(ok, sorted(samples))
+
+
+def _bisect(ok: Callable[[float], bool], samples: list[float]) -> float:
+    """The last sample that is ok, refined by bisection towards the first that is not."""
+    lo = 0.0
+    for f in samples:
+        if f <= 0.0:
+            continue
+        if not ok(f):
+            hi = f
+            break
+        lo = f
+    else:
+        return lo
+    for _ in range(_BISECTIONS):
+        mid = (lo + hi) / 2
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _conflict(a: _Unit, b: _Unit) -> bool:
+    for pa in a.parts:
+        for pb in b.parts:
+            new = penetration(translated(pa, a.gx, a.gy), translated(pb, b.gx, b.gy))
+            # The old depth is only needed (and only computed) when the new positions overlap.
+            if new > EPS and _worse(new, penetration(pa, pb)):
+                return True
+    return False
+
+
+def _resolve_pairs(units: list[_Unit]) -> None:
+    n = len(units)
+    if n < 2:
+        return
+    old = np.array([(u.body.x, u.body.y) for u in units])
+    disp = np.array([(u.gx, u.gy) for u in units])
+    moving = (disp != 0.0).any(axis=1)
+    ii, jj = np.triu_indices(n, 1)
+    reach = np.array([u.reach for u in units])
+    limit = (reach[ii] + reach[jj]) ** 2
+    while moving.any():
+        pos = old + disp
+        gap = pos[ii] - pos[jj]
+        close = np.nonzero(((gap * gap).sum(axis=1) < limit) & (moving[ii] | moving[jj]))[0]
+        revert: set[int] = set()
+        for i, j in zip(ii[close].tolist(), jj[close].tolist(), strict=True):
+            if _conflict(units[i], units[j]):
+                revert.update(k for k in (i, j) if moving[k])
+        if not revert:
+            return
+        # Old positions are always consistent with each other, so reverting both sides converges.
+        for k in revert:
+            units[k].gx = units[k].gy = 0.0
+            disp[k] = 0.0
+            moving[k] = False
+
+
+def _plan(
+    state: WorldState, bodies: dict[str, Body], objects: dict[str, Obj], actions: Mapping[str, Act]
+) -> list[_Unit]:
+    units: list[_Unit] = []
+    for b0 in state.bodies:
+        if not b0.alive:
+            continue
+        b = bodies[b0.name]
+        act = actions.get(b.name)
+        heading = b.heading if act is None or act.heading is None else float(act.heading % 360)
+        speed = 0.0 if act is None else float(max(0, act.speed))
+        t = math.radians(heading)
+        towed = objects.get(b.holding) if b.holding is not None else None
+        if towed is not None and towed.held_by != b.name:
+            towed = None
+        units.append(_Unit(b, heading, speed * math.cos(t), speed * math.sin(t), towed))
+    return units
+
+
+def _move(units: list[_Unit], objects: dict[str, Obj], radius: float) -> None:
+    movers = [u for u in units if u.dx != 0.0 or u.dy != 0.0]
+    if not movers:
+        return
+    towed = {u.body.holding for u in units if len(u.parts) > 1}
+    statics = [object_footprint(o) for o in objects.values() if o.name not in towed]
+    m = np.array([(u.body.x, u.body.y, u.body.radius, u.dx, u.dy, len(u.parts)) for u in movers])
+    x, y, r, dx, dy = m[:, 0], m[:, 1], m[:, 2], m[:, 3], m[:, 4]
+    # Broad phase for all movers at once: a lone disc whose whole path stays clear of every static
+    # circumscribing circle and whose end point is inside the (convex) area moves all the way.
+    clear = (m[:, 5] == 1) & (np.hypot(x + dx, y + dy) + r <= radius)
+    if statics:
+        s = np.array([(f.x, f.y, f.r) for f in statics])
+        d = np.hypot(x[:, None] - s[None, :, 0], y[:, None] - s[None, :, 1])
+        clear &= ~(d < s[None, :, 2] + (r + np.hypot(dx, dy))[:, None]).any(axis=1)
+    for u, free in zip(movers, clear.tolist(), strict=True):
+        f = 1.0 if free else _largest_fraction(u, statics, radius)
+        u.gx, u.gy = f * u.dx, f * u.dy
+
+
+def _encounters(
+    state: WorldState, bodies: dict[str, Body], tick: int
+) -> tuple[tuple[tuple[str, str], ...], list[Event]]:
+    alive = [bodies[b.name] for b in state.bodies if b.alive]
+    if len(alive) < 2:
+        return (), []
+    xy = np.array([(b.x, b.y) for b in alive])
+    reach = np.array([b.range_factor * b.radius for b in alive])
+    r = np.array([b.radius for b in alive])
+    ii, jj = np.triu_indices(len(alive), 1)
+    # An encounter is what a ring would register: one body's rim within the other's sensing range.
+    near = np.nonzero(np.hypot(*(xy[ii] - xy[jj]).T) <= np.maximum(reach[ii] + r[jj], reach[jj] + r[ii]))[0]
+    ii, jj = ii[near], jj[near]
+    # Bodies are sorted by name, so i < j already gives each pair in name order.
+    pairs = tuple(sorted((alive[i].name, alive[j].name) for i, j in zip(ii.tolist(), jj.tolist(), strict=True)))
+    before = set(state.encounters)
+    events = [Event(tick=tick, kind="encounter", creature=a, other=b) for a, b in pairs if (a, b) not in before]
+    return pairs, events
+
+
+def step(state: WorldState, actions: Mapping[str, Act]) -> tuple[WorldState, list[Event]]:
+    """Advance the world one tick under the creatures' acts; return the new state and what happened."""
+    tick = state.tick + 1
+    bodies = {b.name: b for b in state.bodies}
+    objects = {o.name: o for o in state.objects}
+    events = _arms(state, bodies, objects, actions, tick)
+    units = _plan(state, bodies, objects, actions)
+    _move(units, objects, state.radius)
+    _resolve_pairs(units)
+    for u in units:
+        b = u.body
+        dist = math.hypot(u.gx, u.gy)
+        bodies[b.name] = structs.replace(b, x=b.x + u.gx, y=b.y + u.gy, heading=u.heading, speed=dist, moved=dist > 0.0)
+        if len(u.parts) > 1 and dist > 0.0 and b.holding is not None:
+            o = objects[b.holding]
+            objects[o.name] = structs.replace(o, x=o.x + u.gx, y=o.y + u.gy)
+    for b in state.bodies:
+        if not b.alive and (b.speed or b.moved):
+            bodies[b.name] = structs.replace(b, speed=0.0, moved=False)
+    encounters, met = _encounters(state, bodies, tick)
+    events.extend(met)
+    events.sort(key=_event_key)
+    new = WorldState(
+        tick=tick,
+        radius=state.radius,
+        bodies=tuple(bodies[b.name] for b in state.bodies),
+        objects=tuple(objects[o.name] for o in state.objects),
+        encounters=encounters,
+    )
+    return new, events

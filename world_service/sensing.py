@@ -1,0 +1,306 @@
+"""The sensors: the proximity ring (`:sense-from`) and vision (`:locate`, `:identify-object-at`), vectorised."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Generic, TypeVar
+
+import numpy as np
+import numpy.typing as npt
+import shapely
+from shapely import STRtree
+
+from protocol.messages import Ping, SenseRequest, VisionResult
+from protocol.wire import to_degrees, to_int16
+from world_service.geometry import cc_radius, distance_to_object, vertices
+from world_service.state import Body, Obj, WorldState, body, find_obj
+
+__all__ = ["IDENTIFY_MIN_RADIUS", "TREE_MIN_OBJECTS", "identify_at", "locate", "observe", "proximity"]
+
+IDENTIFY_MIN_RADIUS = 60.0
+"""`:identify-object-at` looks this far from the point at least (or 3 cc-radii of the largest object)."""
+
+TREE_MIN_OBJECTS = 32
+"""Above this many objects an STRtree picks the nearby ones; below it a numpy scan is faster."""
+
+Floats = npt.NDArray[np.float64]
+Ints = npt.NDArray[np.intp]
+
+_RAYS = np.radians(np.arange(360, dtype=np.float64))
+_UX = np.cos(_RAYS)[:, None]
+_UY = np.sin(_RAYS)[:, None]
+
+
+class _Objects:
+    """Arrays describing every object of one state, built once per objects tuple."""
+
+    def __init__(self, objects: tuple[Obj, ...]) -> None:
+        self.objects = objects
+        self.index = {o.name: i for i, o in enumerate(objects)}
+        self.xy = np.array([(o.x, o.y) for o in objects], dtype=np.float64).reshape(-1, 2)
+        self.cc = np.array([cc_radius(o) for o in objects], dtype=np.float64)
+        self.size = np.array([o.size for o in objects], dtype=np.float64)
+        self.cylinder = np.array([o.shape == "cylinder" for o in objects], dtype=bool)
+        self.max_cc = float(self.cc.max()) if objects else 0.0
+        a: list[tuple[float, float]] = []
+        b: list[tuple[float, float]] = []
+        self.edges: list[range] = []
+        for o in objects:
+            vs = vertices(o.shape, o.size, o.x, o.y, o.heading)
+            self.edges.append(range(len(a), len(a) + len(vs)))
+            a.extend(vs)
+            b.extend(vs[1:] + vs[:1])
+        self.ea = np.array(a, dtype=np.float64).reshape(-1, 2)
+        self.eb = np.array(b, dtype=np.float64).reshape(-1, 2)
+        self.tree: STRtree | None = None
+        if len(objects) > TREE_MIN_OBJECTS:
+            # Exact bounding boxes of the circumscribing circles, so a box query never misses an object.
+            lo, hi = self.xy - self.cc[:, None], self.xy + self.cc[:, None]
+            self.tree = STRtree(shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
+
+    def near(self, x: float, y: float, reach: float) -> Ints:
+        """Indices (ascending) of objects whose circumscribing circle comes within `reach` of (x, y)."""
+        if self.tree is None:
+            d = np.hypot(self.xy[:, 0] - x, self.xy[:, 1] - y) - self.cc
+            return np.nonzero(d <= reach)[0]
+        idx: Ints = self.tree.query(shapely.box(x - reach, y - reach, x + reach, y + reach))
+        d = np.hypot(self.xy[idx, 0] - x, self.xy[idx, 1] - y) - self.cc[idx]
+        return np.sort(idx[d <= reach])
+
+    def edges_of(self, idx: Ints) -> Ints:
+        """Indices of the polygon edges of those objects."""
+        return np.array([e for j in idx.tolist() for e in self.edges[j]], dtype=np.intp)
+
+
+class _Bodies:
+    """Arrays of alive bodies of one state, built once per bodies tuple."""
+
+    def __init__(self, bodies: tuple[Body, ...]) -> None:
+        alive = [b for b in bodies if b.alive]
+        self.index = {b.name: i for i, b in enumerate(alive)}
+        self.xy = np.array([(b.x, b.y) for b in alive], dtype=np.float64).reshape(-1, 2)
+        self.r = np.array([b.radius for b in alive], dtype=np.float64)
+
+
+_T = TypeVar("_T")
+_K = TypeVar("_K")
+
+
+class _IdentityCache(Generic[_K, _T]):
+    """Arrays built once per tuple object: keyed by identity, since hashing a tuple of structs
+    each call would cost more than the ray casting it saves."""
+
+    def __init__(self, build: Callable[[_K], _T], size: int = 8) -> None:
+        self._build = build
+        self._size = size
+        self._items: dict[int, tuple[_K, _T]] = {}
+
+    def __call__(self, key: _K) -> _T:
+        hit = self._items.get(id(key))
+        if hit is not None and hit[0] is key:
+            return hit[1]
+        value = self._build(key)
+        if len(self._items) >= self._size:
+            self._items.pop(next(iter(self._items)))
+        self._items[id(key)] = (key, value)  # holding key keeps its id from being reused
+        return value
+
+
+_objects: _IdentityCache[tuple[Obj, ...], _Objects] = _IdentityCache(_Objects)
+_bodies: _IdentityCache[tuple[Body, ...], _Bodies] = _IdentityCache(_Bodies)
+
+
+def _ray_circles(px: float, py: float, cx: Floats, cy: Floats, rho: Floats) -> Floats:
+    """Distance along each of the 360 rays to the first of the circles (inf if none)."""
+    ox, oy = cx - px, cy - py
+    proj = _UX * ox + _UY * oy
+    disc = proj * proj - (ox * ox + oy * oy - rho * rho)
+    root = np.sqrt(np.maximum(disc, 0.0))
+    near, far = proj - root, proj + root
+    t = np.where(near >= 0.0, near, far)
+    t = np.where((disc >= 0.0) & (t >= 0.0), t, np.inf)
+    out: Floats = t.min(axis=1)
+    return out
+
+
+def _ray_segments(px: float, py: float, a: Floats, b: Floats) -> Floats:
+    """Distance along each of the 360 rays to the first of the segments a->b (inf if none)."""
+    ex, ey = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    wx, wy = a[:, 0] - px, a[:, 1] - py
+    denom = _UX * ey - _UY * ex
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (wx * ey - wy * ex) / denom
+        s = (wx * _UY - wy * _UX) / denom
+    hit = (np.abs(denom) > 1e-12) & (t >= 0.0) & (s >= 0.0) & (s <= 1.0)
+    out: Floats = np.where(hit, t, np.inf).min(axis=1)
+    return out
+
+
+def _ray_boundary(px: float, py: float, radius: float) -> Floats:
+    """Distance along each ray to the work-area circle, seen from inside it."""
+    proj = _UX[:, 0] * px + _UY[:, 0] * py
+    disc = proj * proj - (px * px + py * py - radius * radius)
+    out: Floats = -proj + np.sqrt(np.maximum(disc, 0.0))
+    return out
+
+
+def proximity(state: WorldState, name: str) -> Ping | None:
+    """The ring's nearest obstruction within range_factor * radius of the body centre, or None."""
+    me = body(state, name)
+    reach = me.range_factor * me.radius
+    if reach <= 0.0 or not me.alive:
+        return None
+    px, py = me.x, me.y
+    bs, objs = _bodies(state.bodies), _objects(state.objects)
+    others = np.nonzero(np.hypot(bs.xy[:, 0] - px, bs.xy[:, 1] - py) - bs.r <= reach)[0]
+    others = others[others != bs.index[name]]
+    near = objs.near(px, py, reach)
+    if me.holding is not None and me.holding in objs.index:
+        # The ring is mounted to ignore whatever the arm tows.
+        near = near[near != objs.index[me.holding]]
+    cyl = near[objs.cylinder[near]]
+    hits: list[Floats] = []
+    if len(others) or len(cyl):
+        cx = np.concatenate((bs.xy[others, 0], objs.xy[cyl, 0]))
+        cy = np.concatenate((bs.xy[others, 1], objs.xy[cyl, 1]))
+        hits.append(_ray_circles(px, py, cx, cy, np.concatenate((bs.r[others], objs.size[cyl]))))
+    if len(cyl) < len(near):
+        edges = objs.edges_of(near[~objs.cylinder[near]])
+        hits.append(_ray_segments(px, py, objs.ea[edges], objs.eb[edges]))
+    if math.hypot(px, py) + reach >= state.radius:
+        hits.append(_ray_boundary(px, py, state.radius))
+    if not hits:
+        return None
+    best = hits[0] if len(hits) == 1 else np.minimum.reduce(hits)
+    k = int(np.argmin(best))
+    if best[k] > reach:
+        return None
+    return Ping(angle=k, distance=min(65535, max(0, round(float(best[k])))))
+
+
+def _sight_blockers(objs: _Objects, px: float, py: float, qx: float, qy: float, target: int) -> list[str]:
+    """Names of objects other than `target` that the segment p->q crosses, nearest first."""
+    length = math.hypot(qx - px, qy - py)
+    if length == 0.0:
+        return []
+    mid_x, mid_y = (px + qx) / 2, (py + qy) / 2
+    near = objs.near(mid_x, mid_y, length / 2)
+    near = near[near != target]
+    if not len(near):
+        return []
+    dx, dy = qx - px, qy - py
+    hits: list[tuple[float, str]] = []
+    cyl = near[objs.cylinder[near]]
+    if len(cyl):
+        ox, oy = objs.xy[cyl, 0] - px, objs.xy[cyl, 1] - py
+        # Parameter of the closest point on the segment to each centre, clamped to the segment.
+        u = np.clip((ox * dx + oy * dy) / max(length * length, 1e-12), 0.0, 1.0)
+        gap = np.hypot(ox - u * dx, oy - u * dy)
+        for i in np.nonzero(gap < objs.size[cyl])[0].tolist():
+            j = int(cyl[i])
+            along = float(ox[i] * dx + oy[i] * dy) / length
+            perp2 = float(ox[i] * ox[i] + oy[i] * oy[i]) - along * along
+            entry = max(0.0, along - math.sqrt(max(0.0, float(objs.size[j]) ** 2 - perp2)))
+            hits.append((entry, objs.objects[j].name))
+    polys = near[~objs.cylinder[near]]
+    if len(polys):
+        edges = objs.edges_of(polys)
+        a, b = objs.ea[edges], objs.eb[edges]
+        ex, ey = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+        wx, wy = a[:, 0] - px, a[:, 1] - py
+        denom = dx * ey - dy * ex
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (wx * ey - wy * ex) / denom
+            s = (wx * dy - wy * dx) / denom
+        ok = (np.abs(denom) > 1e-12) & (t >= 0.0) & (t <= 1.0) & (s >= 0.0) & (s <= 1.0)
+        first: dict[int, float] = {}
+        owner = [j for j in polys.tolist() for _ in objs.edges[j]]
+        for e in np.nonzero(ok)[0].tolist():
+            j = owner[e]
+            first[j] = min(first.get(j, math.inf), float(t[e]) * length)
+        for j, entry in first.items():
+            hits.append((entry, objs.objects[j].name))
+    hits.sort()
+    return [n for _, n in hits]
+
+
+def _blind(me: Body, request: str, sought: str | None) -> VisionResult | None:
+    if me.vision_range <= 0.0 or not me.alive:
+        return VisionResult(request=request, found=False, object=sought, reason="no_vision")
+    if me.moved:
+        return VisionResult(request=request, found=False, object=sought, reason="moving")
+    return None
+
+
+def locate(state: WorldState, name: str, sought: str) -> VisionResult:
+    """The paper's `:locate`: the sought object's name and centre if it is in range and in sight."""
+    me = body(state, name)
+    refused = _blind(me, "locate", sought)
+    if refused is not None:
+        return refused
+    target = find_obj(state, sought)
+    if target is None:
+        return VisionResult(request="locate", found=False, object=sought, reason="not_found")
+    if math.hypot(target.x - me.x, target.y - me.y) > me.vision_range:
+        return VisionResult(request="locate", found=False, object=sought, reason="out_of_range")
+    # The clockwise scan recognises each object in range whose centre is in sight; under that rule the
+    # sought object is found exactly when its own sight line is clear, so only that line is traced.
+    objs = _objects(state.objects)
+    blockers = _sight_blockers(objs, me.x, me.y, target.x, target.y, objs.index[sought])
+    if blockers:
+        return VisionResult(request="locate", found=False, object=sought, reason="obstructed", obstructed_by=blockers)
+    return VisionResult(request="locate", found=True, object=sought, x=to_int16(target.x), y=to_int16(target.y))
+
+
+def identify_at(state: WorldState, name: str, x: float, y: float) -> VisionResult:
+    """The paper's `:identify-object-at`: the object nearest (x, y), if it is in range and in sight."""
+    me = body(state, name)
+    qx, qy = to_int16(x), to_int16(y)
+    refused = _blind(me, "identify", None)
+    if refused is not None:
+        return VisionResult(request="identify", found=False, x=qx, y=qy, reason=refused.reason)
+    objs = _objects(state.objects)
+    search = max(3.0 * objs.max_cc, IDENTIFY_MIN_RADIUS)
+    best: tuple[float, int] | None = None
+    for j in objs.near(x, y, search).tolist():
+        d = distance_to_object(x, y, objs.objects[j])
+        if d <= search and (best is None or (d, j) < best):
+            best = (d, j)
+    if best is None:
+        return VisionResult(request="identify", found=False, x=qx, y=qy, reason="not_found")
+    o = objs.objects[best[1]]
+    if math.hypot(o.x - me.x, o.y - me.y) > me.vision_range:
+        return VisionResult(request="identify", found=False, x=qx, y=qy, reason="out_of_range")
+    blockers = _sight_blockers(objs, me.x, me.y, o.x, o.y, best[1])
+    if blockers:
+        return VisionResult(request="identify", found=False, x=qx, y=qy, reason="obstructed", obstructed_by=blockers)
+    return VisionResult(request="identify", found=True, object=o.name, x=to_int16(o.x), y=to_int16(o.y))
+
+
+def _answer(state: WorldState, name: str, req: SenseRequest) -> VisionResult:
+    if req.request == "locate":
+        if req.object is None:
+            return VisionResult(request="locate", found=False, reason="not_found")
+        return locate(state, name, req.object)
+    if req.request == "identify":
+        return identify_at(state, name, req.x, req.y)
+    return VisionResult(request=req.request, found=False, reason="unknown_request")
+
+
+def observe(state: WorldState, name: str, sense: Sequence[SenseRequest] = ()) -> dict[str, object]:
+    """The Observation fields for one creature (odometry, arm, ring, vision answers) in wire types."""
+    me = body(state, name)
+    ring = proximity(state, name) if me.range_factor > 0.0 and me.kind != "beacon" else None
+    return {
+        "x": to_int16(me.x),
+        "y": to_int16(me.y),
+        "heading": to_degrees(me.heading),
+        "speed": to_int16(me.speed),
+        "moved": me.moved,
+        "arm_extended": me.arm_extended,
+        "arm_direction": to_degrees(me.arm_direction),
+        "holding": me.holding,
+        "proximity": ring,
+        "vision": [_answer(state, name, req) for req in sense],
+    }
