@@ -1,8 +1,7 @@
-"""Benchmark: write a synthetic trace of a 10,000-tick, 50-creature run, then time `info` and `lost` on it.
+"""Benchmark: write a synthetic trace of a 10,000-tick, 50-creature run, then time `info` and `lost` on it."""
 
-Run: python benchmarks/bench_trace.py [--ticks N] [--creatures N] [--out PATH] [--reuse]
-Prints the file size, the write time and the median of 3 runs of each verb (in-process and as `coop trace`).
-"""
+# Run: python benchmarks/bench_trace.py [--ticks N] [--creatures N] [--out PATH] [--reuse]
+# Prints the file size, the write time and the median of 3 runs of each verb (in-process and as `coop trace`).
 
 from __future__ import annotations
 
@@ -82,7 +81,8 @@ def main() -> int:
     path = args.out or os.path.join(tempfile.mkdtemp(prefix="bench-trace-"), "bench.mcap")
     if not (args.reuse and Path(path).exists()):
         w = write_trace(path, args.ticks, args.creatures, args.loss)
-        print(f"wrote {w['messages']:,} messages ({args.ticks} ticks, {args.creatures} creatures) in {w['write_s']:.1f} s "
+        print(f"wrote {w['messages']:,} messages ({args.ticks} ticks, {args.creatures} creatures) "
+              f"in {w['write_s']:.1f} s "
               f"= {w['messages'] / w['write_s']:,.0f} messages/s")
     size = Path(path).stat().st_size
     print(f"file {path}: {size / 2**20:.1f} MiB")

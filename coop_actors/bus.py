@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import json
 import socket
+from collections import deque
 from collections.abc import Callable
 from contextlib import AbstractContextManager, suppress
 from pathlib import Path
@@ -132,6 +133,7 @@ class Bus(AbstractContextManager["Bus"]):
         self._entities: list[Any] = []  # kept: an entity that is garbage-collected is undeclared
         self._publishers: dict[str, zenoh.Publisher] = {}
         self.closed = False
+        self.handoff = {"wakeups": 0, "overflow": 0}
 
     def __enter__(self) -> Bus:
         try:
@@ -164,13 +166,31 @@ class Bus(AbstractContextManager["Bus"]):
             raise BusError("bus is not open")
         return self._session
 
-    def _handoff(self, target: Callable[[str, bytes], None]) -> Callable[[zenoh.Sample], None]:
+    def _handoff(self, target: Callable[[str, bytes], None], limit: int = 100_000) -> Callable[[zenoh.Sample], None]:
+        """A Zenoh callback that hands samples to target on the loop, one loop wake-up per burst."""
         loop = self.loop
+        pending: deque[tuple[str, bytes]] = deque()
+        scheduled = [False]  # read and written only under the GIL
+        counters = self.handoff
+
+        def drain() -> None:
+            scheduled[0] = False
+            while pending:
+                key, data = pending.popleft()
+                target(key, data)
 
         def callback(sample: zenoh.Sample) -> None:
             # Zenoh thread: copy out the bytes and hand off; never block, never call Zenoh.
+            if len(pending) >= limit:
+                counters["overflow"] += 1
+                return
+            pending.append((str(sample.key_expr), sample.payload.to_bytes()))
+            if scheduled[0]:
+                return  # a drain is already queued and will see this sample
+            scheduled[0] = True
+            counters["wakeups"] += 1
             try:  # noqa: SIM105  (a with-block costs more on this per-sample path)
-                loop.call_soon_threadsafe(target, str(sample.key_expr), sample.payload.to_bytes())
+                loop.call_soon_threadsafe(drain)
             except RuntimeError:
                 pass  # the loop has closed during shutdown; nothing is waiting for this sample
 

@@ -82,6 +82,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--latency", default=None, help="RF latency in ticks: N or A..B")
     run.add_argument("--dup", default=None, help="RF duplication probability")
     run.add_argument(
+        "--partition", action="append", default=None, metavar="SPEC", help="START..END:G1/G2[:oneway] (repeatable)"
+    )
+    run.add_argument(
+        "--kill", action="append", default=None, metavar="SPEC", help="CREATURE@TICK[+RESTART] (repeatable)"
+    )
+    run.add_argument(
         "--realtime", type=float, default=0.0, metavar="HZ", help="tick on a wall clock instead of lockstep"
     )
     run.add_argument("--zenoh-config", default=None, help="Zenoh config file for the sessions (see deploy/zenoh)")
@@ -108,10 +114,12 @@ def build_parser() -> argparse.ArgumentParser:
     router.add_argument("--zenoh-config", default=None)
 
     from coop_actors.bench import add_bench_parser
+    from coop_actors.campaign.cli import add_faults_parsers
     from coop_actors.operator import add_operator_parsers
 
     add_operator_parsers(sub)
     add_bench_parser(sub)
+    add_faults_parsers(sub)
     return parser
 
 
@@ -136,6 +144,17 @@ def _resolve_run(args: argparse.Namespace) -> Any:
     if args.dup is not None:
         changes["dup"] = parse_probability(args.dup, "--dup")
         argv += ["--dup", args.dup]
+    if args.partition or args.kill:
+        from coop_actors.faultspec import check_names, parse_kill, parse_partition
+
+        partitions = [parse_partition(s) for s in args.partition or []]
+        kills = [parse_kill(s) for s in args.kill or []]
+        check_names(partitions, kills, (c.name for c in sc.creatures))
+        changes["partitions"] = [*faults.partitions, *partitions]
+        changes["kills"] = [*faults.kills, *kills]
+        for opt, specs in (("--partition", args.partition), ("--kill", args.kill)):
+            for spec in specs or []:
+                argv += [opt, spec]
     if changes:
         faults = msgspec.structs.replace(faults, **changes)
     data = msgspec.to_builtins(sc)
@@ -222,6 +241,10 @@ def _load_resolved(path: str) -> Any:
 def _cmd_creature(args: argparse.Namespace) -> int:
     from coop_actors.process import CreatureOptions, run_creature
 
+    import os
+
+    if os.environ.get("COOP_NICE"):
+        os.nice(int(os.environ["COOP_NICE"]))
     sc = _load_resolved(args.scenario)
     opts = CreatureOptions(
         args.run_id, args.name, args.inc, args.seed, args.connect, args.zenoh_config, realtime=args.realtime
@@ -294,10 +317,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     configure_logging(json_lines=child, level=logging.INFO if child else logging.WARNING)
     handlers = {"run": _cmd_run, "creature": _cmd_creature, "world-service": _cmd_world, "router": _cmd_router}
     from coop_actors.bench import BENCH_COMMANDS
+    from coop_actors.campaign.cli import FAULTS_COMMANDS
     from coop_actors.operator import OPERATOR_COMMANDS
 
     handlers.update(OPERATOR_COMMANDS)
     handlers.update(BENCH_COMMANDS)
+    handlers.update(FAULTS_COMMANDS)
     try:
         return handlers[args.command](args)
     except ScenarioError as exc:

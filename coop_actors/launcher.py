@@ -116,7 +116,9 @@ class Fleet:
         for _attempt in range(5):
             port = free_port()
             endpoint = f"tcp/127.0.0.1:{port}"
-            child = await self._spawn("router", "router", ["router", "--listen", endpoint, "--run-id", self.cfg.run_id], stdout=True)
+            child = await self._spawn(
+                "router", "router", ["router", "--listen", endpoint, "--run-id", self.cfg.run_id], stdout=True
+            )
             assert child.proc.stdout is not None
             try:
                 line = await asyncio.wait_for(child.proc.stdout.readline(), ROUTER_READY_S)

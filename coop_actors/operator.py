@@ -11,6 +11,7 @@ import json
 import os
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -101,11 +102,14 @@ def send_command(run: str, endpoint: str, cmd: Any, timeout_s: float = 5.0) -> A
         session = zenoh.open(client_config([endpoint]))
     except zenoh.ZError as exc:
         raise BusError(f"cannot reach run {run!r} at {endpoint}: {exc}") from None
+    deadline = time.monotonic() + timeout_s
     with session:
-        replies = session.get(Keys(run).cmd, payload=encode(cmd), timeout=timeout_s)
-        for reply in replies:
-            if reply.ok is not None:
-                return msgspec.msgpack.decode(reply.ok.payload.to_bytes(), type=CmdReply)
+        # The world's queryable may not be declared yet (a run registers as soon as its router is up).
+        while time.monotonic() < deadline:
+            for reply in session.get(Keys(run).cmd, payload=encode(cmd), timeout=min(1.0, timeout_s)):
+                if reply.ok is not None:
+                    return msgspec.msgpack.decode(reply.ok.payload.to_bytes(), type=CmdReply)
+            time.sleep(0.05)  # a retry interval, not synchronisation: nothing answered yet
     raise BusError(f"the world of run {run!r} did not answer within {timeout_s} s")
 
 

@@ -18,7 +18,8 @@ import structlog
 from coop_actors.behaviours import persona_from_spec
 from coop_actors.bus import Bus, client_config
 from coop_actors.loop import CreatureLoop
-from protocol.codec import rf_codec, tick_codec
+from protocol.codec import observation_in, rf_codec, tick_codec
+from protocol.errors import DecodeError
 from protocol.keys import Keys
 from protocol.messages import Bye, FaultDecisions, FaultItem, Hello, RfMsg, RunEnd, Tick
 from protocol.scenario import Scenario
@@ -139,8 +140,13 @@ class _Shell:
             for old in [k for k in self.ticks if k <= t]:
                 del self.ticks[old]
             self.loop.c.rejected = self.bus.rejects.total
-            self.loop.c.queue_overflow = rf.overflow
-            out = self.loop.step(tick, tick.obs[me], missing)
+            self.loop.c.queue_overflow = self.bus.handoff["overflow"]
+            try:
+                obs = observation_in(tick, me)
+            except DecodeError as exc:
+                self.bus.rejects.reject("tick", self.keys.tick, exc, 0)
+                continue
+            out = self.loop.step(tick, obs, missing)
             for kind, data in out.rf:
                 self.bus.put_bytes(self.keys.rf(me, kind), data)
             self.bus.put(self.keys.act(me), out.act)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from msgspec import Struct
+from msgspec import Raw, Struct
 
 from protocol.wire import Degrees, Int16, Name, RunId, UInt16, UInt32
 
@@ -293,13 +293,13 @@ class Tick(Msg, frozen=True, tag="tick"):
     """The world opening tick `tick`: the RF manifest, the roster, and every creature's observation.
 
     Receivers hold every message named in `sent` before acting. All observations travel
-    in this one message because each Zenoh put costs the world tens of microseconds;
-    a creature reads only its own entry.
+    in this one message because each Zenoh put costs the world tens of microseconds; each
+    entry is an encoded Observation left undecoded (Raw), so a creature decodes only its own.
     """
 
     sent: list[SentCount] = []
     roster: list[Name] = []
-    obs: dict[str, Observation] = {}
+    obs: dict[str, Raw] = {}
 
 
 class RunEnd(Msg, frozen=True, tag="run_end"):

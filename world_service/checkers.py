@@ -10,9 +10,11 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from protocol.faults import FaultPlan, decide
 from protocol.messages import MsgId
-from world_service.geometry import circle_inside_area, circle_overlaps_object, circles_overlap
+from world_service.geometry import cc_radius, circle_inside_area, circle_overlaps_object, circles_overlap
 from world_service.state import WorldState
 
 __all__ = ["RfLedger", "Violation", "safety_violations"]
@@ -114,13 +116,27 @@ def safety_violations(state: WorldState) -> list[Violation]:
         if len(who) > 1:
             out.append(Violation("one_holder", t, f"{objname} held by {', '.join(sorted(who))}"))
     alive = [b for b in state.bodies if b.alive]
-    for i, a in enumerate(alive):
+    if not alive:
+        return out
+    # Vectorised prefilters (this runs every tick on the world's critical path); exact tests after.
+    xy = np.array([(b.x, b.y) for b in alive])
+    r = np.array([b.radius for b in alive])
+    for i in np.nonzero(np.hypot(xy[:, 0], xy[:, 1]) + r > state.radius)[0].tolist():
+        a = alive[i]
         if not circle_inside_area(a.x, a.y, a.radius, state.radius):
             out.append(Violation("inside_area", t, f"{a.name} at ({a.x:.1f}, {a.y:.1f}) leaves the work area"))
-        for b in alive[i + 1 :]:
-            if circles_overlap(a.x, a.y, a.radius, b.x, b.y, b.radius):
-                out.append(Violation("no_overlap", t, f"{a.name} and {b.name} interpenetrate"))
-        for o in state.objects:
+    ii, jj = np.triu_indices(len(alive), 1)
+    close = np.nonzero(np.hypot(*(xy[ii] - xy[jj]).T) < r[ii] + r[jj])[0]
+    for i, j in zip(ii[close].tolist(), jj[close].tolist(), strict=True):
+        a, b = alive[i], alive[j]
+        if circles_overlap(a.x, a.y, a.radius, b.x, b.y, b.radius):
+            out.append(Violation("no_overlap", t, f"{a.name} and {b.name} interpenetrate"))
+    if state.objects:
+        oxy = np.array([(o.x, o.y) for o in state.objects])
+        occ = np.array([cc_radius(o) for o in state.objects])
+        d = np.hypot(xy[:, None, 0] - oxy[None, :, 0], xy[:, None, 1] - oxy[None, :, 1])
+        for i, k in zip(*np.nonzero(d < r[:, None] + occ[None, :]), strict=True):
+            a, o = alive[int(i)], state.objects[int(k)]
             if o.held_by != a.name and circle_overlaps_object(a.x, a.y, a.radius, o):
                 out.append(Violation("no_overlap", t, f"{a.name} interpenetrates {o.name}"))
     return out

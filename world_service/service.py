@@ -311,10 +311,11 @@ class World:
     def _publish_tick(self, t: int, cmds: dict[str, list[Command]], targets: list[str]) -> None:
         run = self.opts.run_id
         sent = [SentCount(n, m.inc, m.rf_count) for n, m in sorted(self.members.items()) if m.rf_count]
-        obs = {}
+        obs: dict[str, msgspec.Raw] = {}
         for name in targets:
             fields = cast(dict[str, Any], observe(self.state, name, self.sense.get(name, ())))
-            obs[name] = Observation(run=run, sender=WORLD, inc=0, seq=t, tick=t, commands=cmds.get(name, []), **fields)
+            o = Observation(run=run, sender=WORLD, inc=0, seq=t, tick=t, commands=cmds.get(name, []), **fields)
+            obs[name] = msgspec.Raw(encode(o))
         self.bus.put(
             self.keys.tick, Tick(run=run, sender=WORLD, inc=0, seq=t, tick=t, sent=sent, roster=self.roster(), obs=obs)
         )
@@ -337,7 +338,9 @@ class World:
                 self.first_tick_at = time.monotonic()
             tick_start = time.monotonic()
             if realtime:
-                await self._until(lambda: False, max(0.0, period - (time.monotonic() - tick_start)))
+                # A fixed schedule, not a fixed sleep: step time does not stretch the period.
+                due = self.first_tick_at + t * period
+                await self._until(lambda: False, max(0.0, due - time.monotonic()))
             else:
                 while True:
                     waiting = [n for n in self.roster() if n not in self.acts]

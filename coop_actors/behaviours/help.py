@@ -105,6 +105,7 @@ def withdraw(ctx: Ctx) -> None:
         return
     ctx.send(HelpCancel, episode=r.episode, helper=r.helper)
     ctx.update(rescue=None)
+    ctx.event("help_withdrawn", helper=r.helper)  # the wait ends here: liveness checkers look for it
 
 
 def on_claim(ctx: Ctx, msg: HelpClaim) -> None:
@@ -139,6 +140,7 @@ def on_done(ctx: Ctx, msg: HelpDone) -> None:
         return
     # A fresh distance-and-time history, so the creature is not judged stuck by the wait itself.
     ctx.update(rescue=None, marks=[], marks_target=None, last_move_to=-1000)
+    ctx.event("help_received", helper=msg.sender, reason=None if msg.success else "helper_failed")
 
 
 # ---------------------------------------------------------------- the helper

@@ -14,13 +14,13 @@ from protocol.messages import (
     Bye,
     Chirp,
     FaultDecisions,
+    Hello,
     HelpCancel,
     HelpClaim,
     HelpConfirm,
     HelpDone,
     HelpProgress,
     HelpRequest,
-    Hello,
     LocateReply,
     LocateRequest,
     Msg,
@@ -122,10 +122,7 @@ def decoder_for(topic: str) -> msgspec.json.Decoder[Any]:
 
 
 def decode_key(keys: Keys, key: str, data: bytes) -> Msg | None:
-    """Decode a payload with the codec its key calls for; None for keys the trace does not hold.
-
-    Raises DecodeError for a payload that is not a valid message for its key.
-    """
+    """Decode a payload with its key's codec (DecodeError if invalid); None for keys the trace does not hold."""
     rel = key[len(keys.root) + 1:] if key.startswith(keys.root + "/") else ""
     parts = rel.split("/")
     run = keys.run_id

@@ -162,7 +162,11 @@ def _cylinder(x: float, y: float, radius: float, color: Color) -> JsonObj:
 def outline(shape: str, size: float, x: float, y: float, heading: float) -> list[tuple[float, float]]:
     """Closed corner list of a block or triangle."""
     # The same corners world_service.geometry.vertices uses, without importing shapely into the recorder.
-    r, angles = (size * math.sqrt(2.0), (45.0, 135.0, 225.0, 315.0)) if shape == "block" else (size, (0.0, 120.0, 240.0))
+    angles: tuple[float, ...]
+    if shape == "block":
+        r, angles = size * math.sqrt(2.0), (45.0, 135.0, 225.0, 315.0)
+    else:
+        r, angles = size, (0.0, 120.0, 240.0)
     pts = [(x + r * math.cos(math.radians(heading + a)), y + r * math.sin(math.radians(heading + a))) for a in angles]
     return [*pts, pts[0]]
 
@@ -181,8 +185,8 @@ class SceneBuilder:
 
     def _area(self, radius: int) -> JsonObj:
         if self._circle is None or self._circle[0] != radius:
-            pts = [(radius * math.cos(2 * math.pi * i / CIRCLE_POINTS), radius * math.sin(2 * math.pi * i / CIRCLE_POINTS))
-                   for i in range(CIRCLE_POINTS + 1)]
+            step = 2 * math.pi / CIRCLE_POINTS
+            pts = [(radius * math.cos(step * i), radius * math.sin(step * i)) for i in range(CIRCLE_POINTS + 1)]
             self._circle = (radius, _line(pts, _AREA, 2.0))
         return self._circle[1]
 
@@ -213,7 +217,8 @@ class SceneBuilder:
             return self._entity(ts, ident, cylinders=[_cylinder(o.x, o.y, o.size, color)], texts=label)
         if o.shape == "block":
             side = 2.0 * o.size
-            cube = {"pose": _pose_at(o.x, o.y, 0.0, o.heading), "size": {"x": side, "y": side, "z": HEIGHT}, "color": color}
+            cube = {"pose": _pose_at(o.x, o.y, 0.0, o.heading), "size": {"x": side, "y": side, "z": HEIGHT},
+                    "color": color}
             return self._entity(ts, ident, cubes=[cube], texts=label)
         edge = _line(outline(o.shape, o.size, o.x, o.y, o.heading), color, 2.0)
         return self._entity(ts, ident, lines=[edge], texts=label)
@@ -223,8 +228,8 @@ class SceneBuilder:
         lines = [_line([(b.x, b.y), _toward(b.x, b.y, b.heading, 1.6 * b.radius)], _LINE)]
         if b.arm_extended:
             reach = b.radius + self.arm_lengths.get(b.name, 2.0 * b.radius)
-            lines.append(_line([_toward(b.x, b.y, b.arm_direction, b.radius), _toward(b.x, b.y, b.arm_direction, reach)],
-                               _ARM, 2.5))
+            arm = [_toward(b.x, b.y, b.arm_direction, b.radius), _toward(b.x, b.y, b.arm_direction, reach)]
+            lines.append(_line(arm, _ARM, 2.5))
         if b.holding and b.holding in where:
             lines.append(_line([(b.x, b.y), where[b.holding]], _HELD, 1.0))
         return self._entity(ts, f"creature/{b.name}", cylinders=[_cylinder(b.x, b.y, b.radius, color)], lines=lines,

@@ -16,12 +16,12 @@ from protocol.faults import FaultPlan
 from protocol.messages import Act, Counters, Observation, RfMsg, RunEnd, Tick, WorldFrame
 
 __all__ = [
+    "RF_TOPICS",
     "ActCounters",
     "ActPlan",
     "EventLite",
     "FaultsLite",
     "ItemLite",
-    "RF_TOPICS",
     "RunMeta",
     "acts",
     "acts_of",

@@ -149,8 +149,8 @@ def lost(reader: TraceReader, kind: str | None = None) -> dict[str, Any]:
             if kind is not None and k != kind:
                 continue
             ident = f"{sender}.{inc}.{seq}"
-            m = rf.get(ident)
-            to = addressee(m) if m is not None else None
+            what = rf.get(ident)
+            to = addressee(what) if what is not None else None
             dropped.append({"tick": fd.tick, "msg": ident, "kind": k, "sender": sender, "receiver": r,
                             "sent_tick": sent_tick, "cause": cause, "addressed": to is None or to == r, "to": to})
             t3 = (k, cause, r)
@@ -307,9 +307,13 @@ def _event_rows(reader: TraceReader, ticks: tuple[int, int] | None) -> list[Row]
                          "text": f"{a.sender} plan: {a.plan or '-'}"})
         if a.tick not in framed:
             rows.extend(_ev_row(t, ev) for ev in a.events)  # a cut trace may hold acts whose frame was lost
+    seen: set[bytes] = set()
     for t, o in observations_with_commands(reader, ticks):
         for c in o.commands:
-            rows.append(_cmd_row(t, o.tick, c))
+            key = msgspec.msgpack.encode((o.tick, c))  # a tick the world sent again repeats its commands
+            if key not in seen:
+                seen.add(key)
+                rows.append(_cmd_row(t, o.tick, c))
     return rows
 
 
@@ -322,7 +326,8 @@ def _ev_row(t: int, ev: Any) -> Row:
 
 def _cmd_row(t: int, tick: int, c: Msg) -> Row:
     target = getattr(c, "creature", None) or getattr(c, "name", None)
-    fields = {k: v for k, v in msgspec.to_builtins(c).items() if k not in ("run", "sender", "inc", "seq", "tick", "type")}
+    envelope = ("run", "sender", "inc", "seq", "tick", "type")
+    fields = {k: v for k, v in msgspec.to_builtins(c).items() if k not in envelope}
     return {"tick": tick, "t": t, "kind": "command", "sender": "operator", "to": target,
             "text": f"operator {tag_of(type(c))} " + " ".join(f"{k}={v}" for k, v in fields.items())}
 

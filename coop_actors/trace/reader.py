@@ -1,7 +1,8 @@
-"""Reads a trace fast: the summary through mcap's reader, messages by a lean pass over the chunks that hold them.
+"""Reads a trace fast: the summary through mcap's reader, messages by a lean pass over the chunks that hold them."""
 
-A file without a summary (its recorder was killed) is scanned record by record up to the last complete one.
-"""
+# mcap's own message iterator parses each record field by field in Python (about 6 us a message); this reader
+# asks mcap for the summary and metadata, then slices message records out of each decompressed chunk itself.
+# A file without a summary (its recorder was killed) is scanned record by record up to the last complete one.
 
 from __future__ import annotations
 
@@ -118,7 +119,7 @@ class TraceReader:
         try:
             reader = make_reader(self._file)
             summary = reader.get_summary()
-            if summary is None or not summary.chunk_indexes and summary.statistics is None:
+            if summary is None or (not summary.chunk_indexes and summary.statistics is None):
                 return None
             meta = list(reader.iter_metadata())
         except Exception:  # any damage to the summary or footer: fall back to scanning the records

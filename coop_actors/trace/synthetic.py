@@ -1,8 +1,7 @@
-"""A synthetic run: plausible, deterministic bus traffic of a co-op made without any process (tests, benchmarks).
+"""A synthetic run: plausible, deterministic bus traffic of a co-op made without any process (tests, benchmarks)."""
 
-Fault decisions come from the real injector (`protocol.faults.decide`), and each creature counts its drops the
-way the creature loop does, so the counters in its acts agree with the decisions in the trace.
-"""
+# Fault decisions come from the real injector (protocol.faults.decide) and each creature counts its drops the way
+# the creature loop does, so the counters in its acts agree with the decisions in the trace.
 
 from __future__ import annotations
 
@@ -67,7 +66,8 @@ class SynthOptions:
 
 
 def _names(o: SynthOptions) -> list[tuple[str, str]]:
-    return ([(f"w{i + 1}", "wanderer") for i in range(o.wanderers)] + [(f"r{i + 1}", "retriever") for i in range(o.retrievers)]
+    return ([(f"w{i + 1}", "wanderer") for i in range(o.wanderers)]
+            + [(f"r{i + 1}", "retriever") for i in range(o.retrievers)]
             + [(f"b{i + 1}", "beacon") for i in range(o.beacons)])
 
 
@@ -79,7 +79,8 @@ def synthetic_scenario(o: SynthOptions) -> Scenario:
         a = 2 * math.pi * i / max(1, len(_names(o)))
         creatures.append(CreatureSpec(name=name, kind=kind, x=round(0.6 * o.radius * math.cos(a)),  # type: ignore[arg-type]
                                       y=round(0.6 * o.radius * math.sin(a)), radius=8 if kind == "beacon" else 12,
-                                      arm_length=0 if kind == "beacon" else 30, vision_range=700 if kind == "beacon" else 0))
+                                      arm_length=0 if kind == "beacon" else 30,
+                                      vision_range=700 if kind == "beacon" else 0))
     objects = [ObjectSpec(name=f"{SHAPES[i % 3].capitalize()}{i + 1}", shape=SHAPES[i % 3], size=15,  # type: ignore[arg-type]
                           x=rng.randint(-o.radius // 2, o.radius // 2), y=rng.randint(-o.radius // 2, o.radius // 2))
                for i in range(o.objects)]

@@ -23,7 +23,7 @@ def _info(out: Out, _args: argparse.Namespace) -> None:
     _w(f"run {out['run'] or '?'}  scenario {out['scenario'] or '?'}  seed {out['seed']}")
     _w(f"ticks {out['ticks']} ({out['frames']} world frames)  outcome {out['outcome'] or '-'}  "
        f"messages {out['messages']}  (counts from {out['source']})")
-    faults = {k: v for k, v in out["faults"].items() if v not in ([], {}, 0.0, [1, 1])}
+    faults = {k: v for k, v in out["faults"].items() if v not in ([], {}, 0.0, [1, 1], (1, 1))}
     _w("faults " + (" ".join(f"{k}={v}" for k, v in faults.items()) if faults else "none"))
     _w("channels:")
     for topic, n in out["channels"].items():
@@ -80,7 +80,8 @@ def _lost(out: Out, args: argparse.Namespace) -> None:
     if "rf_dropped_in_byes" in ck:
         late = ck["decided_after_last_act"]
         both = ck["dropped_in_trace"] + late
-        _w(f"       {ck['rf_dropped_in_byes']} rf_dropped in their byes = {ck['dropped_in_trace']} + {late} decided after "
+        _w(f"       {ck['rf_dropped_in_byes']} rf_dropped in their byes = {ck['dropped_in_trace']} + {late} "
+           "decided after "
            f"the last act (final-tick messages, recomputed from the seed) = {both} "
            f"({'equal' if both == ck['rf_dropped_in_byes'] else 'DIFFERENT'})")
 

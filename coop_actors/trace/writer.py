@@ -1,8 +1,7 @@
-"""Writes a trace: the mcap library's Writer, one JSON channel per message kind, chunks grouped by topic family.
+"""Writes a trace: the mcap library's Writer, one JSON channel per message kind, chunks grouped by topic family."""
 
-Messages are buffered per chunk group and written as whole chunks, so a reader of faults or RF skips the
-chunks of acts, observations and scenes, and a killed writer leaves only complete chunks behind it.
-"""
+# Messages are buffered per chunk group and written as whole chunks, so a reader of faults or RF skips the chunks
+# of acts, ticks and scenes, and a killed writer leaves only complete chunks behind it.
 
 from __future__ import annotations
 
@@ -49,7 +48,7 @@ def best_compression() -> CompressionType:
 
 
 class _Group:
-    __slots__ = ("items", "size", "since")
+    __slots__ = ("items", "since", "size")
 
     def __init__(self) -> None:
         self.items: list[tuple[int, int, int, bytes]] = []  # (channel, time, sequence, data)
@@ -136,7 +135,7 @@ class TraceWriter:
         for channel, t, seq, data in g.items:
             add(channel, log_time=t, data=data, publish_time=t, sequence=seq)
         g.items, g.size = [], 0
-        self._w.flush()  # closes the chunk: this chunk holds one group only
+        self._w.flush()  # type: ignore[no-untyped-call]  # closes the chunk: this chunk holds one group only
 
     def flush(self, older_than_s: float = 0.0) -> None:
         """Write out every group whose oldest buffered message is older than older_than_s."""
@@ -157,7 +156,7 @@ class TraceWriter:
         self.flush()
         meta = {"stats": self.stats.encode(), **{k: str(v) for k, v in extra.items()}}
         self._w.add_metadata("stats", meta)
-        self._w.finish()
+        self._w.finish()  # type: ignore[no-untyped-call]
         if self._own:
             self._stream.close()
         else:

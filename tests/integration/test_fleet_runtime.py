@@ -167,3 +167,11 @@ def test_a_bad_latency_option_exits_2_naming_the_option() -> None:
     code, _, err = coop("run", "swarm", "--latency", "3..1", check_json=False)
     assert code == 2
     assert "--latency" in err
+
+
+def test_realtime_mode_ticks_on_the_wall_clock_without_waiting_for_stragglers() -> None:
+    code, doc, err = coop("run", "swarm", "--realtime", "100", "--max-ticks", "150", "--no-trace")
+    assert code == 0, err
+    assert doc["ticks"] == 150
+    assert 80 <= doc["timing"]["ticks_per_s"] <= 105
+    assert sum(c["rf_delivered"] for c in doc["counters"].values()) > 0

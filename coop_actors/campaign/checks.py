@@ -1,0 +1,243 @@
+"""Checkers over one run's summary and its fault plan (pure): safety every tick, liveness within bounds.
+
+Safety: one_holder, no_overlap, inside_area (the world checks them on every tick), rf_delivery (the
+world's ledger recomputes every injector decision), no_exception (no process died other than by a
+scheduled SIGKILL, no brain raised), asleep_acting (no task or help taken while asleep).
+Liveness: locate_answered, help_wait and task_ends, each against a bound derived from the protocol's
+own timeouts, so a verdict means the protocol broke its promise, not that the run was slow.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from coop_actors.behaviours.types import (
+    CLAIM_WAIT,
+    HOP_RETRIES,
+    HOP_TIMEOUT,
+    LOCATE_RETRY_EVERY,
+    PROGRESS_TIMEOUT,
+    RELAY_TTL,
+    RELOCATE_EVERY,
+    REQUEST_RESENDS,
+)
+from coop_actors.campaign.context import RunContext, task_windows
+
+__all__ = ["SAFETY", "Bounds", "Verdict", "bounds_for", "check_run", "failed_verdicts"]
+
+SAFETY = ("one_holder", "no_overlap", "inside_area", "rf_delivery", "no_exception", "asleep_acting")
+LIVENESS = ("locate_answered", "help_wait", "task_ends")
+
+_TASK_END = frozenset({"task_done", "task_failed", "help_done", "task_started", "killed", "restarted"})
+_HELP_END = frozenset({"help_received", "help_withdrawn", "help_timeout", "help_requested"}) | _TASK_END
+_ACTING = frozenset({"task_started", "help_claimed"})
+
+
+@dataclass(frozen=True, slots=True)
+class Bounds:
+    """Liveness bounds in ticks."""
+
+    locate: int
+    help_wait: int
+    settle: int
+
+
+def bounds_for(ctx: RunContext) -> Bounds:
+    """Bounds from the protocol's timeouts and the work area.
+
+    locate: the requester gives each of the other creatures HOP_TIMEOUT x (HOP_RETRIES + 1) ticks
+    (never more than RELAY_TTL in all), plus a re-locate's own delay and one more hop of slack.
+    help_wait: all claim waits, one locate, a helper crossing the area at normal speed, one progress timeout.
+    settle: after the last fault, a task has a help wait and a locate again to end by itself.
+    """
+    n = max(2, len(ctx.kinds))
+    locate = min(RELAY_TTL, (n - 1) * HOP_TIMEOUT * (HOP_RETRIES + 1)) + RELOCATE_EVERY + HOP_TIMEOUT
+    crossing = int(2 * ctx.radius / max(ctx.speed, 1.0)) + 1
+    help_wait = CLAIM_WAIT * (REQUEST_RESENDS + 1) + locate + crossing + PROGRESS_TIMEOUT
+    return Bounds(locate=locate, help_wait=help_wait, settle=help_wait + locate)
+
+
+@dataclass(frozen=True, slots=True)
+class Verdict:
+    """One checker's finding on one run: ok, or the first tick it failed at and why."""
+
+    checker: str
+    kind: Literal["safety", "liveness"]
+    ok: bool
+    tick: int | None = None
+    detail: str = ""
+    count: int = 0
+
+    def to_json(self) -> dict[str, Any]:
+        """As stored in results.jsonl (defaults left out)."""
+        d: dict[str, Any] = {"checker": self.checker, "kind": self.kind, "ok": self.ok}
+        if not self.ok:
+            d.update(tick=self.tick, detail=self.detail, count=self.count)
+        return d
+
+
+def _verdict(checker: str, kind: Literal["safety", "liveness"], found: list[tuple[int, str]]) -> Verdict:
+    if not found:
+        return Verdict(checker, kind, True)
+    found.sort()
+    tick, detail = found[0]
+    return Verdict(checker, kind, False, tick, detail, len(found))
+
+
+def _world_checks(summary: dict[str, Any]) -> list[Verdict]:
+    checks = summary.get("checks") or {}
+    safety = checks.get("safety") or {}
+    by: dict[str, list[tuple[int, str]]] = {"one_holder": [], "no_overlap": [], "inside_area": []}
+    for v in safety.get("violations", []):
+        by.setdefault(str(v.get("checker")), []).append((int(v.get("tick", 0)), str(v.get("detail", ""))))
+    out = [_verdict(name, "safety", found) for name, found in by.items()]
+    rf = checks.get("rf_delivery") or {}
+    found = [(int(v.get("tick", 0)), str(v.get("detail", ""))) for v in rf.get("violations", [])]
+    out.append(_verdict("rf_delivery", "safety", found))
+    return out
+
+
+def _no_exception(summary: dict[str, Any]) -> Verdict:
+    events = summary.get("events", [])
+    found = [
+        (int(e["tick"]), f"{e['creature']}'s brain raised {e.get('reason')}")
+        for e in events
+        if e["kind"] == "brain_error"
+    ]
+    # Each scheduled kill that happened accounts for one SIGKILLed incarnation of that creature.
+    allowed = Counter(e["creature"] for e in events if e["kind"] == "killed")
+    last = int(summary.get("ticks", 0))
+    for p in summary.get("processes", []):
+        code = p.get("exit_code")
+        if code in (0, None):
+            continue
+        name = str(p.get("name", "")).split(".")[0]
+        if p.get("role") == "creature" and code == -9 and allowed[name] > 0:
+            allowed[name] -= 1
+            continue
+        how = f"signal {-code}" if code < 0 else f"exit code {code}"
+        found.append((last, f"{p.get('role')} {p.get('name')} (pid {p.get('pid')}) ended by {how}"))
+    return _verdict("no_exception", "safety", found)
+
+
+def _asleep_acting(summary: dict[str, Any], ctx: RunContext) -> Verdict:
+    # Asleep strictly between the sleep tick and the wakeup tick: commands of one tick apply in their order.
+    spans: dict[str, list[tuple[int, int]]] = {}
+    since: dict[str, int] = {}
+    for tick, creature, asleep in sorted(ctx.sleeps):
+        if asleep:
+            since.setdefault(creature, tick)
+        elif creature in since:
+            spans.setdefault(creature, []).append((since.pop(creature), tick))
+    for creature, tick in since.items():
+        spans.setdefault(creature, []).append((tick, 10**9))
+    found = [
+        (int(e["tick"]), f"{e['creature']} {e['kind']} while asleep (slept at {a})")
+        for e in summary.get("events", [])
+        if e["kind"] in _ACTING
+        for a, b in spans.get(e["creature"], [])
+        if a < e["tick"] < b
+    ]
+    return _verdict("asleep_acting", "safety", found)
+
+
+def _by_creature(events: Iterable[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    out: dict[str, list[dict[str, Any]]] = {}
+    for e in events:
+        out.setdefault(str(e["creature"]), []).append(e)
+    return out
+
+
+def _locate_answered(summary: dict[str, Any], ctx: RunContext, bound: int) -> Verdict:
+    """A retriever that needs its target's place hears an answer (found or a definite failure) within bound."""
+    found: list[tuple[int, str]] = []
+    last = int(summary.get("ticks", 0))
+    for creature, evs in _by_creature(summary.get("events", [])).items():
+        if ctx.kinds.get(creature) != "retriever":
+            continue
+        since: int | None = None  # the latest tick by which a locate must have been asked
+        for e in [*evs, {"kind": "_end", "tick": last}]:
+            k, t = e["kind"], int(e["tick"])
+            if since is not None and k in ("located", "locate_failed", "_end") and t - since > bound:
+                found.append((since + bound, f"{creature} waited {t - since} ticks for a locate answer"))
+            if k in ("located", "locate_failed"):
+                # The next locate (a re-locate, or a retry after a failure) is due within these delays.
+                delay = RELOCATE_EVERY if k == "located" else LOCATE_RETRY_EVERY
+                since = t + delay if since is not None else None
+            elif (k == "task_started" and e.get("reason") == "retrieve") or k == "help_claimed":
+                since = t
+            elif k in _TASK_END or k == "grasped":
+                since = None
+            elif k == "released" and since is None and _in_task(evs, t):
+                since = t
+    return _verdict("locate_answered", "liveness", found)
+
+
+def _in_task(evs: list[dict[str, Any]], tick: int) -> bool:
+    """Whether the creature still had a retrieval going at tick (a release that is not the end of one)."""
+    open_ = False
+    for e in evs:
+        if e["tick"] > tick:
+            break
+        if e["kind"] in ("task_started", "help_claimed"):
+            open_ = True
+        elif e["kind"] in _TASK_END:
+            open_ = False
+    return open_
+
+
+def _help_wait(summary: dict[str, Any], bound: int) -> Verdict:
+    """Every help request ends (help received, withdrawn, timed out, or the task ended) within bound."""
+    found: list[tuple[int, str]] = []
+    last = int(summary.get("ticks", 0))
+    for creature, evs in _by_creature(summary.get("events", [])).items():
+        asked: int | None = None
+        for e in evs:
+            k, t = e["kind"], int(e["tick"])
+            if asked is not None and k in _HELP_END:
+                if t - asked > bound:
+                    found.append((asked + bound, f"{creature} waited {t - asked} ticks for help"))
+                asked = None
+            if k == "help_requested":
+                asked = t
+        if asked is not None and last - asked > bound:
+            found.append((asked + bound, f"{creature} still waiting for help at tick {last} (asked at {asked})"))
+    return _verdict("help_wait", "liveness", found)
+
+
+def _task_ends(summary: dict[str, Any], ctx: RunContext, settle: int) -> Verdict:
+    """Every task ends by itself (done, or failed with a reason) once faults are over and settle ticks passed."""
+    found: list[tuple[int, str]] = []
+    last = int(summary.get("ticks", 0))
+    quiet = ctx.plan.last_fault_tick
+    for w in task_windows(summary):
+        t = w.task
+        name = f"{t['creature']} {t['kind']} {t['target']}"
+        if t.get("status") == "failed" and not t.get("reason"):
+            found.append((w.end, f"{name} failed without a reason"))
+        elif t.get("status") == "failed" and t.get("reason") == "out_of_ticks":
+            since = max(quiet, w.start)
+            if last - since >= settle:
+                found.append((since + settle, f"{name} still pending {last - since} ticks after the last fault"))
+    return _verdict("task_ends", "liveness", found)
+
+
+def check_run(summary: dict[str, Any], ctx: RunContext, bounds: Bounds | None = None) -> list[Verdict]:
+    """Every checker's verdict on one run, safety first."""
+    b = bounds or bounds_for(ctx)
+    return [
+        *_world_checks(summary),
+        _no_exception(summary),
+        _asleep_acting(summary, ctx),
+        _locate_answered(summary, ctx, b.locate),
+        _help_wait(summary, b.help_wait),
+        _task_ends(summary, ctx, b.settle),
+    ]
+
+
+def failed_verdicts(verdicts: Iterable[Verdict]) -> list[Verdict]:
+    """The verdicts that failed."""
+    return [v for v in verdicts if not v.ok]

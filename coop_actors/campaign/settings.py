@@ -1,0 +1,254 @@
+"""A campaign's grid: fault settings x seeds, each run with a stable key and the ``coop run`` line that makes it."""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import msgspec
+
+from coop_actors.faultspec import check_names, normal_kill, normal_partition, parse_kill, parse_partition
+from protocol.errors import ScenarioError
+from protocol.faults import FaultPlan
+from protocol.scenario import Scenario
+
+__all__ = [
+    "Plan",
+    "RunSpec",
+    "Setting",
+    "campaign_plan",
+    "coop_run_argv",
+    "fault_plan",
+    "parse_float_list",
+    "parse_latency",
+    "parse_latency_list",
+    "parse_seeds",
+    "python_coop",
+    "run_key",
+    "scenario_ref",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class Setting:
+    """One point of the fault grid: link faults plus a schedule of partitions and kills (canonical specs)."""
+
+    loss: float = 0.0
+    latency: tuple[int, int] = (1, 1)
+    dup: float = 0.0
+    partitions: tuple[str, ...] = ()
+    kills: tuple[str, ...] = ()
+
+    @property
+    def label(self) -> str:
+        """A short human name: ``loss=0.1 lat=1..3`` (defaults left out)."""
+        lo, hi = self.latency
+        parts = [f"loss={self.loss:g}", f"lat={lo}" if lo == hi else f"lat={lo}..{hi}"]
+        if self.dup:
+            parts.append(f"dup={self.dup:g}")
+        parts += [f"part={p}" for p in self.partitions]
+        parts += [f"kill={k}" for k in self.kills]
+        return " ".join(parts)
+
+    def to_json(self) -> dict[str, Any]:
+        """The setting as a JSON object (as stored in results.jsonl)."""
+        return {
+            "loss": self.loss,
+            "latency": list(self.latency),
+            "dup": self.dup,
+            "partitions": list(self.partitions),
+            "kills": list(self.kills),
+        }
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> Setting:
+        """The inverse of to_json."""
+        lo, hi = d.get("latency", (1, 1))
+        return cls(
+            loss=float(d.get("loss", 0.0)),
+            latency=(int(lo), int(hi)),
+            dup=float(d.get("dup", 0.0)),
+            partitions=tuple(d.get("partitions", ())),
+            kills=tuple(d.get("kills", ())),
+        )
+
+    @property
+    def fault_count(self) -> int:
+        """How many separate faults the setting has (what shrinking reduces)."""
+        return (
+            int(self.loss > 0)
+            + int(self.latency != (1, 1))
+            + int(self.dup > 0)
+            + len(self.partitions)
+            + len(self.kills)
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class RunSpec:
+    """One run of a campaign: which setting, which seed, and its key."""
+
+    setting: Setting
+    seed: int
+    key: str
+    index: int
+
+
+@dataclass(frozen=True, slots=True)
+class Plan:
+    """Everything needed to run (and resume) a campaign."""
+
+    scenario: str  # what `coop run` is given: a built-in name or an absolute path
+    scenario_name: str
+    scenario_digest: str
+    settings: list[Setting]
+    seeds: list[int]
+    max_ticks: int | None = None
+    runs: list[RunSpec] = field(default_factory=list)
+
+
+def _ints(text: str, what: str) -> list[int]:
+    out: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            if ".." in part:
+                a, b = part.split("..", 1)
+                lo, hi = int(a), int(b)
+                if hi < lo:
+                    raise ScenarioError(f"{what}: {part!r} is an empty range")
+                out.extend(range(lo, hi + 1))
+            elif part:
+                out.append(int(part))
+        except ValueError:
+            raise ScenarioError(f"{what}: {part!r} is not N or A..B") from None
+    if not out:
+        raise ScenarioError(f"{what}: {text!r} names no values")
+    return list(dict.fromkeys(out))
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``1..100`` or ``1,5,9`` or ``1..3,10`` as a list of seeds (in order, without repeats)."""
+    return _ints(text, "--seeds")
+
+
+def parse_float_list(text: str, what: str) -> list[float]:
+    """``0,0.1,0.2`` as probabilities in 0..1."""
+    out: list[float] = []
+    for part in text.split(","):
+        try:
+            p = float(part)
+        except ValueError:
+            raise ScenarioError(f"{what}: {part!r} is not a number") from None
+        if not 0.0 <= p <= 1.0:
+            raise ScenarioError(f"{what}: {p} is outside 0..1")
+        out.append(p)
+    return list(dict.fromkeys(out))
+
+
+def parse_latency(text: str) -> tuple[int, int]:
+    """``3`` or ``1..3`` as an inclusive (lo, hi) range of ticks >= 1."""
+    try:
+        if ".." in text:
+            a, b = text.split("..", 1)
+            lo, hi = int(a), int(b)
+        else:
+            lo = hi = int(text)
+    except ValueError:
+        raise ScenarioError(f"--latency: {text!r} is not N or A..B") from None
+    if lo < 1 or hi < lo:
+        raise ScenarioError(f"--latency: {text!r} must be a non-empty range of ticks >= 1")
+    return lo, hi
+
+
+def parse_latency_list(text: str) -> list[tuple[int, int]]:
+    """``1,1..3,2..8`` as a list of latency ranges."""
+    return list(dict.fromkeys(parse_latency(p.strip()) for p in text.split(",")))
+
+
+def scenario_ref(name_or_path: str) -> str:
+    """What a run line names: a built-in stays a name, a file becomes an absolute path (runs from any folder)."""
+    path = Path(name_or_path)
+    if name_or_path.endswith(".toml") or path.exists():
+        return str(path.resolve())
+    return name_or_path
+
+
+def _digest(sc: Scenario) -> str:
+    return hashlib.blake2b(msgspec.json.encode(sc), digest_size=6).hexdigest()
+
+
+def run_key(scenario_digest: str, setting: Setting, seed: int, max_ticks: int | None) -> str:
+    """A run's identity: the same scenario, faults, seed and tick limit give the same key (what --resume skips)."""
+    doc = {"scenario": scenario_digest, "setting": setting.to_json(), "seed": seed, "max_ticks": max_ticks}
+    return hashlib.blake2b(json.dumps(doc, sort_keys=True).encode(), digest_size=6).hexdigest()
+
+
+def campaign_plan(
+    scenario_arg: str,
+    sc: Scenario,
+    seeds: list[int],
+    losses: list[float] | None = None,
+    latencies: list[tuple[int, int]] | None = None,
+    dups: list[float] | None = None,
+    partitions: list[str] | None = None,
+    kills: list[str] | None = None,
+    max_ticks: int | None = None,
+) -> Plan:
+    """The cross product loss x latency x dup (each defaulting to the scenario's own) with one schedule, x seeds."""
+    parts = tuple(normal_partition(p) for p in partitions or [])
+    ks = tuple(normal_kill(k) for k in kills or [])
+    check_names([parse_partition(p) for p in parts], [parse_kill(k) for k in ks], (c.name for c in sc.creatures))
+    if max_ticks is not None and max_ticks < 1:
+        raise ScenarioError(f"--max-ticks: {max_ticks} must be >= 1")
+    settings = [
+        Setting(loss=loss, latency=lat, dup=dup, partitions=parts, kills=ks)
+        for loss, lat, dup in itertools.product(
+            losses if losses is not None else [sc.faults.loss],
+            latencies if latencies is not None else [sc.faults.latency],
+            dups if dups is not None else [sc.faults.dup],
+        )
+    ]
+    digest = _digest(sc)
+    runs = [
+        RunSpec(s, seed, run_key(digest, s, seed, max_ticks), i)
+        for i, (s, seed) in enumerate((s, seed) for s in settings for seed in seeds)
+    ]
+    return Plan(scenario_ref(scenario_arg), sc.name, digest, settings, seeds, max_ticks, runs)
+
+
+def fault_plan(base: FaultPlan, s: Setting) -> FaultPlan:
+    """The FaultPlan a run of this setting has: the scenario's plan with the setting's faults applied."""
+    return msgspec.structs.replace(
+        base,
+        loss=s.loss,
+        latency=s.latency,
+        dup=s.dup,
+        partitions=[*base.partitions, *(parse_partition(p) for p in s.partitions)],
+        kills=[*base.kills, *(parse_kill(k) for k in s.kills)],
+    )
+
+
+def coop_run_argv(scenario: str, s: Setting, seed: int, max_ticks: int | None, trace: str | None = None) -> list[str]:
+    """The options of ``coop run`` for one run (the launcher repeats them as the reproduction command)."""
+    lo, hi = s.latency
+    argv = [scenario, "--seed", str(seed), "--loss", f"{s.loss:g}", "--latency", f"{lo}..{hi}", "--dup", f"{s.dup:g}"]
+    for p in s.partitions:
+        argv += ["--partition", p]
+    for k in s.kills:
+        argv += ["--kill", k]
+    if max_ticks is not None:
+        argv += ["--max-ticks", str(max_ticks)]
+    if trace:
+        argv += ["--trace", trace]
+    return argv
+
+
+def python_coop() -> list[str]:
+    """How this interpreter runs the ``coop`` command."""
+    return [sys.executable, "-m", "coop_actors"]

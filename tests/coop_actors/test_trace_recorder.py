@@ -1,0 +1,145 @@
+"""The recorder process over a real Zenoh router: lossless at full speed, and a readable file after SIGKILL."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import msgspec
+import pytest
+
+from coop_actors.bus import Bus, client_config, free_port
+from coop_actors.trace.channels import topic_of
+from coop_actors.trace.query import info, lost
+from coop_actors.trace.reader import TraceReader
+from coop_actors.trace.synthetic import SynthOptions, key_of, synthetic_scenario, synthetic_traffic
+from protocol.codec import encode
+from protocol.faults import FaultPlan
+from protocol.keys import Keys
+
+pytestmark = pytest.mark.integration
+
+PY = [sys.executable, "-m"]
+
+
+def _ready(proc: subprocess.Popen[bytes], what: str, timeout: float = 15.0) -> None:
+    assert proc.stdout is not None
+    deadline = time.monotonic() + timeout
+    line = b""
+    while time.monotonic() < deadline and not line:
+        line = proc.stdout.readline()
+    assert line.startswith(b"ready"), f"{what} did not say ready: {line!r}"
+
+
+class Rig:
+    """A router and a recorder for one synthetic run, stopped by their own pids."""
+
+    def __init__(self, tmp: Path, opts: SynthOptions) -> None:
+        self.opts = opts
+        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        self.out = tmp / "trace.mcap"
+        scenario = tmp / "scenario.json"
+        scenario.write_bytes(msgspec.json.encode(synthetic_scenario(opts)))
+        self.router = subprocess.Popen([*PY, "coop_actors", "router", "--listen", self.endpoint],
+                                       stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+        _ready(self.router, "router")
+        self.log = open(tmp / "recorder.log", "wb")  # noqa: SIM115
+        self.recorder = subprocess.Popen(
+            [*PY, "coop_actors.trace", "record", "--run-id", opts.run_id, "--scenario", str(scenario), "--seed",
+             str(opts.seed), "--connect", self.endpoint, "--out", str(self.out)],
+            stdout=subprocess.PIPE, stderr=self.log)
+        _ready(self.recorder, "recorder")
+
+    def stop(self) -> None:
+        for p in (self.recorder, self.router):
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+                try:
+                    p.wait(5)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+            if p.stdout is not None:
+                p.stdout.close()
+        self.log.close()
+
+
+async def publish(rig: Rig, per_tick_pause: float = 0.0, stop_after_s: float | None = None) -> Counter[str]:
+    """Publish the synthetic run as fast as the bus takes it; returns messages sent per topic."""
+    keys = Keys(rig.opts.run_id)
+    sent: Counter[str] = Counter()
+    started = time.monotonic()
+    with Bus(client_config([rig.endpoint]), rig.opts.run_id) as bus:
+        await asyncio.sleep(0.3)  # let the router learn the recorder's subscription first
+        for target, msg in synthetic_traffic(rig.opts):
+            bus.put_bytes(key_of(keys, target, msg), encode(msg))
+            sent[topic_of(msg)] += 1
+            if type(msg).__name__ == "WorldFrame":
+                await asyncio.sleep(per_tick_pause)
+                if stop_after_s is not None and time.monotonic() - started > stop_after_s:
+                    break
+        await asyncio.sleep(0.2)
+    return sent
+
+
+@pytest.fixture
+def rig_factory(tmp_path: Path):  # type: ignore[no-untyped-def]
+    rigs: list[Rig] = []
+
+    def make(opts: SynthOptions) -> Rig:
+        rig = Rig(tmp_path, opts)
+        rigs.append(rig)
+        return rig
+
+    yield make
+    for r in rigs:
+        r.stop()
+
+
+async def test_the_recorder_keeps_up_with_a_full_speed_run_and_loses_nothing(rig_factory) -> None:  # type: ignore[no-untyped-def]
+    opts = SynthOptions(run_id="rec-1-000001", ticks=1500, wanderers=5, retrievers=0, beacons=0,
+                        faults=FaultPlan(loss=0.2))
+    rig = rig_factory(opts)
+    t0 = time.monotonic()
+    sent = await publish(rig)
+    assert rig.recorder.wait(20) == 0, "the recorder stops by itself after the run's RunEnd"
+    elapsed = time.monotonic() - t0
+    with TraceReader(str(rig.out)) as r:
+        assert r.complete
+        counts = r.channel_counts()
+        assert counts is not None
+        got = {t: n for t, n in counts.items() if n and t != "/world/scene"}
+        assert got == dict(sent), "every message published is in the file"
+        assert counts["/world/scene"] == sent["/world/frame"] == opts.ticks
+        assert lost(r)["check"]["equal"]
+        recorder = r.metadata("stats")
+    assert recorder is not None
+    stats = msgspec.json.decode(recorder["recorder"])
+    assert stats["rejected"] == 0 and stats["write_failed"] == 0
+    rate = sum(sent.values()) / elapsed
+    print(f"\nrecorder: {sum(sent.values())} messages in {elapsed:.2f} s end to end = {rate:,.0f} messages/s, "
+          f"{opts.ticks / elapsed:,.0f} ticks/s; recorder's own span {stats['span_s']} s")
+
+
+async def test_a_recorder_killed_by_sigkill_leaves_a_file_read_up_to_its_last_complete_chunk(rig_factory) -> None:  # type: ignore[no-untyped-def]
+    opts = SynthOptions(run_id="rec-1-000002", ticks=100_000, wanderers=5, retrievers=0, beacons=0)
+    rig = rig_factory(opts)
+    task = asyncio.ensure_future(publish(rig, per_tick_pause=0.001, stop_after_s=6.0))
+    await asyncio.sleep(3.0)  # past the writer's flush interval: complete chunks are on disk
+    os.kill(rig.recorder.pid, signal.SIGKILL)
+    assert rig.recorder.wait(5) == -signal.SIGKILL
+    size_at_kill = rig.out.stat().st_size
+    await task
+    with TraceReader(str(rig.out)) as r:
+        assert not r.complete and r.size == size_at_kill
+        facts = info(r)
+        assert facts["source"] == "scan" and facts["frames"] > 100
+        assert facts["run"] == opts.run_id
+        frames = [msgspec.json.decode(d)["tick"] for _t, _x, d in r.messages(["/world/frame"])]
+    assert frames == list(range(1, len(frames) + 1)), "frames up to the cut, none missing"

@@ -1,0 +1,96 @@
+"""The per-tick safety checks find what is wrong and only that."""
+
+from __future__ import annotations
+
+from protocol.faults import FaultPlan, decide
+from protocol.messages import MsgId
+from world_service.checkers import RfLedger, safety_violations
+from world_service.state import Body, Obj, WorldState
+
+
+def mk(name: str, x: float, y: float, r: float = 10.0, holding: str | None = None) -> Body:
+    return Body(name, "retriever", r, x, y, 0.0, 0.0, 2.0, 20.0, 0.0, holding=holding)
+
+
+def world(bodies: list[Body], objects: list[Obj] = ()) -> WorldState:  # type: ignore[assignment]
+    return WorldState(tick=7, radius=100.0, bodies=tuple(bodies), objects=tuple(objects))
+
+
+def test_a_valid_world_has_no_violations() -> None:
+    s = world([mk("a", 0, 0), mk("b", 25, 0)], [Obj("C", "cylinder", 5.0, -40.0, 0.0)])
+    assert safety_violations(s) == []
+
+
+def test_two_bodies_that_interpenetrate_are_named() -> None:
+    [v] = safety_violations(world([mk("a", 0, 0), mk("b", 15, 0)]))
+    assert (v.checker, v.tick, v.detail) == ("no_overlap", 7, "a and b interpenetrate")
+
+
+def test_a_body_inside_an_object_it_does_not_hold_is_named() -> None:
+    objects = [Obj("Block2", "block", 10.0, 12.0, 0.0)]
+    [v] = safety_violations(world([mk("a", 0, 0)], objects))
+    assert v.detail == "a interpenetrates Block2"
+    assert (
+        safety_violations(
+            world([mk("a", 0, 0, holding="Block2")], [Obj("Block2", "block", 10.0, 12.0, 0.0, held_by="a")])
+        )
+        == []
+    )
+
+
+def test_a_body_leaving_the_work_area_is_named() -> None:
+    [v] = safety_violations(world([mk("a", 95, 0)]))
+    assert v.checker == "inside_area" and "a at (95.0, 0.0)" in v.detail
+
+
+def test_an_object_held_by_two_creatures_is_named() -> None:
+    s = world([mk("a", 0, 0, holding="C"), mk("b", 50, 0, holding="C")])
+    assert [v.checker for v in safety_violations(s)] == ["one_holder"]
+
+
+def test_the_ledger_passes_a_run_that_delivered_exactly_what_the_injector_decided() -> None:
+    plan = FaultPlan(loss=0.3, latency=(1, 3), dup=0.3)
+    ledger = RfLedger(plan, seed=4)
+    for t in range(1, 40):
+        for name in ("a", "b", "c"):
+            delivered = []
+            for seq in range(0, t - 1):
+                for sender in ("a", "b", "c"):
+                    if sender == name:
+                        continue
+                    d = decide(plan, 4, "chirp", sender, 1, seq, name, seq + 1)
+                    delivered += [MsgId(sender, 1, seq)] * d.due.count(t)
+            ledger.on_act(name, 1, t, delivered)
+    for seq in range(0, 38):
+        for sender in ("a", "b", "c"):
+            ledger.on_sent(sender, 1, seq, "chirp", seq + 1)
+    checked, violations = ledger.audit(39)
+    assert checked > 0 and violations == []
+
+
+def test_the_ledger_names_a_message_delivered_although_the_injector_dropped_it() -> None:
+    plan = FaultPlan(loss=1.0)
+    ledger = RfLedger(plan, seed=1)
+    ledger.on_sent("a", 1, 0, "chirp", 1)
+    ledger.on_act("b", 1, 1, [])
+    ledger.on_act("b", 1, 2, [MsgId("a", 1, 0)])
+    _, [v] = ledger.audit(5)
+    assert v.checker == "rf_delivery" and "dropped by the injector (loss)" in v.detail
+
+
+def test_the_ledger_names_a_message_that_was_due_but_never_delivered() -> None:
+    ledger = RfLedger(FaultPlan(), seed=1)
+    ledger.on_sent("a", 1, 0, "chirp", 1)
+    for t in (1, 2, 3):
+        ledger.on_act("b", 1, t, [])
+    _, [v] = ledger.audit(3)
+    assert v.tick == 2 and "never delivered" in v.detail
+
+
+def test_the_ledger_names_a_duplicate_the_injector_did_not_make() -> None:
+    ledger = RfLedger(FaultPlan(), seed=1)
+    ledger.on_sent("a", 1, 0, "chirp", 1)
+    ledger.on_act("b", 1, 1, [])
+    ledger.on_act("b", 1, 2, [MsgId("a", 1, 0), MsgId("a", 1, 0)])
+    _, [v] = ledger.audit(3)
+    assert "delivered 2 times, due 1" in v.detail
