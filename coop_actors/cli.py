@@ -8,7 +8,7 @@ import json
 import logging
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, TypeVar
 
 import structlog
 
@@ -17,6 +17,7 @@ from protocol.errors import CoopError, ScenarioError
 __all__ = ["main"]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+T = TypeVar("T")
 
 
 def configure_logging(json_lines: bool, level: int = logging.INFO) -> None:
@@ -239,9 +240,9 @@ def _load_resolved(path: str) -> Any:
 
 
 def _cmd_creature(args: argparse.Namespace) -> int:
-    from coop_actors.process import CreatureOptions, run_creature
-
     import os
+
+    from coop_actors.process import CreatureOptions, run_creature
 
     if os.environ.get("COOP_NICE"):
         os.nice(int(os.environ["COOP_NICE"]))

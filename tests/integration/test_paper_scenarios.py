@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -100,8 +101,7 @@ def test_operator_commands_reach_a_live_fleet_and_bad_ones_get_a_clear_error(tmp
         assert moved.returncode == 0, moved.stdout
         go = _operator("cmd", *run, "retrieve", "r3", "Cylinder1")
         assert go.returncode == 0, go.stdout
-        out, err = proc.communicate(timeout=120)
-    import json
+        out, _ = proc.communicate(timeout=120)
 
     doc = json.loads(out.strip().splitlines()[-1])
     ev = doc["events"]
