@@ -51,11 +51,17 @@ def _base_config(config_file: str | None) -> zenoh.Config:
 
 
 def client_config(connect: list[str], config_file: str | None = None, lease_ms: int = LEASE_MS) -> zenoh.Config:
-    """A client session connecting to the given endpoints, multicast scouting off."""
+    """A client session connecting to the given endpoints, multicast scouting off.
+
+    A config file supplies everything else (TLS, authentication, timeouts); its own
+    mode and connect endpoints win when it sets them.
+    """
     conf = _base_config(config_file)
-    if not config_file:
+    if not config_file or _unset(conf, "mode"):
         conf.insert_json5("mode", '"client"')
+    if not config_file or _unset(conf, "connect/endpoints"):
         conf.insert_json5("connect/endpoints", json.dumps(connect))
+    if not config_file:
         conf.insert_json5("transport/link/tx/lease", str(lease_ms))
     return conf
 
@@ -63,11 +69,20 @@ def client_config(connect: list[str], config_file: str | None = None, lease_ms: 
 def router_config(listen: list[str], config_file: str | None = None) -> zenoh.Config:
     """A router session listening on the given endpoints."""
     conf = _base_config(config_file)
-    if not config_file:
-        conf.insert_json5("mode", '"router"')
+    conf.insert_json5("mode", '"router"')
+    if not config_file or _unset(conf, "listen/endpoints"):
         conf.insert_json5("listen/endpoints", json.dumps(listen))
+    if not config_file:
         conf.insert_json5("connect/endpoints", "[]")
     return conf
+
+
+def _unset(conf: zenoh.Config, key: str) -> bool:
+    try:
+        value = json.loads(conf.get_json(key))
+    except (zenoh.ZError, ValueError):
+        return True
+    return value in (None, [], {}, "")
 
 
 class RejectCounter:

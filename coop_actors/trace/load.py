@@ -25,6 +25,7 @@ __all__ = [
     "RunMeta",
     "acts",
     "acts_of",
+    "fault_batches",
     "fault_messages",
     "frames",
     "msg_id",
@@ -151,6 +152,16 @@ def fault_messages(reader: TraceReader, ticks: tuple[int, int] | None = None) ->
         m = _decode(FaultsLite, data)
         if m is not None:
             yield t, m
+
+
+def fault_batches(reader: TraceReader) -> Iterator[list[FaultsLite]]:
+    """Every receiver's decisions, a chunk at a time: one decode call per chunk, the fast way through faults."""
+    many = _dec(list[FaultsLite])
+    for batch in reader.batches(["/trace/faults"]):
+        try:
+            yield many.decode(b"[" + b",".join(batch) + b"]")
+        except msgspec.DecodeError:
+            yield [m for m in (_decode(FaultsLite, d) for d in batch) if m is not None]
 
 
 def frames(reader: TraceReader, ticks: tuple[int, int] | None = None) -> Iterator[tuple[int, WorldFrame]]:

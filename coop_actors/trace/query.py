@@ -12,6 +12,7 @@ from coop_actors.trace.load import (
     ActCounters,
     ActPlan,
     acts,
+    fault_batches,
     fault_messages,
     frames,
     msg_id,
@@ -131,34 +132,36 @@ def lost(reader: TraceReader, kind: str | None = None) -> dict[str, Any]:
     late = _late_candidates(rf, last, _bye_counters(reader))
     requests = {i for i, m in rf.items() if isinstance(m, LocateRequest | HelpRequest)}
     dropped: list[Row] = []
+    append = dropped.append
     per_inc: dict[str, int] = {}
     tally: dict[tuple[str, str, str], int] = {}  # (kind, cause, receiver) -> listed drops
     dropped_at: dict[str, list[str]] = {}
     late_decided: set[tuple[str, str]] = set()
-    for _t, fd in fault_messages(reader):
-        key = f"{fd.receiver}.{fd.inc}"
-        cands = late.get(key)
-        r = fd.receiver
-        n = 0
-        for (sender, inc, seq), k, sent_tick, due, cause in fd.items:
-            if cands is not None and sent_tick >= cands[0]:
-                late_decided.add((key, f"{sender}.{inc}.{seq}"))
-            if due:
-                continue
-            n += 1
-            if kind is not None and k != kind:
-                continue
-            ident = f"{sender}.{inc}.{seq}"
-            what = rf.get(ident)
-            to = addressee(what) if what is not None else None
-            dropped.append({"tick": fd.tick, "msg": ident, "kind": k, "sender": sender, "receiver": r,
-                            "sent_tick": sent_tick, "cause": cause, "addressed": to is None or to == r, "to": to})
-            t3 = (k, cause, r)
-            tally[t3] = tally.get(t3, 0) + 1
-            if ident in requests:
-                dropped_at.setdefault(ident, []).append(f"{r}:{cause}")
-        if n:
-            per_inc[key] = per_inc.get(key, 0) + n
+    for batch in fault_batches(reader):
+        for fd in batch:
+            key = f"{fd.receiver}.{fd.inc}"
+            cands = late.get(key)
+            r = fd.receiver
+            n = 0
+            for (sender, inc, seq), k, sent_tick, due, cause in fd.items:
+                if cands is not None and sent_tick >= cands[0]:
+                    late_decided.add((key, f"{sender}.{inc}.{seq}"))
+                if due:
+                    continue
+                n += 1
+                if kind is not None and k != kind:
+                    continue
+                ident = f"{sender}.{inc}.{seq}"
+                what = rf.get(ident)
+                to = addressee(what) if what is not None else None
+                append({"tick": fd.tick, "msg": ident, "kind": k, "sender": sender, "receiver": r,
+                        "sent_tick": sent_tick, "cause": cause, "addressed": to is None or to == r, "to": to})
+                t3 = (k, cause, r)
+                tally[t3] = tally.get(t3, 0) + 1
+                if ident in requests:
+                    dropped_at.setdefault(ident, []).append(f"{r}:{cause}")
+            if n:
+                per_inc[key] = per_inc.get(key, 0) + n
     dropped.sort(key=itemgetter("sent_tick"))  # stable: file order within a tick
     unanswered = _unanswered(rf, dropped_at, kind)
     return {
@@ -202,12 +205,17 @@ def _late_candidates(rf: dict[str, RfMsg], last: dict[str, LastCounters], byes: 
                      ) -> dict[str, tuple[int, list[str], int]]:
     """Per incarnation with a bye: (its last act tick, ids of others' messages sent since, its bye's rf_dropped)."""
     out: dict[str, tuple[int, list[str], int]] = {}
+    ticks = [last[k].tick for k in byes if k in last]
+    if not ticks:
+        return out
+    floor = min(ticks)
+    recent = [(i, m) for i, m in rf.items() if m.tick >= floor]  # only the last ticks' messages can be late
     for key, bye in byes.items():
         lc = last.get(key)
         if lc is None:
             continue
         name = key.rsplit(".", 1)[0]
-        out[key] = (lc.tick, [i for i, m in rf.items() if m.sender != name and m.tick >= lc.tick], bye)
+        out[key] = (lc.tick, [i for i, m in recent if m.sender != name and m.tick >= lc.tick], bye)
     return out
 
 

@@ -175,3 +175,12 @@ def test_realtime_mode_ticks_on_the_wall_clock_without_waiting_for_stragglers() 
     assert doc["ticks"] == 150
     assert 80 <= doc["timing"]["ticks_per_s"] <= 105
     assert sum(c["rf_delivered"] for c in doc["counters"].values()) > 0
+
+
+def test_a_shipped_zenoh_config_file_runs_the_same_fleet() -> None:
+    config = Path(__file__).parents[2] / "deploy" / "zenoh" / "client.json5"
+    code, doc, err = coop("run", "swarm", "--max-ticks", "100", "--no-trace", "--zenoh-config", str(config))
+    assert code == 0, err
+    assert doc["ticks"] == 100
+    _, plain, _ = coop("run", "swarm", "--max-ticks", "100", "--no-trace")
+    assert doc["trace_digest"] == plain["trace_digest"]

@@ -1,0 +1,125 @@
+"""PNG plots of a campaign (matplotlib, Agg): success vs loss, ticks to finish, and where failures fall."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from coop_actors.campaign.stats import SettingSummary, wilson
+
+__all__ = ["plot_campaign"]
+
+
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only: campaigns run headless
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _series_label(settings: dict[str, Any]) -> str:
+    lo, hi = settings.get("latency", [1, 1])
+    parts = [f"latency {lo}" if lo == hi else f"latency {lo}..{hi}"]
+    if settings.get("dup"):
+        parts.append(f"dup {settings['dup']:g}")
+    return ", ".join(parts)
+
+
+def success_vs_loss(summaries: list[SettingSummary], path: Path, title: str) -> None:
+    """Success rate against loss, one line per latency (and dup), with Wilson 95 % bars."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    lines: dict[str, list[SettingSummary]] = {}
+    for s in summaries:
+        lines.setdefault(_series_label(s.settings), []).append(s)
+    for label, group in lines.items():
+        group = sorted(group, key=lambda s: float(s.settings.get("loss", 0.0)))
+        xs = [float(s.settings.get("loss", 0.0)) for s in group]
+        ys = [s.success_rate for s in group]
+        cis = [wilson(s.successes, s.runs) for s in group]
+        err = [[y - lo for y, (lo, _) in zip(ys, cis, strict=True)], [hi - y for y, (_, hi) in zip(ys, cis, strict=True)]]
+        ax.errorbar(xs, ys, yerr=err, marker="o", capsize=3, label=label)
+    ax.set_xlabel("RF loss probability")
+    ax.set_ylabel("runs succeeded (Wilson 95 % CI)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def ticks_distribution(summaries: list[SettingSummary], path: Path, title: str) -> None:
+    """Ticks to finish of the successful runs, one box per setting."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(summaries) + 2), 4.5))
+    data = [s.ticks_ok for s in summaries]
+    positions = list(range(1, len(summaries) + 1))
+    shown = [(p, d) for p, d in zip(positions, data, strict=True) if d]
+    if shown:
+        ax.boxplot([d for _, d in shown], positions=[p for p, _ in shown], widths=0.5, showfliers=True)
+        for p, d in shown:
+            ax.scatter([p] * len(d), d, s=8, alpha=0.4, color="tab:blue")
+    ax.set_xticks(positions)
+    ax.set_xticklabels([s.label.replace(" ", "\n") for s in summaries], fontsize=7)
+    ax.set_xlim(0.4, len(summaries) + 0.6)
+    ax.set_ylabel("ticks to finish (successful runs)")
+    ax.set_title(title)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def failure_strip(records: list[dict[str, Any]], summaries: list[SettingSummary], path: Path, title: str) -> None:
+    """One row per setting, one mark per seed: success, task failure, or a checker failure."""
+    plt = _plt()
+    labels = [s.label for s in summaries]
+    row = {label: i for i, label in enumerate(labels)}
+    fig, ax = plt.subplots(figsize=(9, max(2.5, 0.45 * len(labels) + 1.5)))
+    marks = {
+        "succeeded": ("o", "tab:green"),
+        "task failed": ("x", "tab:red"),
+        "checker failed": ("^", "tab:orange"),
+        "run error": ("s", "black"),
+    }
+    points: dict[str, tuple[list[int], list[int]]] = {k: ([], []) for k in marks}
+    for r in records:
+        if r.get("setting") not in row:
+            continue
+        if r.get("outcome") in ("error", "startup_failed", "harness_timeout"):
+            what = "run error"
+        elif r.get("failed_checkers"):
+            what = "checker failed"
+        elif not r.get("ok"):
+            what = "task failed"
+        else:
+            what = "succeeded"
+        points[what][0].append(int(r["seed"]))
+        points[what][1].append(row[str(r["setting"])])
+    for what, (xs, ys) in points.items():
+        if xs:
+            m, c = marks[what]
+            ax.scatter(xs, ys, marker=m, color=c, label=what, s=28)
+    ax.set_yticks(range(len(labels)))
+    ax.set_yticklabels(labels, fontsize=7)
+    ax.set_ylim(-0.6, len(labels) - 0.4)
+    ax.set_xlabel("seed")
+    ax.set_title(title)
+    ax.grid(axis="x", alpha=0.2)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_campaign(records: list[dict[str, Any]], summaries: list[SettingSummary], out_dir: Path, name: str) -> list[Path]:
+    """Write the three campaign plots into out_dir; returns their paths."""
+    paths = [out_dir / "success_vs_loss.png", out_dir / "ticks_to_finish.png", out_dir / "failures_by_run.png"]
+    success_vs_loss(summaries, paths[0], f"{name}: success rate vs RF loss")
+    ticks_distribution(summaries, paths[1], f"{name}: ticks to finish")
+    failure_strip(records, summaries, paths[2], f"{name}: where failures fall")
+    return paths
