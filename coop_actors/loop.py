@@ -108,9 +108,10 @@ class CreatureLoop:
             if sc.sender == me:
                 continue
             link = self.links.get((sc.sender, sc.inc))
-            have = link.contiguous if link else 0
-            if have < sc.count:
-                missing += sc.count - have
+            if link is None:
+                missing += sc.count
+            elif link.contiguous < sc.count:
+                missing += sc.count - link.contiguous - sum(1 for seq in link.ahead if seq < sc.count)
         return missing
 
     # ------------------------------------------------------------------ one tick
