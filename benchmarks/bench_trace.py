@@ -7,11 +7,13 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import msgspec
@@ -46,13 +48,22 @@ def write_trace(path: str, ticks: int, creatures: int, loss: float) -> dict[str,
     return {"messages": n, "write_s": dt}
 
 
-def median_of_3(fn: object, *args: object) -> float:
-    times = []
+def median_of_3(fn: Callable[[], None]) -> tuple[float, float]:
+    """Median wall and CPU seconds of three calls (CPU counts this process and its finished children)."""
+    walls, cpus = [], []
     for _ in range(3):
+        c0 = _cpu()
         t0 = time.perf_counter()
-        fn(*args)  # type: ignore[operator]
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+        fn()
+        walls.append(time.perf_counter() - t0)
+        cpus.append(_cpu() - c0)
+    return statistics.median(walls), statistics.median(cpus)
+
+
+def _cpu() -> float:
+    # On a shared machine wall time swings with the neighbours' load; CPU time says what the reading costs.
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def _in_process(path: str, verb: str, **kw: object) -> None:
@@ -83,7 +94,7 @@ def main() -> int:
         w = write_trace(path, args.ticks, args.creatures, args.loss)
         print(f"wrote {w['messages']:,} messages ({args.ticks} ticks, {args.creatures} creatures) "
               f"in {w['write_s']:.1f} s "
-              f"= {w['messages'] / w['write_s']:,.0f} messages/s")
+              f"= {w['messages'] / w['write_s']:,.0f} messages/s", flush=True)
     size = Path(path).stat().st_size
     print(f"file {path}: {size / 2**20:.1f} MiB")
     rows = [
@@ -95,7 +106,8 @@ def main() -> int:
         ("coop trace lost (process)", lambda: _cli(path, "lost")),
     ]
     for name, fn in rows:
-        print(f"{name:<30} median of 3: {median_of_3(fn):6.2f} s", flush=True)
+        wall, cpu = median_of_3(fn)
+        print(f"{name:<30} median of 3: {wall:6.2f} s wall, {cpu:6.2f} s CPU", flush=True)
     if not args.out:
         os.unlink(path)
     return 0

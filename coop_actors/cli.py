@@ -6,6 +6,7 @@ import argparse
 import asyncio
 import json
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any, TypeVar
@@ -116,11 +117,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     from coop_actors.bench import add_bench_parser
     from coop_actors.campaign.cli import add_faults_parsers
+    from coop_actors.trace_cli import add_trace_parsers
     from coop_actors.operator import add_operator_parsers
 
     add_operator_parsers(sub)
     add_bench_parser(sub)
     add_faults_parsers(sub)
+    add_trace_parsers(sub)
     return parser
 
 
@@ -170,11 +173,15 @@ def _resolve_run(args: argparse.Namespace) -> Any:
     if args.realtime:
         argv += ["--realtime", str(args.realtime)]
     sc = parse_scenario(data)
-    trace = None if args.no_trace else args.trace
+    # Every run is recorded unless told not to, as rosbag2 users expect of a robot run.
+    run_id = new_run_id(sc.name, args.seed)
+    trace = None if args.no_trace else (args.trace or os.path.join("traces", f"{run_id}.mcap"))
+    if trace:
+        os.makedirs(os.path.dirname(os.path.abspath(trace)), exist_ok=True)
     return RunConfig(
         scenario=sc,
         seed=args.seed,
-        run_id=new_run_id(sc.name, args.seed),
+        run_id=run_id,
         argv=argv,
         realtime_hz=args.realtime,
         config_file=args.zenoh_config,
@@ -320,10 +327,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     from coop_actors.bench import BENCH_COMMANDS
     from coop_actors.campaign.cli import FAULTS_COMMANDS
     from coop_actors.operator import OPERATOR_COMMANDS
+    from coop_actors.trace_cli import TRACE_COMMANDS
 
     handlers.update(OPERATOR_COMMANDS)
     handlers.update(BENCH_COMMANDS)
     handlers.update(FAULTS_COMMANDS)
+    handlers.update(TRACE_COMMANDS)
     try:
         return handlers[args.command](args)
     except ScenarioError as exc:

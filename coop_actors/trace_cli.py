@@ -57,7 +57,8 @@ def add_trace_parsers(sub: Any) -> None:
     p = verbs.add_parser("lost", help="messages never delivered to some receiver, and unanswered requests")
     p.add_argument("file")
     p.add_argument("--kind", default=None)
-    p.add_argument("--all", action="store_true", help="also list drops at creatures the message was not addressed to")
+    p.add_argument("--all", action="store_true",
+                   help="list every drop, also chirps and messages overheard by creatures they were not for")
     p = verbs.add_parser("why", help="what a creature was doing at a tick, and why")
     p.add_argument("file")
     p.add_argument("creature")
@@ -99,7 +100,7 @@ def _cmd_trace(args: argparse.Namespace) -> int:
             if args.limit is not None:
                 out["rows"] = out["rows"][: max(0, args.limit)]
         elif verb == "lost":
-            out = query.lost(r, args.kind)
+            out = query.lost(r, args.kind, every=args.all)
         elif verb == "why":
             out = explain.why(r, args.creature, args.tick)
         elif verb == "diff":

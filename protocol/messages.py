@@ -58,6 +58,8 @@ __all__ = [
     "Tick",
     "TickMsg",
     "TraceMsg",
+    "Verdict",
+    "Verdicts",
     "VisionResult",
     "Wakeup",
     "WorldFrame",
@@ -488,4 +490,20 @@ class WorldFrame(Msg, frozen=True, tag="frame"):
     plans: dict[str, str] = {}
 
 
-TraceMsg = FaultDecisions | WorldFrame | RunEnd
+class Verdict(Struct, frozen=True, array_like=True):
+    """One failed check: which checker, at which tick, what was wrong."""
+
+    checker: str
+    tick: UInt32
+    detail: str
+
+
+class Verdicts(Msg, frozen=True, tag="verdicts"):
+    """The world's checkers at the end of a run (an empty list: every check passed)."""
+
+    outcome: str
+    checked: dict[str, UInt32] = {}
+    failed: list[Verdict] = []
+
+
+TraceMsg = FaultDecisions | WorldFrame | RunEnd | Verdicts

@@ -46,6 +46,8 @@ from protocol.messages import (
     SentCount,
     Sleep,
     Tick,
+    Verdict,
+    Verdicts,
     Wakeup,
     WorldFrame,
 )
@@ -146,6 +148,7 @@ class World:
         self.ledger = RfLedger(scenario.faults, opts.seed)
         self.violations: list[Violation] = []
         self.peak_rss_kb: dict[str, int] = {}
+        self.audit: tuple[int, list[Violation]] = (0, [])
 
     # ------------------------------------------------------------------ inputs (on the loop)
 
@@ -401,6 +404,12 @@ class World:
         self.digest.update(encode((frame.bodies, frame.objects, frame.events)))
 
     async def finish(self, outcome: str) -> None:
+        self.audit = self.ledger.audit(self.state.tick)
+        checked, rf_violations = self.audit
+        failed = [Verdict(v.checker, v.tick, v.detail) for v in [*self.violations, *rf_violations][:200]]
+        verdicts = Verdicts(run=self.opts.run_id, sender=WORLD, inc=0, seq=self.tick, tick=self.tick, outcome=outcome,
+                            checked={"rf_delivery": checked, "safety": self.state.tick}, failed=failed)
+        self.bus.put(self.keys.trace_world, verdicts)
         self.bus.put(
             self.keys.tick,
             RunEnd(run=self.opts.run_id, sender=WORLD, inc=0, seq=self.tick, tick=self.tick, outcome=outcome),
@@ -418,7 +427,7 @@ class World:
             outcome = "failed"
         if outcome == "max_ticks" and any(r.status != "done" for r in results):
             outcome = "failed"
-        checked, rf_violations = self.ledger.audit(ticks)
+        checked, rf_violations = self.audit
         summary = {
             "run_id": self.opts.run_id,
             "seed": self.opts.seed,

@@ -28,15 +28,19 @@ from protocol.messages import (
     ProcDone,
     ProcRequest,
     RunEnd,
+    SentCount,
     Tick,
+    Verdicts,
     WorldFrame,
 )
+from protocol.wire import Name
 
 __all__ = [
     "RF_TYPES",
     "SCENE_TOPIC",
     "TICK_NS",
     "TOPIC_TYPES",
+    "TraceTick",
     "decode_key",
     "decoder_for",
     "group_of",
@@ -46,6 +50,7 @@ __all__ = [
     "tag_of",
     "tick_of_time",
     "topic_of",
+    "trace_tick",
 ]
 
 # One tick is one millisecond of trace time, so Foxglove's timeline reads in ticks and stays deterministic.
@@ -57,16 +62,41 @@ RF_TYPES: tuple[type[Msg], ...] = (
 )
 
 
+class TraceTick(Msg, frozen=True, tag="tick"):
+    """A Tick as the trace holds it: each observation decoded, since JSON cannot carry the wire's msgpack."""
+
+    sent: list[SentCount] = []
+    roster: list[Name] = []
+    obs: dict[str, Observation] = {}
+
+
+_obs_decoder = msgspec.msgpack.Decoder(Observation)
+
+
+def trace_tick(tick: Tick) -> tuple[TraceTick, int]:
+    """The trace form of a wire Tick, and how many of its observations could not be decoded (left out)."""
+    obs: dict[str, Observation] = {}
+    bad = 0
+    for name, raw in tick.obs.items():
+        try:
+            obs[name] = _obs_decoder.decode(raw)
+        except msgspec.DecodeError:
+            bad += 1
+    return TraceTick(run=tick.run, sender=tick.sender, inc=tick.inc, seq=tick.seq, tick=tick.tick, sent=tick.sent,
+                     roster=tick.roster, obs=obs), bad
+
+
 def tag_of(cls: type[Any]) -> str:
     """The struct tag of a message type (its kind on the wire)."""
     return str(cls.__struct_config__.tag)
 
 
 TOPIC_TYPES: dict[str, type[Msg]] = {
-    "/world/tick": Tick,
+    "/world/tick": TraceTick,
     "/world/run_end": RunEnd,
     "/world/obs": Observation,
     "/world/frame": WorldFrame,
+    "/world/verdicts": Verdicts,
     "/act/hello": Hello,
     "/act/act": Act,
     "/act/bye": Bye,
@@ -76,6 +106,7 @@ TOPIC_TYPES: dict[str, type[Msg]] = {
     **{f"/rf/{tag_of(c)}": c for c in RF_TYPES},
 }
 _TOPIC_OF_TYPE: dict[type[Any], str] = {cls: topic for topic, cls in TOPIC_TYPES.items()}
+_TOPIC_OF_TYPE[Tick] = "/world/tick"  # the wire form, before the writer decodes its observations
 
 
 def topic_of(msg: Msg) -> str:

@@ -9,11 +9,11 @@ from typing import Any
 import msgspec
 from msgspec import Struct
 
-from coop_actors.trace.channels import RF_TYPES, SCENE_TOPIC, TOPIC_TYPES, tick_of_time
+from coop_actors.trace.channels import RF_TYPES, SCENE_TOPIC, TOPIC_TYPES, TraceTick, tick_of_time
 from coop_actors.trace.reader import TraceReader
 from coop_actors.trace.stats import TraceStats
 from protocol.faults import FaultPlan
-from protocol.messages import Act, Counters, Observation, RfMsg, RunEnd, Tick, WorldFrame
+from protocol.messages import Act, Counters, Observation, RfMsg, RunEnd, WorldFrame
 
 __all__ = [
     "RF_TOPICS",
@@ -25,7 +25,6 @@ __all__ = [
     "RunMeta",
     "acts",
     "acts_of",
-    "fault_batches",
     "fault_messages",
     "frames",
     "msg_id",
@@ -154,16 +153,6 @@ def fault_messages(reader: TraceReader, ticks: tuple[int, int] | None = None) ->
             yield t, m
 
 
-def fault_batches(reader: TraceReader) -> Iterator[list[FaultsLite]]:
-    """Every receiver's decisions, a chunk at a time: one decode call per chunk, the fast way through faults."""
-    many = _dec(list[FaultsLite])
-    for batch in reader.batches(["/trace/faults"]):
-        try:
-            yield many.decode(b"[" + b",".join(batch) + b"]")
-        except msgspec.DecodeError:
-            yield [m for m in (_decode(FaultsLite, d) for d in batch) if m is not None]
-
-
 def frames(reader: TraceReader, ticks: tuple[int, int] | None = None) -> Iterator[tuple[int, WorldFrame]]:
     """(log_time, frame) of every world frame."""
     for _topic, t, data in reader.messages(["/world/frame"], ticks):
@@ -202,7 +191,7 @@ def observations_with_commands(reader: TraceReader, ticks: tuple[int, int] | Non
             if m is not None:
                 yield t, m
             continue
-        tick = _decode(Tick, data)
+        tick = _decode(TraceTick, data)
         for o in tick.obs.values() if tick is not None else ():
             if o.commands:
                 yield t, o

@@ -12,7 +12,6 @@ from coop_actors.trace.load import (
     ActCounters,
     ActPlan,
     acts,
-    fault_batches,
     fault_messages,
     frames,
     msg_id,
@@ -122,8 +121,10 @@ def _last_counters(reader: TraceReader) -> dict[str, LastCounters]:
     return scan.last
 
 
-def lost(reader: TraceReader, kind: str | None = None) -> dict[str, Any]:
+def lost(reader: TraceReader, kind: str | None = None, every: bool = False) -> dict[str, Any]:
     """Messages some receiver never got (with the decision that dropped them) and requests left unanswered."""
+    # Every drop is counted; rows list drops at the creature a message was for and of broadcasts but chirps,
+    # unless `every` (or a kind) asks for all: a lossy 50-creature run drops hundreds of thousands of overheard copies.
     meta = run_meta(reader)
     rf: dict[str, RfMsg] = {}
     for _t, m in rf_messages(reader):
@@ -131,43 +132,45 @@ def lost(reader: TraceReader, kind: str | None = None) -> dict[str, Any]:
     last = _last_counters(reader)
     late = _late_candidates(rf, last, _bye_counters(reader))
     requests = {i for i, m in rf.items() if isinstance(m, LocateRequest | HelpRequest)}
-    dropped: list[Row] = []
-    append = dropped.append
+    listed: list[Row] = []
+    append = listed.append
     per_inc: dict[str, int] = {}
-    tally: dict[tuple[str, str, str], int] = {}  # (kind, cause, receiver) -> listed drops
+    tally: dict[tuple[str, str, str], int] = {}  # (kind, cause, receiver) -> drops
     dropped_at: dict[str, list[str]] = {}
     late_decided: set[tuple[str, str]] = set()
-    for batch in fault_batches(reader):
-        for fd in batch:
-            key = f"{fd.receiver}.{fd.inc}"
-            cands = late.get(key)
-            r = fd.receiver
-            n = 0
-            for (sender, inc, seq), k, sent_tick, due, cause in fd.items:
-                if cands is not None and sent_tick >= cands[0]:
-                    late_decided.add((key, f"{sender}.{inc}.{seq}"))
-                if due:
-                    continue
-                n += 1
-                if kind is not None and k != kind:
-                    continue
-                ident = f"{sender}.{inc}.{seq}"
-                what = rf.get(ident)
-                to = addressee(what) if what is not None else None
+    everything = every or kind is not None
+    for _t, fd in fault_messages(reader):
+        key = f"{fd.receiver}.{fd.inc}"
+        cands = late.get(key)
+        r = fd.receiver
+        n = 0
+        for (sender, inc, seq), k, sent_tick, due, cause in fd.items:
+            if cands is not None and sent_tick >= cands[0]:
+                late_decided.add((key, f"{sender}.{inc}.{seq}"))
+            if due:
+                continue
+            n += 1
+            if kind is not None and k != kind:
+                continue
+            t3 = (k, cause, r)
+            tally[t3] = tally.get(t3, 0) + 1
+            ident = f"{sender}.{inc}.{seq}"
+            what = rf.get(ident)
+            to = addressee(what) if what is not None else None
+            if ident in requests:
+                dropped_at.setdefault(ident, []).append(f"{r}:{cause}")
+            # Overheard messages (addressed to another creature) and chirps are counted but listed only on request.
+            if everything or (to == r if to is not None else k != "chirp"):
                 append({"tick": fd.tick, "msg": ident, "kind": k, "sender": sender, "receiver": r,
                         "sent_tick": sent_tick, "cause": cause, "addressed": to is None or to == r, "to": to})
-                t3 = (k, cause, r)
-                tally[t3] = tally.get(t3, 0) + 1
-                if ident in requests:
-                    dropped_at.setdefault(ident, []).append(f"{r}:{cause}")
-            if n:
-                per_inc[key] = per_inc.get(key, 0) + n
-    dropped.sort(key=itemgetter("sent_tick"))  # stable: file order within a tick
+        if n:
+            per_inc[key] = per_inc.get(key, 0) + n
+    listed.sort(key=itemgetter("sent_tick"))  # stable: file order within a tick
     unanswered = _unanswered(rf, dropped_at, kind)
     return {
-        "run": meta.run_id, "kind": kind, "complete": reader.complete,
-        "dropped": dropped, "unanswered": unanswered,
-        "counts": _counts(tally, sum(1 for r in dropped if r["addressed"]), unanswered),
+        "run": meta.run_id, "kind": kind, "complete": reader.complete, "every": everything,
+        "dropped": listed, "unanswered": unanswered,
+        "counts": _counts(tally, len(listed), unanswered),
         "check": _check(meta, rf, last, late, per_inc, late_decided),
     }
 
@@ -188,7 +191,7 @@ def _unanswered(rf: dict[str, RfMsg], drops: dict[str, list[str]], kind: str | N
     return out
 
 
-def _counts(tally: dict[tuple[str, str, str], int], addressed: int, unanswered: list[Row]) -> dict[str, Any]:
+def _counts(tally: dict[tuple[str, str, str], int], listed: int, unanswered: list[Row]) -> dict[str, Any]:
     by_cause: dict[str, int] = {}
     by_kind: dict[str, int] = {}
     by_receiver: dict[str, int] = {}
@@ -196,7 +199,7 @@ def _counts(tally: dict[tuple[str, str, str], int], addressed: int, unanswered: 
         by_cause[cause] = by_cause.get(cause, 0) + n
         by_kind[k] = by_kind.get(k, 0) + n
         by_receiver[r] = by_receiver.get(r, 0) + n
-    return {"dropped": sum(tally.values()), "addressed": addressed, "unanswered": len(unanswered),
+    return {"dropped": sum(tally.values()), "listed": listed, "unanswered": len(unanswered),
             "by_cause": dict(sorted(by_cause.items())), "by_kind": dict(sorted(by_kind.items())),
             "by_receiver": dict(sorted(by_receiver.items()))}
 

@@ -266,22 +266,6 @@ class TraceReader:
                 if ch is not None:
                     yield ch.topic, t, data
 
-    def batches(self, topics: Iterable[str], ticks: tuple[int, int] | None = None) -> Iterator[list[bytes]]:
-        """The data of the messages on topics, one list per chunk (for decoding a chunk's worth at once)."""
-        self._ensure_channels()
-        wanted = {cid for cid, c in self._layout.channels.items() if c.topic in set(topics)}
-        lo, hi = (ticks[0] * TICK_NS, (ticks[1] + 1) * TICK_NS) if ticks is not None else (None, None)
-        for ref in self._layout.chunks:
-            if ref.channels is not None and not (ref.channels & wanted):
-                continue
-            if lo is not None and hi is not None and (ref.end < lo or ref.start >= hi):
-                continue
-            batch = self._chunk_messages(ref, wanted)
-            if lo is not None and hi is not None:
-                batch = [m for m in batch if lo <= m[1] < hi]
-            if batch:
-                yield [d for _cid, _t, d in batch]
-
     def _chunk_messages(self, ref: ChunkRef, wanted: set[int] | None) -> list[tuple[int, int, bytes]]:
         buf = self._map
         body = ref.offset + 9

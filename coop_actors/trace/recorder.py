@@ -84,7 +84,7 @@ class _Recorder:
         span = (self.last_at - self.first_at) if self.first_at is not None else 0.0
         return {"received": self.received, "written": self.writer.stats.messages, "ignored": self.ignored,
                 "rejected": self.bus.rejects.total, "rejected_by": dict(self.bus.rejects.by_reason),
-                "write_failed": self.failed, "span_s": round(span, 4),
+                "write_failed": self.failed, "bad_observations": self.writer.bad_observations, "span_s": round(span, 4),
                 "messages_per_s": round(self.received / span, 1) if span > 0 else None}
 
 

@@ -11,6 +11,8 @@ import random
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
+import msgspec
+
 from protocol.codec import encode
 from protocol.faults import FaultPlan, decide
 from protocol.keys import Keys
@@ -138,8 +140,9 @@ def synthetic_traffic(o: SynthOptions) -> Iterator[tuple[str, Msg]]:
     order = 0
     for t in range(1, o.ticks + 1):
         sent = [SentCount(n, 1, bodies[n].seq) for n in names if bodies[n].seq]
-        obs = {n: Observation(**env, sender="world", seq=t, tick=t, x=round(bodies[n].x), y=round(bodies[n].y),  # type: ignore[arg-type]
-                              heading=round(bodies[n].heading) % 360, speed=5)
+        obs = {n: msgspec.Raw(encode(Observation(**env, sender="world", seq=t, tick=t,  # type: ignore[arg-type]
+                                                 x=round(bodies[n].x), y=round(bodies[n].y),
+                                                 heading=round(bodies[n].heading) % 360, speed=5)))
                for n in names} if o.observations else {}
         # Like the world service: every creature's observation travels inside the tick.
         yield "world", Tick(**env, sender="world", seq=t, tick=t, sent=sent, roster=names, obs=obs)  # type: ignore[arg-type]
@@ -201,8 +204,6 @@ def synthetic_traffic(o: SynthOptions) -> Iterator[tuple[str, Msg]]:
 
 
 def _stamp(m: RfMsg, b: _Body, t: int) -> RfMsg:
-    import msgspec
-
     out = msgspec.structs.replace(m, seq=b.seq, tick=t)
     b.seq += 1
     return out

@@ -53,20 +53,17 @@ def _show(out: Out, _args: argparse.Namespace) -> None:
         _w("(nothing matches)")
 
 
-def _lost(out: Out, args: argparse.Namespace) -> None:
+def _lost(out: Out, _args: argparse.Namespace) -> None:
     c = out["counts"]
     kind = f" of kind {out['kind']}" if out["kind"] else ""
-    _w(f"{c['dropped']} deliveries{kind} dropped ({c['addressed']} at the creature addressed), "
-       f"{c['unanswered']} requests unanswered")
+    _w(f"{c['dropped']} deliveries{kind} dropped, {c['unanswered']} requests unanswered")
     if c["by_cause"]:
         _w("  by decision: " + " ".join(f"{k}={v}" for k, v in c["by_cause"].items()))
         _w("  by kind:     " + " ".join(f"{k}={v}" for k, v in c["by_kind"].items()))
-    show_all = getattr(args, "all", False)
-    # Chirps are broadcast beacons of position: their drops are counted above but listed only when asked for.
-    rows = [r for r in out["dropped"] if show_all or (r["addressed"] and (r["kind"] != "chirp" or out["kind"]))]
-    if rows:
-        _w("dropped:" if show_all else "dropped at the creature addressed (--all for every receiver and chirps):")
-        for r in rows:
+    if out["dropped"]:
+        note = "" if out["every"] else " (at the creature each was for; chirps and overheard ones with --all)"
+        _w(f"dropped{note}:")
+        for r in out["dropped"]:
             _w(f"  t={r['sent_tick']:<6} {r['msg']:<14} {r['kind']:<13} {r['sender']}->{r['receiver']:<6} {r['cause']}")
     if out["unanswered"]:
         _w("unanswered requests:")

@@ -18,6 +18,7 @@ from coop_actors.trace.render import render
 from coop_actors.trace.synthetic import SynthOptions, synthetic_messages, synthetic_scenario
 from coop_actors.trace.writer import TraceWriter
 from coop_actors.trace_cli import TRACE_COMMANDS, add_trace_parsers
+from protocol.codec import encode
 from protocol.faults import FaultPlan
 from protocol.messages import (
     Act,
@@ -32,6 +33,8 @@ from protocol.messages import (
     Msg,
     MsgId,
     ObjectPose,
+    Observation,
+    Retrieve,
     Tick,
     WorldFrame,
 )
@@ -172,6 +175,16 @@ def test_show_filters_by_creature_kind_and_ticks(hand: TraceReader) -> None:
     assert [r["tick"] for r in show(hand)["rows"]] == sorted(r["tick"] for r in show(hand)["rows"])
 
 
+def test_show_lists_an_operator_command_once_though_the_world_sent_its_tick_twice(tmp_path: Path) -> None:
+    cmd = Retrieve(**env("operator", 7, 3, 0), creature="r3", object="Block2")
+    obs = Observation(**env("world", 3, 3, 0), x=0, y=0, heading=0, speed=0, commands=[cmd])
+    tick = Tick(**env("world", 3, 3, 0), roster=list(NAMES), obs={"r3": msgspec.Raw(encode(obs))})
+    with TraceReader(str(write(tmp_path / "cmd.mcap", [tick, tick, frame(3)]))) as r:
+        rows = show(r, kind="command")["rows"]
+    assert [(row["tick"], row["to"]) for row in rows] == [(3, "r3")]
+    assert "retrieve" in rows[0]["text"] and "object=Block2" in rows[0]["text"]
+
+
 def test_diff_of_a_trace_with_itself_finds_no_divergence(hand: TraceReader) -> None:
     assert diff(hand, hand)["same"]
 
@@ -223,6 +236,11 @@ def test_under_30_percent_loss_lost_matches_every_creatures_counters_exactly(los
         out = lost(r)
     ck = out["check"]
     assert ck["equal"] and ck["dropped_in_trace"] == out["counts"]["dropped"] > 50
+    assert 0 < out["counts"]["listed"] < out["counts"]["dropped"]
+    assert all(d["kind"] != "chirp" and d["addressed"] for d in out["dropped"])
+    with TraceReader(str(lossy)) as r:
+        every = lost(r, every=True)
+    assert len(every["dropped"]) == every["counts"]["listed"] == out["counts"]["dropped"]
     assert ck["rf_dropped_in_byes"] == ck["dropped_in_trace"] + ck["decided_after_last_act"]
     assert {"locate_req", "help_req"} <= set(out["counts"]["by_kind"])
 
