@@ -117,8 +117,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from coop_actors.bench import add_bench_parser
     from coop_actors.campaign.cli import add_faults_parsers
-    from coop_actors.trace_cli import add_trace_parsers
     from coop_actors.operator import add_operator_parsers
+    from coop_actors.trace_cli import add_trace_parsers
 
     add_operator_parsers(sub)
     add_bench_parser(sub)

@@ -46,13 +46,11 @@ class Bounds:
 
 
 def bounds_for(ctx: RunContext) -> Bounds:
-    """Bounds from the protocol's timeouts and the work area.
-
-    locate: the requester gives each of the other creatures HOP_TIMEOUT x (HOP_RETRIES + 1) ticks
-    (never more than RELAY_TTL in all), plus a re-locate's own delay and one more hop of slack.
-    help_wait: all claim waits, one locate, a helper crossing the area at normal speed, one progress timeout.
-    settle: after the last fault, a task has a help wait and a locate again to end by itself.
-    """
+    """Bounds from the protocol's timeouts and the size of the work area."""
+    # locate: the requester gives each other creature HOP_TIMEOUT x (HOP_RETRIES + 1) ticks (RELAY_TTL at
+    # most in all), plus a re-locate's own delay and one more hop of slack. help_wait: every claim wait, a
+    # locate, a helper crossing the area at normal speed, one progress timeout. settle: after the last
+    # fault, a task gets a help wait and a locate again to end by itself.
     n = max(2, len(ctx.kinds))
     locate = min(RELAY_TTL, (n - 1) * HOP_TIMEOUT * (HOP_RETRIES + 1)) + RELOCATE_EVERY + HOP_TIMEOUT
     crossing = int(2 * ctx.radius / max(ctx.speed, 1.0)) + 1

@@ -1,22 +1,135 @@
-"""The ``coop faults`` sub-commands (placeholder while the campaign is being built)."""
+"""``coop faults``: campaigns, and its verbs ``replay``, ``shrink`` and ``beacons`` (heavy modules load per verb)."""
 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from typing import Any
 
-__all__ = ["FAULTS_COMMANDS", "add_faults_parsers"]
+from coop_actors.faultspec import GRAMMAR
+
+__all__ = ["FAULTS_COMMANDS", "add_faults_parsers", "campaign_parser"]
+
+VERBS = ("replay", "shrink", "beacons")
+
+CAMPAIGN_EPILOG = f"""{GRAMMAR}
+
+The grid is loss x latency x dup (each a comma list; default: the scenario's own), every point with the
+same partitions and kills, every point run with every seed. Each run is a full fleet (`coop run`), with
+its own run id and router port. Results go to DIR/results.jsonl, one line per finished run, synced as it
+finishes; --resume skips runs whose key (scenario, faults, seed, tick limit) is already there. At the end:
+a table, DIR/summary.csv and PNG plots. Exit 0 when every run ran and no checker failed; 1 when a checker
+failed or the campaign was interrupted; 2 for bad arguments.
+
+other verbs:
+  coop faults replay DIR RUN     rerun one recorded run (RUN: its key, or its 0-based line in results.jsonl)
+                                 and compare trace digests (exit 0 when they match)
+  coop faults shrink DIR RUN     remove faults from a failing run while it still fails; print the smallest
+                                 reproduction command
+  coop faults beacons [...]      the paper's beacon-placement experiment (coop faults beacons --help)
+"""
+
+
+def campaign_parser() -> argparse.ArgumentParser:
+    """The parser of ``coop faults SCENARIO ...``."""
+    p = argparse.ArgumentParser(
+        prog="coop faults",
+        description="Fault-injection campaign: a grid of fault settings x seeds, each a real fleet, every run checked.",
+        epilog=CAMPAIGN_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("scenario", help="built-in name or path to a TOML file")
+    p.add_argument("--seeds", default="1..10", help="seeds: 1..100, 1,5,9 or 1..3,10 (default 1..10)")
+    p.add_argument("--loss", default=None, help="comma list of RF loss probabilities, e.g. 0,0.1,0.2,0.4")
+    p.add_argument("--latency", default=None, help="comma list of latencies in ticks, e.g. 1,1..3,2..8")
+    p.add_argument("--dup", default=None, help="comma list of RF duplication probabilities")
+    p.add_argument("--partition", action="append", default=None, metavar="SPEC", help="see fault specs (repeatable)")
+    p.add_argument("--kill", action="append", default=None, metavar="SPEC", help="see fault specs (repeatable)")
+    p.add_argument("--max-ticks", type=int, default=None, help="tick limit of every run (default: the scenario's)")
+    p.add_argument("--workers", type=int, default=None, help="fleets at once (default: one per core)")
+    p.add_argument("--out", default="campaign-out", metavar="DIR", help="results folder (default campaign-out)")
+    p.add_argument("--resume", action="store_true", help="skip runs already in DIR/results.jsonl")
+    p.add_argument("--trace", action="store_true", help="record an MCAP trace of every run in DIR/traces")
+    p.add_argument("--run-timeout", type=float, default=None, metavar="S", help="wall-clock limit of one run")
+    p.add_argument("--json", action="store_true", help="print one JSON object per fault setting (table on stderr)")
+    return p
+
+
+def _replay_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="coop faults replay", description="Rerun one recorded run and check its trace digest matches."
+    )
+    p.add_argument("dir", metavar="DIR")
+    p.add_argument("run", metavar="RUN", help="run key, or 0-based line of DIR/results.jsonl")
+    p.add_argument("--json", action="store_true")
+    return p
+
+
+def _shrink_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="coop faults shrink",
+        description="Remove faults from a failing run's schedule while it still fails (same checker or same failed "
+        "task): whole fault kinds, then partitions and kills one by one, then loss towards 0.",
+    )
+    p.add_argument("dir", metavar="DIR")
+    p.add_argument("run", metavar="RUN", help="run key, or 0-based line of DIR/results.jsonl")
+    p.add_argument("--max-runs", type=int, default=40, help="most candidate runs to try (default 40)")
+    p.add_argument("--json", action="store_true")
+    return p
+
+
+def _beacons_parser() -> argparse.ArgumentParser:
+    from coop_actors.campaign import beacons
+
+    p = argparse.ArgumentParser(
+        prog="coop faults beacons",
+        description="The paper's experiment: retrieval success against the number and placement of beacons.",
+        epilog=beacons.__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--layouts", type=int, default=100, help="random layouts per placement (default 100)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the layouts (default 1)")
+    p.add_argument("--workers", type=int, default=None, help="runs at once (default: one per core)")
+    p.add_argument("--out", default="beacons-out", metavar="DIR", help="results folder (default beacons-out)")
+    p.add_argument("--vision-range", type=float, default=beacons.VISION_RANGE, help="beacons' vision range (400)")
+    p.add_argument("--max-ticks", type=int, default=beacons.MAX_TICKS, help="tick limit per retrieval (600)")
+    p.add_argument(
+        "--engine",
+        choices=("inproc", "fleet"),
+        default="inproc",
+        help="inproc: world and creature loops in one process (same digest as a fleet, ~100x faster); "
+        "fleet: every run a real fleet",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object per placement")
+    return p
 
 
 def add_faults_parsers(sub: Any) -> None:
-    """Register ``coop faults``."""
-    p = sub.add_parser("faults", help="fault-injection campaigns")
-    p.add_argument("target")
-    p.add_argument("rest", nargs=argparse.REMAINDER)
+    """Register ``coop faults`` (its options are parsed per verb, so ``SCENARIO`` and verbs share one slot)."""
+    p = sub.add_parser(
+        "faults",
+        help="fault-injection campaigns, replay, shrink, and the paper's beacon experiment",
+        description=campaign_parser().format_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        usage="coop faults SCENARIO [options] | coop faults {replay,shrink,beacons} ...",
+    )
+    p.add_argument("target", metavar="SCENARIO|VERB", help=argparse.SUPPRESS)
+    p.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
 
 
 def _faults(args: argparse.Namespace) -> int:
-    return 2
+    import coop_actors.campaign.commands as commands
+
+    handlers: dict[str, tuple[Callable[[], argparse.ArgumentParser], Callable[[argparse.Namespace], int]]] = {
+        "replay": (_replay_parser, commands.replay),
+        "shrink": (_shrink_parser, commands.shrink),
+        "beacons": (_beacons_parser, commands.beacons),
+    }
+    if args.target in handlers:
+        make, run = handlers[args.target]
+        return run(make().parse_args(args.rest))
+    ns = campaign_parser().parse_args([args.target, *args.rest])
+    return commands.campaign(ns)
 
 
 FAULTS_COMMANDS = {"faults": _faults}

@@ -39,7 +39,10 @@ def success_vs_loss(summaries: list[SettingSummary], path: Path, title: str) -> 
         xs = [float(s.settings.get("loss", 0.0)) for s in group]
         ys = [s.success_rate for s in group]
         cis = [wilson(s.successes, s.runs) for s in group]
-        err = [[y - lo for y, (lo, _) in zip(ys, cis, strict=True)], [hi - y for y, (_, hi) in zip(ys, cis, strict=True)]]
+        err = [
+            [max(0.0, y - lo) for y, (lo, _) in zip(ys, cis, strict=True)],
+            [max(0.0, hi - y) for y, (_, hi) in zip(ys, cis, strict=True)],
+        ]
         ax.errorbar(xs, ys, yerr=err, marker="o", capsize=3, label=label)
     ax.set_xlabel("RF loss probability")
     ax.set_ylabel("runs succeeded (Wilson 95 % CI)")
@@ -116,10 +119,41 @@ def failure_strip(records: list[dict[str, Any]], summaries: list[SettingSummary]
     plt.close(fig)
 
 
-def plot_campaign(records: list[dict[str, Any]], summaries: list[SettingSummary], out_dir: Path, name: str) -> list[Path]:
+def plot_campaign(
+    records: list[dict[str, Any]], summaries: list[SettingSummary], out_dir: Path, name: str
+) -> list[Path]:
     """Write the three campaign plots into out_dir; returns their paths."""
     paths = [out_dir / "success_vs_loss.png", out_dir / "ticks_to_finish.png", out_dir / "failures_by_run.png"]
     success_vs_loss(summaries, paths[0], f"{name}: success rate vs RF loss")
     ticks_distribution(summaries, paths[1], f"{name}: ticks to finish")
     failure_strip(records, summaries, paths[2], f"{name}: where failures fall")
     return paths
+
+
+def plot_beacons(rows: list[dict[str, Any]], path: Path, title: str) -> Path:
+    """Retrieval success per beacon placement with Wilson 95 % bars, and the paper's claim as a 0.5 line."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    labels = [f"{r['beacons']} {r['placement']}" for r in rows]
+    rates = [float(r["success_rate"]) for r in rows]
+    err = [
+        [max(0.0, y - r["ci95"][0]) for y, r in zip(rates, rows, strict=True)],
+        [max(0.0, r["ci95"][1] - y) for y, r in zip(rates, rows, strict=True)],
+    ]
+    colours = ["tab:red" if r["placement"] == "diagonal" else "tab:blue" for r in rows]
+    ax.bar(range(len(rows)), rates, yerr=err, capsize=4, color=colours, alpha=0.8)
+    ax.axhline(0.5, color="black", linestyle="--", linewidth=1)
+    ax.text(len(rows) - 0.5, 0.52, "paper: over half with two diagonal beacons", ha="right", fontsize=8)
+    for x, y in enumerate(rates):
+        ax.text(x, y / 2, f"{y:.2f}", ha="center", color="white", fontsize=9, fontweight="bold")
+    ax.set_xticks(range(len(rows)))
+    ax.set_xticklabels(labels)
+    ax.set_xlabel("beacons and placement")
+    ax.set_ylabel("retrievals succeeded (Wilson 95 % CI)")
+    ax.set_ylim(0, 1.05)
+    ax.set_title(title)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

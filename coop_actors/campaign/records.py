@@ -110,7 +110,8 @@ def make_record(
     fails = failures(summary, ctx)
     events = summary.get("events", [])
     outcome = str(summary.get("outcome", "error"))
-    ok = outcome == "done" and not fails and not bad and bool(summary.get("tasks"))
+    # A run without tasks (a swarm) ends at its tick limit: that is success when no checker failed.
+    ok = outcome in ("done", "max_ticks") and not fails and not bad
     rec: dict[str, Any] = {
         "key": spec.key,
         "index": index,
@@ -135,6 +136,9 @@ def make_record(
         "reproduce": summary.get("reproduce", ""),
         "exit_code": exit_code,
         "wall_s": round(wall_s, 2),
+        "timing": {
+            k: v for k, v in (summary.get("timing") or {}).items() if k in ("startup_s", "run_s", "ticks_per_s")
+        },
     }
     if summary.get("trace"):
         rec["trace"] = summary["trace"]

@@ -7,6 +7,7 @@ from types import TracebackType
 from typing import Any
 
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -69,6 +70,8 @@ def _fmt(x: float | None, nd: int = 0) -> str:
 
 def render_table(summaries: list[SettingSummary], title: str) -> Table:
     """One row per fault setting: success with its CI, ticks, messages, help, hops, failure causes."""
+    # Messages sent count RF messages; deliveries lost count (message, receiver) pairs dropped or never
+    # delivered, so with four receivers a loss of 0.3 loses about 1.2 deliveries per message sent.
     t = Table(title=title, show_lines=False)
     for col, justify in (
         ("setting", "left"),
@@ -76,8 +79,8 @@ def render_table(summaries: list[SettingSummary], title: str) -> Table:
         ("success (95% CI)", "right"),
         ("median ticks", "right"),
         ("p90 ticks", "right"),
-        ("rf sent", "right"),
-        ("rf lost", "right"),
+        ("msgs sent", "right"),
+        ("deliveries lost", "right"),
         ("help req", "right"),
         ("locate hops", "right"),
         ("failure causes", "left"),
@@ -88,16 +91,16 @@ def render_table(summaries: list[SettingSummary], title: str) -> Table:
         d = s.to_json()
         lo, hi = wilson(s.successes, s.runs)
         t.add_row(
-            s.label,
+            escape(s.label),
             str(s.runs),
-            f"{s.success_rate:.2f} [{lo:.2f}, {hi:.2f}]",
+            escape(f"{s.success_rate:.2f} [{lo:.2f}, {hi:.2f}]"),
             _fmt(d["median_ticks"]),
             _fmt(d["p90_ticks"]),
             _fmt(d["rf_sent_mean"], 1),
             _fmt(d["rf_lost_mean"], 1),
             _fmt(d["help_requests_mean"], 2),
             _fmt(d["locate_hops_mean"], 2),
-            ", ".join(f"{k}×{v}" for k, v in d["causes"].items()) or "-",
-            ", ".join(f"{k}×{v}" for k, v in d["checkers"].items()) or "-",
+            ", ".join(f"{k}:{v}" for k, v in d["causes"].items()) or "-",
+            ", ".join(f"{k}:{v}" for k, v in d["checkers"].items()) or "-",
         )
     return t

@@ -120,7 +120,9 @@ async def run_fleet(argv: list[str], timeout_s: float, stop: asyncio.Event | Non
     summary = _last_json(out)
     if summary is not None and summary.get("outcome") == "interrupted" and not timed_out:
         interrupted = True
-    return RunResult(proc.returncode, summary, err.decode(errors="replace")[-2000:], time.monotonic() - t0, timed_out, interrupted)
+    return RunResult(
+        proc.returncode, summary, err.decode(errors="replace")[-2000:], time.monotonic() - t0, timed_out, interrupted
+    )
 
 
 @dataclass(slots=True)
@@ -167,7 +169,9 @@ async def run_campaign(
     repair_tail(path)
     existing = load_records(path)
     if existing and not resume:
-        raise ScenarioError(f"--out {out_dir}: results.jsonl already has {len(existing)} runs; add --resume or pick a new --out")
+        raise ScenarioError(
+            f"--out {out_dir}: results.jsonl already has {len(existing)} runs; add --resume or pick a new --out"
+        )
     (out_dir / "campaign.json").write_text(json.dumps(_describe(plan), indent=1) + "\n")
     done = {r["key"] for r in existing}
     todo = [r for r in plan.runs if r.key not in done]
@@ -194,14 +198,22 @@ async def run_campaign(
             if trace:
                 traces.mkdir(exist_ok=True)
                 mcap = str(traces / f"{spec.key}.mcap")
-            argv = coop_run_argv(plan.scenario, spec.setting, spec.seed, plan.max_ticks, mcap)
+            argv = coop_run_argv(plan.scenario, spec.setting, spec.seed, plan.max_ticks, mcap, sc.faults)
             res = await run_fleet(argv, timeout, stop)
             if res.interrupted:
                 continue  # not finished: a resumption runs it again
             summary = res.summary or _error_summary(res, spec)
             error = "" if res.summary else (res.stderr or f"coop run exited {res.exit_code} without a summary")
             rec = make_record(
-                spec, plan.scenario, plan.max_ticks, summary, contexts[spec.setting], lines, res.exit_code, res.wall_s, error
+                spec,
+                plan.scenario,
+                plan.max_ticks,
+                summary,
+                contexts[spec.setting],
+                lines,
+                res.exit_code,
+                res.wall_s,
+                error,
             )
             append_record(path, rec)
             lines += 1

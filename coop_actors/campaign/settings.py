@@ -234,18 +234,31 @@ def fault_plan(base: FaultPlan, s: Setting) -> FaultPlan:
     )
 
 
-def coop_run_argv(scenario: str, s: Setting, seed: int, max_ticks: int | None, trace: str | None = None) -> list[str]:
-    """The options of ``coop run`` for one run (the launcher repeats them as the reproduction command)."""
+def coop_run_argv(
+    scenario: str,
+    s: Setting,
+    seed: int,
+    max_ticks: int | None,
+    trace: str | None = None,
+    base: FaultPlan | None = None,
+) -> list[str]:
+    """The options of ``coop run`` for one run; with base, link faults equal to the scenario's own are left out."""
     lo, hi = s.latency
-    argv = [scenario, "--seed", str(seed), "--loss", f"{s.loss:g}", "--latency", f"{lo}..{hi}", "--dup", f"{s.dup:g}"]
+    argv = [scenario, "--seed", str(seed)]
+    if base is None or s.loss != base.loss:
+        argv += ["--loss", f"{s.loss:g}"]
+    if base is None or s.latency != tuple(base.latency):
+        argv += ["--latency", f"{lo}..{hi}" if lo != hi else str(lo)]
+    if base is None or s.dup != base.dup:
+        argv += ["--dup", f"{s.dup:g}"]
     for p in s.partitions:
         argv += ["--partition", p]
     for k in s.kills:
         argv += ["--kill", k]
     if max_ticks is not None:
         argv += ["--max-ticks", str(max_ticks)]
-    if trace:
-        argv += ["--trace", trace]
+    # `coop run` records a trace by default; a campaign records one only when asked (--trace).
+    argv += ["--trace", trace] if trace else ["--no-trace"]
     return argv
 
 
