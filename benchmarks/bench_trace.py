@@ -30,9 +30,16 @@ from protocol.faults import FaultPlan
 def write_trace(path: str, ticks: int, creatures: int, loss: float) -> dict[str, float]:
     """Write the synthetic run to path; returns counts and timings."""
     wanderers, beacons = creatures // 5, creatures // 5
-    opts = SynthOptions(run_id="bench-1-000000", ticks=ticks, wanderers=wanderers, beacons=beacons,
-                        retrievers=creatures - wanderers - beacons, objects=20, radius=2000,
-                        faults=FaultPlan(loss=loss))
+    opts = SynthOptions(
+        run_id="bench-1-000000",
+        ticks=ticks,
+        wanderers=wanderers,
+        beacons=beacons,
+        retrievers=creatures - wanderers - beacons,
+        objects=20,
+        radius=2000,
+        faults=FaultPlan(loss=loss),
+    )
     sc = synthetic_scenario(opts)
     t0 = time.perf_counter()
     kinds = {c.name: c.kind for c in sc.creatures}
@@ -77,8 +84,11 @@ def _in_process(path: str, verb: str, **kw: object) -> None:
 
 
 def _cli(path: str, *argv: str) -> None:
-    subprocess.run([sys.executable, "-m", "coop_actors.trace", "trace", *argv[:1], path, *argv[1:], "--json"],
-                   check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(
+        [sys.executable, "-m", "coop_actors.trace", "trace", *argv[:1], path, *argv[1:], "--json"],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
 
 
 def main() -> int:
@@ -92,9 +102,12 @@ def main() -> int:
     path = args.out or os.path.join(tempfile.mkdtemp(prefix="bench-trace-"), "bench.mcap")
     if not (args.reuse and Path(path).exists()):
         w = write_trace(path, args.ticks, args.creatures, args.loss)
-        print(f"wrote {w['messages']:,} messages ({args.ticks} ticks, {args.creatures} creatures) "
-              f"in {w['write_s']:.1f} s "
-              f"= {w['messages'] / w['write_s']:,.0f} messages/s", flush=True)
+        print(
+            f"wrote {w['messages']:,} messages ({args.ticks} ticks, {args.creatures} creatures) "
+            f"in {w['write_s']:.1f} s "
+            f"= {w['messages'] / w['write_s']:,.0f} messages/s",
+            flush=True,
+        )
     size = Path(path).stat().st_size
     print(f"file {path}: {size / 2**20:.1f} MiB")
     rows = [

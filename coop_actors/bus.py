@@ -47,6 +47,8 @@ def _base_config(config_file: str | None) -> zenoh.Config:
     conf.insert_json5("scouting/gossip/enabled", "false")
     # Without this a router spends 500 ms scouting at open, a third of the start-up budget.
     conf.insert_json5("scouting/delay", "0")
+    # Shared memory would map ~18 MB into every process for payloads of a few hundred bytes.
+    conf.insert_json5("transport/shared_memory/enabled", "false")
     return conf
 
 

@@ -57,8 +57,11 @@ def add_trace_parsers(sub: Any) -> None:
     p = verbs.add_parser("lost", help="messages never delivered to some receiver, and unanswered requests")
     p.add_argument("file")
     p.add_argument("--kind", default=None)
-    p.add_argument("--all", action="store_true",
-                   help="list every drop, also chirps and messages overheard by creatures they were not for")
+    p.add_argument(
+        "--all",
+        action="store_true",
+        help="list every drop, also chirps and messages overheard by creatures they were not for",
+    )
     p = verbs.add_parser("why", help="what a creature was doing at a tick, and why")
     p.add_argument("file")
     p.add_argument("creature")

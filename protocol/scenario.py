@@ -81,7 +81,9 @@ class ScheduledCommand(Struct, frozen=True, forbid_unknown_fields=True):
 class Timing(Struct, frozen=True, forbid_unknown_fields=True):
     """Wall-clock deadlines of the lockstep (they only matter when something hangs)."""
 
-    tick_deadline_ms: Annotated[float, Meta(gt=0, le=60000)] = 1000.0
+    # Only a hung creature meets it (a dead one is dropped on its liveliness token at once, a
+    # stopped one when its 1 s lease runs out), so it is generous: a loaded machine must not miss ticks.
+    tick_deadline_ms: Annotated[float, Meta(gt=0, le=60000)] = 5000.0
     startup_timeout_s: Annotated[float, Meta(gt=0, le=600)] = 30.0
 
 

@@ -65,7 +65,7 @@ __all__ = ["WorldOptions", "run_world", "scheduled_to_command"]
 log = structlog.get_logger("coop.world")
 
 RESEND_S = 0.1  # repeat a tick to creatures that have not acted after this long
-BYE_WAIT_S = 2.0
+BYE_WAIT_S = 5.0  # only waited out when creatures are slow to say bye
 WORLD = "world"
 
 
@@ -116,6 +116,7 @@ class _Member:
     missed: int = 0
     rf_count: int = 0
     asleep: bool = False
+    killing: bool = False
 
 
 class World:
@@ -187,7 +188,11 @@ class World:
         m = self.members.get(name)
         if m is not None and not alive and m.joined:
             m.joined = False
-            self.log.warning("creature_gone", creature=name, tick=self.tick)
+            if not m.killing:
+                # Not a scheduled kill: a crash, an outside SIGKILL, or a hung process whose lease ran out.
+                self._event(Event(tick=self.tick, kind="died", creature=name))
+                self.tasks.on_killed(name, self.tick)
+            self.log.warning("creature_gone", creature=name, tick=self.tick, scheduled=m.killing)
         self.wake.set()
 
     def on_proc(self, _key: str, msg: ProcRequest | ProcDone) -> None:
@@ -239,6 +244,7 @@ class World:
     async def _process_faults(self, t: int) -> None:
         for k in self.sc.faults.kills:
             if k.tick == t and self.members[k.creature].alive:
+                self.members[k.creature].killing = True
                 await self._proc("kill", k.creature, 0)
                 m = self.members[k.creature]
                 m.alive, m.joined = False, False
@@ -248,7 +254,7 @@ class World:
             if k.restart == t and not self.members[k.creature].alive:
                 m = self.members[k.creature]
                 m.inc += 1
-                m.alive, m.joined, m.asleep = True, False, False
+                m.alive, m.joined, m.asleep, m.killing = True, False, False, False
                 await self._proc("restart", k.creature, m.inc)
                 await self._until(lambda m=m: m.joined, self.sc.timing.startup_timeout_s)  # type: ignore[misc]
                 self.state = set_alive(self.state, k.creature, True)
@@ -302,8 +308,10 @@ class World:
                 self.tasks.add(cmd.creature, "move", f"{cmd.x},{cmd.y}", t)
             elif isinstance(cmd, Sleep):
                 m.asleep = True
+                self._event(Event(tick=t, kind="slept", creature=cmd.creature))
             elif isinstance(cmd, Wakeup):
                 m.asleep = False
+                self._event(Event(tick=t, kind="woke", creature=cmd.creature))
             per.setdefault(cmd.creature, []).append(cmd)
         return per
 
@@ -376,7 +384,7 @@ class World:
                     # Observer's annotation: the creature only knows UNKNOWN; the trace names the object.
                     ev = msgspec.structs.replace(ev, object=nearest_object(self.state, ev.x, ev.y))
                 if m.asleep and ev.kind == "task_started":
-                    self.log.error("acted_while_asleep", creature=name, tick=t)
+                    self.violations.append(Violation("asleep_acting", t, f"{name} started a task while asleep"))
                 self._event(ev)
         self.sense = {n: list(a.sense) for n, a in actions.items() if a.sense}
         self.state, world_events = step(self.state, actions)
@@ -407,8 +415,16 @@ class World:
         self.audit = self.ledger.audit(self.state.tick)
         checked, rf_violations = self.audit
         failed = [Verdict(v.checker, v.tick, v.detail) for v in [*self.violations, *rf_violations][:200]]
-        verdicts = Verdicts(run=self.opts.run_id, sender=WORLD, inc=0, seq=self.tick, tick=self.tick, outcome=outcome,
-                            checked={"rf_delivery": checked, "safety": self.state.tick}, failed=failed)
+        verdicts = Verdicts(
+            run=self.opts.run_id,
+            sender=WORLD,
+            inc=0,
+            seq=self.tick,
+            tick=self.tick,
+            outcome=outcome,
+            checked={"rf_delivery": checked, "safety": self.state.tick},
+            failed=failed,
+        )
         self.bus.put(self.keys.trace_world, verdicts)
         self.bus.put(
             self.keys.tick,
@@ -432,6 +448,8 @@ class World:
             "run_id": self.opts.run_id,
             "seed": self.opts.seed,
             "scenario": self.sc.name,
+            "max_ticks": self.sc.max_ticks,
+            "faults": msgspec.to_builtins(self.sc.faults),
             "ticks": ticks,
             "outcome": outcome,
             "tasks": [msgspec.to_builtins(r) for r in results],

@@ -68,8 +68,9 @@ def _replay_parser() -> argparse.ArgumentParser:
 def _shrink_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="coop faults shrink",
-        description="Remove faults from a failing run's schedule while it still fails (same checker or same failed "
-        "task): whole fault kinds, then partitions and kills one by one, then loss towards 0.",
+        description="Remove faults from a failing run's schedule while it still fails (a failed checker in common, or "
+        "the same task failing for the same cause): whole fault kinds, then partitions and kills one by one, then "
+        "loss towards 0. Prints the smallest reproduction command.",
     )
     p.add_argument("dir", metavar="DIR")
     p.add_argument("run", metavar="RUN", help="run key, or 0-based line of DIR/results.jsonl")
@@ -97,8 +98,8 @@ def _beacons_parser() -> argparse.ArgumentParser:
         "--engine",
         choices=("inproc", "fleet"),
         default="inproc",
-        help="inproc: world and creature loops in one process (same digest as a fleet, ~100x faster); "
-        "fleet: every run a real fleet",
+        help="inproc: the world's and the creatures' own loops in one process, lockstep as in a fleet (same "
+        "digest; ~0.1 s a retrieval instead of ~3 s); fleet: every retrieval a real fleet",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object per placement")
     return p

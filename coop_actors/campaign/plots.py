@@ -142,8 +142,8 @@ def plot_beacons(rows: list[dict[str, Any]], path: Path, title: str) -> Path:
     ]
     colours = ["tab:red" if r["placement"] == "diagonal" else "tab:blue" for r in rows]
     ax.bar(range(len(rows)), rates, yerr=err, capsize=4, color=colours, alpha=0.8)
-    ax.axhline(0.5, color="black", linestyle="--", linewidth=1)
-    ax.text(len(rows) - 0.5, 0.52, "paper: over half with two diagonal beacons", ha="right", fontsize=8)
+    ax.axhline(0.5, color="black", linestyle="--", linewidth=1, label="paper: over half with two diagonal beacons")
+    ax.legend(loc="upper left", fontsize=8)
     for x, y in enumerate(rates):
         ax.text(x, y / 2, f"{y:.2f}", ha="center", color="white", fontsize=9, fontweight="bold")
     ax.set_xticks(range(len(rows)))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import fcntl
 import json
 import os
 import signal
@@ -17,7 +18,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from coop_actors.campaign.context import RunContext, context_of
 from coop_actors.campaign.records import append_record, load_records, make_record, repair_tail, results_path
@@ -165,6 +166,35 @@ async def run_campaign(
 ) -> CampaignResult:
     """Run every run of the plan not yet in out_dir/results.jsonl, `workers` fleets at a time."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    lock = _lock(out_dir)
+    try:
+        return await _run_locked(plan, sc, out_dir, workers, resume, trace, run_timeout_s, on_start, on_record)
+    finally:
+        lock.close()
+
+
+def _lock(out_dir: Path) -> IO[bytes]:
+    """Hold DIR/campaign.lock for the campaign's life: two campaigns appending to one file would duplicate runs."""
+    f = open(out_dir / "campaign.lock", "wb")  # noqa: SIM115 (held open until the campaign ends)
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.close()
+        raise ScenarioError(f"--out {out_dir}: another campaign is running there") from None
+    return f
+
+
+async def _run_locked(
+    plan: Plan,
+    sc: Scenario,
+    out_dir: Path,
+    workers: int,
+    resume: bool,
+    trace: bool,
+    run_timeout_s: float | None,
+    on_start: Callable[[int, int], None] | None,
+    on_record: Progress | None,
+) -> CampaignResult:
     path = results_path(out_dir)
     repair_tail(path)
     existing = load_records(path)

@@ -58,7 +58,15 @@ TICK_NS = 1_000_000
 SCENE_TOPIC = "/world/scene"
 
 RF_TYPES: tuple[type[Msg], ...] = (
-    Chirp, LocateRequest, LocateReply, HelpRequest, HelpClaim, HelpConfirm, HelpProgress, HelpDone, HelpCancel,
+    Chirp,
+    LocateRequest,
+    LocateReply,
+    HelpRequest,
+    HelpClaim,
+    HelpConfirm,
+    HelpProgress,
+    HelpDone,
+    HelpCancel,
 )
 
 
@@ -82,8 +90,16 @@ def trace_tick(tick: Tick) -> tuple[TraceTick, int]:
             obs[name] = _obs_decoder.decode(raw)
         except msgspec.DecodeError:
             bad += 1
-    return TraceTick(run=tick.run, sender=tick.sender, inc=tick.inc, seq=tick.seq, tick=tick.tick, sent=tick.sent,
-                     roster=tick.roster, obs=obs), bad
+    return TraceTick(
+        run=tick.run,
+        sender=tick.sender,
+        inc=tick.inc,
+        seq=tick.seq,
+        tick=tick.tick,
+        sent=tick.sent,
+        roster=tick.roster,
+        obs=obs,
+    ), bad
 
 
 def tag_of(cls: type[Any]) -> str:
@@ -154,7 +170,7 @@ def decoder_for(topic: str) -> msgspec.json.Decoder[Any]:
 
 def decode_key(keys: Keys, key: str, data: bytes) -> Msg | None:
     """Decode a payload with its key's codec (DecodeError if invalid); None for keys the trace does not hold."""
-    rel = key[len(keys.root) + 1:] if key.startswith(keys.root + "/") else ""
+    rel = key[len(keys.root) + 1 :] if key.startswith(keys.root + "/") else ""
     parts = rel.split("/")
     run = keys.run_id
     head = parts[0]

@@ -95,8 +95,15 @@ def _open_requests(creature: str, msgs: dict[str, RfMsg]) -> list[Row]:
     out = []
     for ident, m in msgs.items():
         if m.sender == creature and isinstance(m, LocateRequest | HelpRequest) and ident not in answered:
-            out.append({"tick": m.tick, "msg": ident, "kind": tag_of(type(m)), "to": addressee(m),
-                        "text": rf_row(0, m)["text"]})
+            out.append(
+                {
+                    "tick": m.tick,
+                    "msg": ident,
+                    "kind": tag_of(type(m)),
+                    "to": addressee(m),
+                    "text": rf_row(0, m)["text"],
+                }
+            )
     return sorted(out, key=lambda r: (r["tick"], r["msg"]))
 
 
@@ -112,8 +119,18 @@ def _episodes(creature: str, msgs: dict[str, RfMsg]) -> list[Row]:
             owner = m.sender
         else:
             continue
-        ep = eps.setdefault((owner, m.episode), {"owner": owner, "episode": m.episode, "requests": [],
-                                                 "claims": [], "helper": None, "status": "open", "since": m.tick})
+        ep = eps.setdefault(
+            (owner, m.episode),
+            {
+                "owner": owner,
+                "episode": m.episode,
+                "requests": [],
+                "claims": [],
+                "helper": None,
+                "status": "open",
+                "since": m.tick,
+            },
+        )
         if isinstance(m, HelpRequest):
             ep["requests"].append(ident)
         elif isinstance(m, HelpClaim):
@@ -126,8 +143,9 @@ def _episodes(creature: str, msgs: dict[str, RfMsg]) -> list[Row]:
         elif isinstance(m, HelpCancel):
             ep["status"] = "cancelled"
             ep["until"] = m.tick
-    return [ep for ep in eps.values() if ep["owner"] == creature or ep["helper"] == creature
-            or creature in ep["claims"]]
+    return [
+        ep for ep in eps.values() if ep["owner"] == creature or ep["helper"] == creature or creature in ep["claims"]
+    ]
 
 
 def _events(reader: TraceReader, creature: str, at_tick: int, mine: list[Act]) -> list[Row]:
@@ -151,8 +169,16 @@ def _faults(reader: TraceReader, creature: str, at_tick: int) -> dict[str, Any]:
                 continue
             per = links.setdefault(f"{s}->{r}", {})
             per[cause] = per.get(cause, 0) + 1
-            recent.append({"tick": fd.tick, "msg": f"{s}.{inc}.{seq}", "kind": kind, "link": f"{s}->{r}",
-                           "cause": cause, "due": due})
+            recent.append(
+                {
+                    "tick": fd.tick,
+                    "msg": f"{s}.{inc}.{seq}",
+                    "kind": kind,
+                    "link": f"{s}->{r}",
+                    "cause": cause,
+                    "due": due,
+                }
+            )
     recent.sort(key=lambda r: (r["tick"], r["msg"]))
     return {"links": dict(sorted(links.items())), "recent": recent[-12:]}
 
@@ -206,8 +232,11 @@ def _act_view(a: Act) -> dict[str, Any]:
 
 
 def _frame_view(f: WorldFrame) -> dict[str, Any]:
-    return {"bodies": msgspec.to_builtins(f.bodies), "objects": msgspec.to_builtins(f.objects),
-            "events": msgspec.to_builtins(f.events)}
+    return {
+        "bodies": msgspec.to_builtins(f.bodies),
+        "objects": msgspec.to_builtins(f.objects),
+        "events": msgspec.to_builtins(f.events),
+    }
 
 
 def _frames_by_tick(reader: TraceReader) -> dict[int, WorldFrame]:
@@ -226,14 +255,20 @@ def diff(a: TraceReader, b: TraceReader) -> dict[str, Any]:
         if not same:
             first = t
             break
-    out: dict[str, Any] = {"a": {"path": a.path, "run": run_meta(a).run_id, "ticks": max(fa, default=0)},
-                           "b": {"path": b.path, "run": run_meta(b).run_id, "ticks": max(fb, default=0)}}
+    out: dict[str, Any] = {
+        "a": {"path": a.path, "run": run_meta(a).run_id, "ticks": max(fa, default=0)},
+        "b": {"path": b.path, "run": run_meta(b).run_id, "ticks": max(fb, default=0)},
+    }
     if first is None:
         if set(fa) == set(fb):
             return {**out, "same": True, "first_tick": None, "differences": []}
         first = (max(common) + 1) if common else 1
-        return {**out, "same": False, "first_tick": first,
-                "differences": [{"what": "length", "a": max(fa, default=0), "b": max(fb, default=0)}]}
+        return {
+            **out,
+            "same": False,
+            "first_tick": first,
+            "differences": [{"what": "length", "a": max(fa, default=0), "b": max(fb, default=0)}],
+        }
     diffs = _frame_diffs(fa[first], fb[first]) + _act_diffs(a, b, first)
     return {**out, "same": False, "first_tick": first, "differences": diffs}
 
@@ -257,8 +292,14 @@ def _frame_diffs(x: WorldFrame, y: WorldFrame) -> list[Row]:
     ox, oy = {o.name: o for o in x.objects}, {o.name: o for o in y.objects}
     for name in sorted(set(ox) | set(oy)):
         if ox.get(name) != oy.get(name):
-            out.append({"what": "object", "name": name, "a": msgspec.to_builtins(ox.get(name)),
-                        "b": msgspec.to_builtins(oy.get(name))})
+            out.append(
+                {
+                    "what": "object",
+                    "name": name,
+                    "a": msgspec.to_builtins(ox.get(name)),
+                    "b": msgspec.to_builtins(oy.get(name)),
+                }
+            )
     ex, ey = msgspec.to_builtins(x.events), msgspec.to_builtins(y.events)
     only_a = [e for e in ex if e not in ey]
     only_b = [e for e in ey if e not in ex]

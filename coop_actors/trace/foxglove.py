@@ -71,44 +71,105 @@ def _enum(title: str, values: list[tuple[str, int]]) -> JsonObj:
 
 
 def _scene_update_schema() -> JsonObj:
-    arrow = _obj("foxglove.ArrowPrimitive", {
-        "pose": _pose(), "shaft_length": _num(), "shaft_diameter": _num(), "head_length": _num(),
-        "head_diameter": _num(), "color": _color(),
-    })
+    arrow = _obj(
+        "foxglove.ArrowPrimitive",
+        {
+            "pose": _pose(),
+            "shaft_length": _num(),
+            "shaft_diameter": _num(),
+            "head_length": _num(),
+            "head_diameter": _num(),
+            "color": _color(),
+        },
+    )
     cube = _obj("foxglove.CubePrimitive", {"pose": _pose(), "size": _vec3(), "color": _color()})
     sphere = _obj("foxglove.SpherePrimitive", {"pose": _pose(), "size": _vec3(), "color": _color()})
-    cylinder = _obj("foxglove.CylinderPrimitive", {
-        "pose": _pose(), "size": _vec3(), "bottom_scale": _num(), "top_scale": _num(), "color": _color(),
-    })
+    cylinder = _obj(
+        "foxglove.CylinderPrimitive",
+        {
+            "pose": _pose(),
+            "size": _vec3(),
+            "bottom_scale": _num(),
+            "top_scale": _num(),
+            "color": _color(),
+        },
+    )
     line_type = _enum("foxglove.LineType", [("LINE_STRIP", 0), ("LINE_LOOP", 1), ("LINE_LIST", 2)])
-    line = _obj("foxglove.LinePrimitive", {
-        "type": line_type, "pose": _pose(), "thickness": _num(), "scale_invariant": {"type": "boolean"},
-        "points": _array(_point3()), "color": _color(), "colors": _array(_color()), "indices": _indices(),
-    })
-    triangles = _obj("foxglove.TriangleListPrimitive", {
-        "pose": _pose(), "points": _array(_point3()), "color": _color(), "colors": _array(_color()),
-        "indices": _indices(),
-    })
-    text = _obj("foxglove.TextPrimitive", {
-        "pose": _pose(), "billboard": {"type": "boolean"}, "font_size": _num(),
-        "scale_invariant": {"type": "boolean"}, "color": _color(), "text": {"type": "string"},
-    })
-    model = _obj("foxglove.ModelPrimitive", {
-        "pose": _pose(), "scale": _vec3(), "color": _color(), "override_color": {"type": "boolean"},
-        "url": {"type": "string"}, "media_type": {"type": "string"},
-        "data": {"type": "string", "contentEncoding": "base64"},
-    })
+    line = _obj(
+        "foxglove.LinePrimitive",
+        {
+            "type": line_type,
+            "pose": _pose(),
+            "thickness": _num(),
+            "scale_invariant": {"type": "boolean"},
+            "points": _array(_point3()),
+            "color": _color(),
+            "colors": _array(_color()),
+            "indices": _indices(),
+        },
+    )
+    triangles = _obj(
+        "foxglove.TriangleListPrimitive",
+        {
+            "pose": _pose(),
+            "points": _array(_point3()),
+            "color": _color(),
+            "colors": _array(_color()),
+            "indices": _indices(),
+        },
+    )
+    text = _obj(
+        "foxglove.TextPrimitive",
+        {
+            "pose": _pose(),
+            "billboard": {"type": "boolean"},
+            "font_size": _num(),
+            "scale_invariant": {"type": "boolean"},
+            "color": _color(),
+            "text": {"type": "string"},
+        },
+    )
+    model = _obj(
+        "foxglove.ModelPrimitive",
+        {
+            "pose": _pose(),
+            "scale": _vec3(),
+            "color": _color(),
+            "override_color": {"type": "boolean"},
+            "url": {"type": "string"},
+            "media_type": {"type": "string"},
+            "data": {"type": "string", "contentEncoding": "base64"},
+        },
+    )
     kv = _obj("foxglove.KeyValuePair", {"key": {"type": "string"}, "value": {"type": "string"}})
-    entity = _obj("foxglove.SceneEntity", {
-        "timestamp": _time(), "frame_id": {"type": "string"}, "id": {"type": "string"}, "lifetime": _duration(),
-        "frame_locked": {"type": "boolean"}, "metadata": _array(kv), "arrows": _array(arrow),
-        "cubes": _array(cube), "spheres": _array(sphere), "cylinders": _array(cylinder), "lines": _array(line),
-        "triangles": _array(triangles), "texts": _array(text), "models": _array(model),
-    })
+    entity = _obj(
+        "foxglove.SceneEntity",
+        {
+            "timestamp": _time(),
+            "frame_id": {"type": "string"},
+            "id": {"type": "string"},
+            "lifetime": _duration(),
+            "frame_locked": {"type": "boolean"},
+            "metadata": _array(kv),
+            "arrows": _array(arrow),
+            "cubes": _array(cube),
+            "spheres": _array(sphere),
+            "cylinders": _array(cylinder),
+            "lines": _array(line),
+            "triangles": _array(triangles),
+            "texts": _array(text),
+            "models": _array(model),
+        },
+    )
     deletion_type = _enum("foxglove.SceneEntityDeletionType", [("MATCHING_ID", 0), ("ALL", 1)])
-    deletion = _obj("foxglove.SceneEntityDeletion", {
-        "timestamp": _time(), "type": deletion_type, "id": {"type": "string"},
-    })
+    deletion = _obj(
+        "foxglove.SceneEntityDeletion",
+        {
+            "timestamp": _time(),
+            "type": deletion_type,
+            "id": {"type": "string"},
+        },
+    )
     schema = _obj("foxglove.SceneUpdate", {"deletions": _array(deletion), "entities": _array(entity)})
     schema["description"] = "An update to the entities displayed in a 3D scene"
     return schema
@@ -124,8 +185,11 @@ _ZERO = {"sec": 0, "nsec": 0}
 _AREA = {"r": 0.2, "g": 0.2, "b": 0.2, "a": 1.0}
 _OBJECT = {"r": 0.35, "g": 0.35, "b": 0.4, "a": 0.6}
 _HELD = {"r": 0.85, "g": 0.55, "b": 0.1, "a": 0.8}
-_BODY = {"retriever": {"r": 0.1, "g": 0.35, "b": 0.8, "a": 0.9}, "beacon": {"r": 0.1, "g": 0.6, "b": 0.3, "a": 0.9},
-         "wanderer": {"r": 0.5, "g": 0.3, "b": 0.7, "a": 0.9}}
+_BODY = {
+    "retriever": {"r": 0.1, "g": 0.35, "b": 0.8, "a": 0.9},
+    "beacon": {"r": 0.1, "g": 0.6, "b": 0.3, "a": 0.9},
+    "wanderer": {"r": 0.5, "g": 0.3, "b": 0.7, "a": 0.9},
+}
 _DEAD = {"r": 0.6, "g": 0.6, "b": 0.6, "a": 0.4}
 _LINE = {"r": 0.0, "g": 0.0, "b": 0.0, "a": 1.0}
 _ARM = {"r": 0.8, "g": 0.1, "b": 0.1, "a": 1.0}
@@ -142,21 +206,37 @@ def _pose_at(x: float, y: float, z: float = 0.0, heading_deg: float = 0.0) -> Js
 
 def _line(points: list[tuple[float, float]], color: Color, thickness: float = 1.5) -> JsonObj:
     return {
-        "type": 0, "pose": _pose_at(0, 0), "thickness": thickness, "scale_invariant": True,
+        "type": 0,
+        "pose": _pose_at(0, 0),
+        "thickness": thickness,
+        "scale_invariant": True,
         "points": [{"x": float(x), "y": float(y), "z": HEIGHT / 2 + 0.1} for x, y in points],
-        "color": color, "colors": [], "indices": [],
+        "color": color,
+        "colors": [],
+        "indices": [],
     }
 
 
 def _text(x: float, y: float, text: str, size: float = 12.0) -> JsonObj:
-    return {"pose": _pose_at(x, y, HEIGHT + 1), "billboard": True, "font_size": size, "scale_invariant": True,
-            "color": _TEXT, "text": text}
+    return {
+        "pose": _pose_at(x, y, HEIGHT + 1),
+        "billboard": True,
+        "font_size": size,
+        "scale_invariant": True,
+        "color": _TEXT,
+        "text": text,
+    }
 
 
 def _cylinder(x: float, y: float, radius: float, color: Color) -> JsonObj:
     d = 2.0 * radius
-    return {"pose": _pose_at(x, y), "size": {"x": d, "y": d, "z": HEIGHT}, "bottom_scale": 1.0, "top_scale": 1.0,
-            "color": color}
+    return {
+        "pose": _pose_at(x, y),
+        "size": {"x": d, "y": d, "z": HEIGHT},
+        "bottom_scale": 1.0,
+        "top_scale": 1.0,
+        "color": color,
+    }
 
 
 def outline(shape: str, size: float, x: float, y: float, heading: float) -> list[tuple[float, float]]:
@@ -202,9 +282,20 @@ class SceneBuilder:
     @staticmethod
     def _entity(ts: JsonObj, ident: str, **prims: list[JsonObj]) -> JsonObj:
         ent: JsonObj = {
-            "timestamp": ts, "frame_id": "world", "id": ident, "lifetime": _ZERO, "frame_locked": False,
-            "metadata": [], "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": [],
-            "triangles": [], "texts": [], "models": [],
+            "timestamp": ts,
+            "frame_id": "world",
+            "id": ident,
+            "lifetime": _ZERO,
+            "frame_locked": False,
+            "metadata": [],
+            "arrows": [],
+            "cubes": [],
+            "spheres": [],
+            "cylinders": [],
+            "lines": [],
+            "triangles": [],
+            "texts": [],
+            "models": [],
         }
         ent.update(prims)
         return ent
@@ -217,8 +308,11 @@ class SceneBuilder:
             return self._entity(ts, ident, cylinders=[_cylinder(o.x, o.y, o.size, color)], texts=label)
         if o.shape == "block":
             side = 2.0 * o.size
-            cube = {"pose": _pose_at(o.x, o.y, 0.0, o.heading), "size": {"x": side, "y": side, "z": HEIGHT},
-                    "color": color}
+            cube = {
+                "pose": _pose_at(o.x, o.y, 0.0, o.heading),
+                "size": {"x": side, "y": side, "z": HEIGHT},
+                "color": color,
+            }
             return self._entity(ts, ident, cubes=[cube], texts=label)
         edge = _line(outline(o.shape, o.size, o.x, o.y, o.heading), color, 2.0)
         return self._entity(ts, ident, lines=[edge], texts=label)
@@ -232,5 +326,10 @@ class SceneBuilder:
             lines.append(_line(arm, _ARM, 2.5))
         if b.holding and b.holding in where:
             lines.append(_line([(b.x, b.y), where[b.holding]], _HELD, 1.0))
-        return self._entity(ts, f"creature/{b.name}", cylinders=[_cylinder(b.x, b.y, b.radius, color)], lines=lines,
-                            texts=[_text(b.x, b.y + b.radius + 8, b.name)])
+        return self._entity(
+            ts,
+            f"creature/{b.name}",
+            cylinders=[_cylinder(b.x, b.y, b.radius, color)],
+            lines=lines,
+            texts=[_text(b.x, b.y + b.radius + 8, b.name)],
+        )

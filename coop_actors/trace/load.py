@@ -161,8 +161,9 @@ def frames(reader: TraceReader, ticks: tuple[int, int] | None = None) -> Iterato
             yield t, m
 
 
-def acts(reader: TraceReader, cls: Any = ActPlan, ticks: tuple[int, int] | None = None,
-         reverse: bool = False) -> Iterator[tuple[int, Any]]:
+def acts(
+    reader: TraceReader, cls: Any = ActPlan, ticks: tuple[int, int] | None = None, reverse: bool = False
+) -> Iterator[tuple[int, Any]]:
     """(log_time, act) of every act, decoded as cls (ActPlan, ActCounters or Act)."""
     for _topic, t, data in reader.messages(["/act/act"], ticks, reverse=reverse):
         m = _decode(cls, data)
@@ -180,8 +181,10 @@ def acts_of(reader: TraceReader, creature: str, ticks: tuple[int, int] | None = 
                 yield t, m
 
 
-def observations_with_commands(reader: TraceReader, ticks: tuple[int, int] | None = None,
-                               ) -> Iterator[tuple[int, Observation]]:
+def observations_with_commands(
+    reader: TraceReader,
+    ticks: tuple[int, int] | None = None,
+) -> Iterator[tuple[int, Observation]]:
     """Observations that carry operator commands (the only place commands reach the bus), in ticks or alone."""
     for topic, t, data in reader.messages(["/world/tick", "/world/obs"], ticks):
         if b'"commands":' not in data:
@@ -209,7 +212,7 @@ def scan_stats(reader: TraceReader) -> TraceStats:
     for topic, t, data in reader.messages(topics):
         i = data.find(_SENDER)
         j = data.find(b'"', i + 10) if i >= 0 else -1
-        key = (topic, data[i + 10:j] if j > 0 else b"?")
+        key = (topic, data[i + 10 : j] if j > 0 else b"?")
         raw[key] = raw.get(key, 0) + 1
         if topic == "/trace/faults":
             fd = _decode(FaultsLite, data)

@@ -102,10 +102,17 @@ def rf_row(t: int, m: RfMsg) -> Row:
     kind = tag_of(type(m))
     to = addressee(m)
     cause = getattr(m, "cause", None)
-    return {"tick": m.tick, "t": t, "kind": kind, "id": msg_id(m), "sender": m.sender, "to": to,
-            "cause": str(cause) if cause is not None else None,
-            "text": f"{m.sender} -> {to or '*'} {kind} {msg_id(m)} {describe_rf(m)}".rstrip(),
-            "msg": msgspec.to_builtins(m)}
+    return {
+        "tick": m.tick,
+        "t": t,
+        "kind": kind,
+        "id": msg_id(m),
+        "sender": m.sender,
+        "to": to,
+        "cause": str(cause) if cause is not None else None,
+        "text": f"{m.sender} -> {to or '*'} {kind} {msg_id(m)} {describe_rf(m)}".rstrip(),
+        "msg": msgspec.to_builtins(m),
+    }
 
 
 # ------------------------------------------------------------------ lost
@@ -161,15 +168,30 @@ def lost(reader: TraceReader, kind: str | None = None, every: bool = False) -> d
                 dropped_at.setdefault(ident, []).append(f"{r}:{cause}")
             # Overheard messages (addressed to another creature) and chirps are counted but listed only on request.
             if everything or (to == r if to is not None else k != "chirp"):
-                append({"tick": fd.tick, "msg": ident, "kind": k, "sender": sender, "receiver": r,
-                        "sent_tick": sent_tick, "cause": cause, "addressed": to is None or to == r, "to": to})
+                append(
+                    {
+                        "tick": fd.tick,
+                        "msg": ident,
+                        "kind": k,
+                        "sender": sender,
+                        "receiver": r,
+                        "sent_tick": sent_tick,
+                        "cause": cause,
+                        "addressed": to is None or to == r,
+                        "to": to,
+                    }
+                )
         if n:
             per_inc[key] = per_inc.get(key, 0) + n
     listed.sort(key=itemgetter("sent_tick"))  # stable: file order within a tick
     unanswered = _unanswered(rf, dropped_at, kind)
     return {
-        "run": meta.run_id, "kind": kind, "complete": reader.complete, "every": everything,
-        "dropped": listed, "unanswered": unanswered,
+        "run": meta.run_id,
+        "kind": kind,
+        "complete": reader.complete,
+        "every": everything,
+        "dropped": listed,
+        "unanswered": unanswered,
         "counts": _counts(tally, len(listed), unanswered),
         "check": _check(meta, rf, last, late, per_inc, late_decided),
     }
@@ -185,8 +207,17 @@ def _unanswered(rf: dict[str, RfMsg], drops: dict[str, list[str]], kind: str | N
         if kind is not None and k != kind:
             continue
         why = drops.get(ident, [])
-        out.append({"tick": m.tick, "msg": ident, "kind": k, "sender": m.sender, "to": addressee(m),
-                    "dropped_at": why, "text": describe_rf(m)})
+        out.append(
+            {
+                "tick": m.tick,
+                "msg": ident,
+                "kind": k,
+                "sender": m.sender,
+                "to": addressee(m),
+                "dropped_at": why,
+                "text": describe_rf(m),
+            }
+        )
     out.sort(key=lambda r: (r["tick"], r["msg"]))
     return out
 
@@ -199,13 +230,21 @@ def _counts(tally: dict[tuple[str, str, str], int], listed: int, unanswered: lis
         by_cause[cause] = by_cause.get(cause, 0) + n
         by_kind[k] = by_kind.get(k, 0) + n
         by_receiver[r] = by_receiver.get(r, 0) + n
-    return {"dropped": sum(tally.values()), "listed": listed, "unanswered": len(unanswered),
-            "by_cause": dict(sorted(by_cause.items())), "by_kind": dict(sorted(by_kind.items())),
-            "by_receiver": dict(sorted(by_receiver.items()))}
+    return {
+        "dropped": sum(tally.values()),
+        "listed": listed,
+        "unanswered": len(unanswered),
+        "by_cause": dict(sorted(by_cause.items())),
+        "by_kind": dict(sorted(by_kind.items())),
+        "by_receiver": dict(sorted(by_receiver.items())),
+    }
 
 
-def _late_candidates(rf: dict[str, RfMsg], last: dict[str, LastCounters], byes: dict[str, int],
-                     ) -> dict[str, tuple[int, list[str], int]]:
+def _late_candidates(
+    rf: dict[str, RfMsg],
+    last: dict[str, LastCounters],
+    byes: dict[str, int],
+) -> dict[str, tuple[int, list[str], int]]:
     """Per incarnation with a bye: (its last act tick, ids of others' messages sent since, its bye's rf_dropped)."""
     out: dict[str, tuple[int, list[str], int]] = {}
     ticks = [last[k].tick for k in byes if k in last]
@@ -222,28 +261,46 @@ def _late_candidates(rf: dict[str, RfMsg], last: dict[str, LastCounters], byes: 
     return out
 
 
-def _check(meta: Any, rf: dict[str, RfMsg], last: dict[str, LastCounters], late: dict[str, tuple[int, list[str], int]],
-           per_inc: dict[str, int], late_decided: set[tuple[str, str]]) -> dict[str, Any]:
+def _check(
+    meta: Any,
+    rf: dict[str, RfMsg],
+    last: dict[str, LastCounters],
+    late: dict[str, tuple[int, list[str], int]],
+    per_inc: dict[str, int],
+    late_decided: set[tuple[str, str]],
+) -> dict[str, Any]:
     """The drops in the trace against each incarnation's own rf_dropped counter (in its last act and its bye)."""
     plan = meta.faults if meta.scenario_data else None
     per: dict[str, Any] = {}
     for key in sorted(set(last) | set(per_inc)):
         lc = last.get(key)
-        row: dict[str, Any] = {"trace": per_inc.get(key, 0), "last_act": lc.counters.rf_dropped if lc else None,
-                               "last_act_tick": lc.tick if lc else None}
+        row: dict[str, Any] = {
+            "trace": per_inc.get(key, 0),
+            "last_act": lc.counters.rf_dropped if lc else None,
+            "last_act_tick": lc.tick if lc else None,
+        }
         if key in late and plan is not None:
             # Messages heard after the creature's last act are decided and counted, never traced: recompute them.
             name = key.rsplit(".", 1)[0]
             _tick, ids, bye = late[key]
             undecided = [rf[i] for i in ids if (key, i) not in late_decided]
-            row.update(bye=bye, after_last_act=sum(
-                1 for m in undecided
-                if not decide(plan, meta.seed, tag_of(type(m)), m.sender, m.inc, m.seq, name, m.tick).due))
+            row.update(
+                bye=bye,
+                after_last_act=sum(
+                    1
+                    for m in undecided
+                    if not decide(plan, meta.seed, tag_of(type(m)), m.sender, m.inc, m.seq, name, m.tick).due
+                ),
+            )
         per[key] = row
     total_trace = sum(per_inc.values())
     total_acts = sum(lc.counters.rf_dropped for lc in last.values())
-    out: dict[str, Any] = {"dropped_in_trace": total_trace, "rf_dropped_in_last_acts": total_acts,
-                           "equal": total_trace == total_acts, "per_incarnation": per}
+    out: dict[str, Any] = {
+        "dropped_in_trace": total_trace,
+        "rf_dropped_in_last_acts": total_acts,
+        "equal": total_trace == total_acts,
+        "per_incarnation": per,
+    }
     if late:
         out["rf_dropped_in_byes"] = sum(b for _t, _i, b in late.values())
         out["decided_after_last_act"] = sum(r.get("after_last_act", 0) for r in per.values())
@@ -271,8 +328,13 @@ def _involves(row: Row, creature: str) -> bool:
     return creature in row.get("who", ()) or row.get("sender") == creature or row.get("to") == creature
 
 
-def show(reader: TraceReader, creature: str | None = None, kind: str | None = None,
-         ticks: tuple[int, int] | None = None, follow: str | None = None) -> dict[str, Any]:
+def show(
+    reader: TraceReader,
+    creature: str | None = None,
+    kind: str | None = None,
+    ticks: tuple[int, int] | None = None,
+    follow: str | None = None,
+) -> dict[str, Any]:
     """Messages, drops, events, plan changes and commands in tick order."""
     rows: list[Row] = []
     chain: set[str] | None = None
@@ -289,13 +351,26 @@ def show(reader: TraceReader, creature: str | None = None, kind: str | None = No
             if cause == "deliver" or (chain is not None and ident not in chain):
                 continue
             when = f" due {due}" if due else f" (sent t={sent_tick})"
-            rows.append({"tick": fd.tick, "t": t, "kind": "drop" if not due else cause, "msg_kind": k, "id": ident,
-                         "sender": sender, "to": fd.receiver,
-                         "text": f"{sender} -> {fd.receiver} {k} {ident} {cause}{when}"})
+            rows.append(
+                {
+                    "tick": fd.tick,
+                    "t": t,
+                    "kind": "drop" if not due else cause,
+                    "msg_kind": k,
+                    "id": ident,
+                    "sender": sender,
+                    "to": fd.receiver,
+                    "text": f"{sender} -> {fd.receiver} {k} {ident} {cause}{when}",
+                }
+            )
     if chain is None:
         rows.extend(_event_rows(reader, ticks))
-    rows = [r for r in rows if (creature is None or _involves(r, creature))
-            and (kind is None or r["kind"] == kind or r.get("msg_kind") == kind)]
+    rows = [
+        r
+        for r in rows
+        if (creature is None or _involves(r, creature))
+        and (kind is None or r["kind"] == kind or r.get("msg_kind") == kind)
+    ]
     rows.sort(key=lambda r: (r["tick"], r["t"]))
     for r in rows:
         r.pop("t", None)
@@ -314,8 +389,15 @@ def _event_rows(reader: TraceReader, ticks: tuple[int, int] | None) -> list[Row]
     for t, a in acts(reader, ActPlan, ticks):
         if plans.get(a.sender) != a.plan:
             plans[a.sender] = a.plan
-            rows.append({"tick": a.tick, "t": t, "kind": "plan", "sender": a.sender,
-                         "text": f"{a.sender} plan: {a.plan or '-'}"})
+            rows.append(
+                {
+                    "tick": a.tick,
+                    "t": t,
+                    "kind": "plan",
+                    "sender": a.sender,
+                    "text": f"{a.sender} plan: {a.plan or '-'}",
+                }
+            )
         if a.tick not in framed:
             rows.extend(_ev_row(t, ev) for ev in a.events)  # a cut trace may hold acts whose frame was lost
     seen: set[bytes] = set()
@@ -331,16 +413,29 @@ def _event_rows(reader: TraceReader, ticks: tuple[int, int] | None) -> list[Row]
 def _ev_row(t: int, ev: Any) -> Row:
     who = {v for v in (ev.creature, ev.helper, ev.by, ev.other) if v}
     extra = " ".join(f"{k}={v}" for k, v in msgspec.to_builtins(ev).items() if k not in ("tick", "kind", "creature"))
-    return {"tick": ev.tick, "t": t, "kind": ev.kind, "sender": ev.creature, "who": who,
-            "text": f"{ev.creature} {ev.kind} {extra}".rstrip(), "event": msgspec.to_builtins(ev)}
+    return {
+        "tick": ev.tick,
+        "t": t,
+        "kind": ev.kind,
+        "sender": ev.creature,
+        "who": who,
+        "text": f"{ev.creature} {ev.kind} {extra}".rstrip(),
+        "event": msgspec.to_builtins(ev),
+    }
 
 
 def _cmd_row(t: int, tick: int, c: Msg) -> Row:
     target = getattr(c, "creature", None) or getattr(c, "name", None)
     envelope = ("run", "sender", "inc", "seq", "tick", "type")
     fields = {k: v for k, v in msgspec.to_builtins(c).items() if k not in envelope}
-    return {"tick": tick, "t": t, "kind": "command", "sender": "operator", "to": target,
-            "text": f"operator {tag_of(type(c))} " + " ".join(f"{k}={v}" for k, v in fields.items())}
+    return {
+        "tick": tick,
+        "t": t,
+        "kind": "command",
+        "sender": "operator",
+        "to": target,
+        "text": f"operator {tag_of(type(c))} " + " ".join(f"{k}={v}" for k, v in fields.items()),
+    }
 
 
 def ticks_of(t: int) -> int:

@@ -127,8 +127,9 @@ class TraceReader:
         lay = _Layout(channels=dict(summary.channels), schemas=dict(summary.schemas), metadata=meta, complete=True)
         for ci in summary.chunk_indexes:
             chans = set(ci.message_index_offsets) if ci.message_index_offsets else None
-            lay.chunks.append(ChunkRef(ci.chunk_start_offset, ci.chunk_length, ci.message_start_time,
-                                       ci.message_end_time, chans))
+            lay.chunks.append(
+                ChunkRef(ci.chunk_start_offset, ci.chunk_length, ci.message_start_time, ci.message_end_time, chans)
+            )
         lay.chunks.sort(key=lambda c: c.offset)
         if summary.statistics is not None:
             lay.counts = dict(summary.statistics.channel_message_counts)
@@ -241,7 +242,10 @@ class TraceReader:
     # ------------------------------------------------------------------ messages
 
     def messages(
-        self, topics: Iterable[str] | None = None, ticks: tuple[int, int] | None = None, reverse: bool = False,
+        self,
+        topics: Iterable[str] | None = None,
+        ticks: tuple[int, int] | None = None,
+        reverse: bool = False,
     ) -> Iterator[tuple[str, int, bytes]]:
         """(topic, log_time, data) of every message on topics (all if None) within ticks, in file order."""
         self._ensure_channels()
@@ -271,11 +275,11 @@ class TraceReader:
         body = ref.offset + 9
         _start, _end, size, _crc, clen = _CHUNK_HEAD.unpack_from(buf, body)
         p = body + _CHUNK_HEAD.size
-        compression = bytes(buf[p:p + clen]).decode()
+        compression = bytes(buf[p : p + clen]).decode()
         p += clen
         (dlen,) = _U64.unpack_from(buf, p)
         p += 8
-        raw = _decompress(compression, memoryview(buf)[p:p + dlen], size)
+        raw = _decompress(compression, memoryview(buf)[p : p + dlen], size)
         return self._records(raw, wanted)
 
     def _records(self, raw: bytes, wanted: set[int] | None) -> list[tuple[int, int, bytes]]:
@@ -288,7 +292,7 @@ class TraceReader:
             nxt = body + length
             if op == _OP_MESSAGE:
                 if wanted is None or cid in wanted:
-                    append((cid, unpack_t(raw, body + 6)[0], raw[body + 22:nxt]))
+                    append((cid, unpack_t(raw, body + 6)[0], raw[body + 22 : nxt]))
             elif op in (_OP_SCHEMA, _OP_CHANNEL):
                 self._harvest(self._layout, op, raw[body:nxt])
             off = nxt
@@ -302,5 +306,10 @@ class TraceReader:
 
     def info(self) -> dict[str, Any]:
         """File-level facts: size, completeness, chunks."""
-        return {"path": self.path, "bytes": self.size, "complete": self.complete, "chunks": len(self.chunks),
-                "readable_bytes": self.readable_bytes}
+        return {
+            "path": self.path,
+            "bytes": self.size,
+            "complete": self.complete,
+            "chunks": len(self.chunks),
+            "readable_bytes": self.readable_bytes,
+        }

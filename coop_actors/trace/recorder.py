@@ -82,10 +82,17 @@ class _Recorder:
 
     def summary(self) -> dict[str, Any]:
         span = (self.last_at - self.first_at) if self.first_at is not None else 0.0
-        return {"received": self.received, "written": self.writer.stats.messages, "ignored": self.ignored,
-                "rejected": self.bus.rejects.total, "rejected_by": dict(self.bus.rejects.by_reason),
-                "write_failed": self.failed, "bad_observations": self.writer.bad_observations, "span_s": round(span, 4),
-                "messages_per_s": round(self.received / span, 1) if span > 0 else None}
+        return {
+            "received": self.received,
+            "written": self.writer.stats.messages,
+            "ignored": self.ignored,
+            "rejected": self.bus.rejects.total,
+            "rejected_by": dict(self.bus.rejects.by_reason),
+            "write_failed": self.failed,
+            "bad_observations": self.writer.bad_observations,
+            "span_s": round(span, 4),
+            "messages_per_s": round(self.received / span, 1) if span > 0 else None,
+        }
 
 
 def _scene_builder(scenario: Any) -> SceneBuilder:
@@ -136,6 +143,11 @@ async def run_recorder(opts: RecorderOptions) -> int:
     finally:
         stats = rec.summary() if rec is not None else {}
         writer.finish(recorder=msgspec.json.encode(stats).decode())
-        log.info("recorder_stopped", run=opts.run_id, out=opts.out, ended=rec is not None and rec.ended_at is not None,
-                 **stats)
+        log.info(
+            "recorder_stopped",
+            run=opts.run_id,
+            out=opts.out,
+            ended=rec is not None and rec.ended_at is not None,
+            **stats,
+        )
     return 0

@@ -22,8 +22,9 @@ def _arm_lengths(reader: TraceReader) -> dict[str, float]:
     return {str(c.get("name")): float(c.get("arm_length", 0) or 0) for c in run_meta(reader).creatures}
 
 
-def _draw(ax: Any, f: WorldFrame, trails: dict[str, deque[tuple[int, int]]], arms: dict[str, float],
-          title: str) -> None:
+def _draw(
+    ax: Any, f: WorldFrame, trails: dict[str, deque[tuple[int, int]]], arms: dict[str, float], title: str
+) -> None:
     from matplotlib.patches import Circle, Polygon
 
     ax.clear()
@@ -38,8 +39,9 @@ def _draw(ax: Any, f: WorldFrame, trails: dict[str, deque[tuple[int, int]]], arm
         if o.shape == "cylinder":
             ax.add_patch(Circle((o.x, o.y), o.size, fill=False, lw=1.0, ec=INK))
         else:
-            ax.add_patch(Polygon(outline(o.shape, o.size, o.x, o.y, o.heading)[:-1], closed=True, fill=False,
-                                 lw=1.0, ec=INK))
+            ax.add_patch(
+                Polygon(outline(o.shape, o.size, o.x, o.y, o.heading)[:-1], closed=True, fill=False, lw=1.0, ec=INK)
+            )
         ax.text(o.x, o.y - o.size - 6, o.name, ha="center", va="top", fontsize=6, family="serif")
     for b in f.bodies:
         trail = trails.get(b.name)
@@ -53,8 +55,12 @@ def _draw(ax: Any, f: WorldFrame, trails: dict[str, deque[tuple[int, int]]], arm
         if b.arm_extended:
             a = math.radians(b.arm_direction)
             reach = b.radius + (arms.get(b.name) or 2.0 * b.radius)
-            ax.plot([b.x + b.radius * math.cos(a), b.x + reach * math.cos(a)],
-                    [b.y + b.radius * math.sin(a), b.y + reach * math.sin(a)], color=INK, lw=2.0)
+            ax.plot(
+                [b.x + b.radius * math.cos(a), b.x + reach * math.cos(a)],
+                [b.y + b.radius * math.sin(a), b.y + reach * math.sin(a)],
+                color=INK,
+                lw=2.0,
+            )
         if b.holding and b.holding in where:
             ox, oy = where[b.holding]
             ax.plot([b.x, ox], [b.y, oy], ls="--", lw=0.9, color=INK)
@@ -62,8 +68,9 @@ def _draw(ax: Any, f: WorldFrame, trails: dict[str, deque[tuple[int, int]]], arm
     ax.set_title(title, fontsize=8, family="serif")
 
 
-def render(reader: TraceReader, out: str, ticks: tuple[int, int] | None = None, every: int = 10,
-           dpi: int = 80, fps: int = 10) -> dict[str, Any]:
+def render(
+    reader: TraceReader, out: str, ticks: tuple[int, int] | None = None, every: int = 10, dpi: int = 80, fps: int = 10
+) -> dict[str, Any]:
     """Draw every `every`-th frame within ticks into out: a folder of PNGs, or one .gif."""
     import matplotlib
 

@@ -68,9 +68,11 @@ class SynthOptions:
 
 
 def _names(o: SynthOptions) -> list[tuple[str, str]]:
-    return ([(f"w{i + 1}", "wanderer") for i in range(o.wanderers)]
-            + [(f"r{i + 1}", "retriever") for i in range(o.retrievers)]
-            + [(f"b{i + 1}", "beacon") for i in range(o.beacons)])
+    return (
+        [(f"w{i + 1}", "wanderer") for i in range(o.wanderers)]
+        + [(f"r{i + 1}", "retriever") for i in range(o.retrievers)]
+        + [(f"b{i + 1}", "beacon") for i in range(o.beacons)]
+    )
 
 
 def synthetic_scenario(o: SynthOptions) -> Scenario:
@@ -79,15 +81,30 @@ def synthetic_scenario(o: SynthOptions) -> Scenario:
     creatures = []
     for i, (name, kind) in enumerate(_names(o)):
         a = 2 * math.pi * i / max(1, len(_names(o)))
-        creatures.append(CreatureSpec(name=name, kind=kind, x=round(0.6 * o.radius * math.cos(a)),  # type: ignore[arg-type]
-                                      y=round(0.6 * o.radius * math.sin(a)), radius=8 if kind == "beacon" else 12,
-                                      arm_length=0 if kind == "beacon" else 30,
-                                      vision_range=700 if kind == "beacon" else 0))
-    objects = [ObjectSpec(name=f"{SHAPES[i % 3].capitalize()}{i + 1}", shape=SHAPES[i % 3], size=15,  # type: ignore[arg-type]
-                          x=rng.randint(-o.radius // 2, o.radius // 2), y=rng.randint(-o.radius // 2, o.radius // 2))
-               for i in range(o.objects)]
-    return Scenario(name="synthetic", radius=o.radius, objects=objects, creatures=creatures, faults=o.faults,
-                    max_ticks=o.ticks)
+        creatures.append(
+            CreatureSpec(
+                name=name,
+                kind=kind,
+                x=round(0.6 * o.radius * math.cos(a)),  # type: ignore[arg-type]
+                y=round(0.6 * o.radius * math.sin(a)),
+                radius=8 if kind == "beacon" else 12,
+                arm_length=0 if kind == "beacon" else 30,
+                vision_range=700 if kind == "beacon" else 0,
+            )
+        )
+    objects = [
+        ObjectSpec(
+            name=f"{SHAPES[i % 3].capitalize()}{i + 1}",
+            shape=SHAPES[i % 3],
+            size=15,  # type: ignore[arg-type]
+            x=rng.randint(-o.radius // 2, o.radius // 2),
+            y=rng.randint(-o.radius // 2, o.radius // 2),
+        )
+        for i in range(o.objects)
+    ]
+    return Scenario(
+        name="synthetic", radius=o.radius, objects=objects, creatures=creatures, faults=o.faults, max_ticks=o.ticks
+    )
 
 
 def key_of(keys: Keys, target: str, msg: Msg) -> str:
@@ -140,10 +157,27 @@ def synthetic_traffic(o: SynthOptions) -> Iterator[tuple[str, Msg]]:
     order = 0
     for t in range(1, o.ticks + 1):
         sent = [SentCount(n, 1, bodies[n].seq) for n in names if bodies[n].seq]
-        obs = {n: msgspec.Raw(encode(Observation(**env, sender="world", seq=t, tick=t,  # type: ignore[arg-type]
-                                                 x=round(bodies[n].x), y=round(bodies[n].y),
-                                                 heading=round(bodies[n].heading) % 360, speed=5)))
-               for n in names} if o.observations else {}
+        obs = (
+            {
+                n: msgspec.Raw(
+                    encode(
+                        Observation(
+                            **env,
+                            sender="world",
+                            seq=t,
+                            tick=t,  # type: ignore[arg-type]
+                            x=round(bodies[n].x),
+                            y=round(bodies[n].y),
+                            heading=round(bodies[n].heading) % 360,
+                            speed=5,
+                        )
+                    )
+                )
+                for n in names
+            }
+            if o.observations
+            else {}
+        )
         # Like the world service: every creature's observation travels inside the tick.
         yield "world", Tick(**env, sender="world", seq=t, tick=t, sent=sent, roster=names, obs=obs)  # type: ignore[arg-type]
         world_events: list[Event] = []
@@ -178,9 +212,24 @@ def synthetic_traffic(o: SynthOptions) -> Iterator[tuple[str, Msg]]:
                 yield n, m
             _move(b, rng, o.radius)
             delivered = [MsgId(m.sender, m.inc, m.seq) for m in inbox]
-            yield n, Act(**{**env, "inc": 1}, sender=n, seq=t, tick=t, heading=round(b.heading) % 360,  # type: ignore[arg-type]
-                      speed=5, rf_count=b.seq, delivered=delivered, events=events, counters=Counters(**b.counts),
-                      ops=rng.randint(50, 900), state_bytes=rng.randint(400, 4000), plan=b.plan)
+            yield (
+                n,
+                Act(
+                    **{**env, "inc": 1},
+                    sender=n,
+                    seq=t,
+                    tick=t,
+                    heading=round(b.heading) % 360,  # type: ignore[arg-type]
+                    speed=5,
+                    rf_count=b.seq,
+                    delivered=delivered,
+                    events=events,
+                    counters=Counters(**b.counts),
+                    ops=rng.randint(50, 900),
+                    state_bytes=rng.randint(400, 4000),
+                    plan=b.plan,
+                ),
+            )
             world_events.extend(events)
             if items:
                 yield n, FaultDecisions(**{**env, "inc": 1}, sender=n, seq=t, tick=t, receiver=n, items=items)  # type: ignore[arg-type]
@@ -189,16 +238,45 @@ def synthetic_traffic(o: SynthOptions) -> Iterator[tuple[str, Msg]]:
             a, c = names[t % len(names)], names[(t // 97) % len(names)]
             if a != c:
                 world_events.append(Event(tick=t, kind="encounter", creature=a, other=c))
-        poses = [BodyPose(n, round(bodies[n].x), round(bodies[n].y), round(bodies[n].heading) % 360, bodies[n].radius,
-                          bodies[n].plan == "help", round(bodies[n].heading) % 360, None, True) for n in names]
-        yield "world", WorldFrame(**env, sender="world", seq=t, tick=t, radius=o.radius, bodies=poses, objects=objects,  # type: ignore[arg-type]
-                         events=world_events, digest=f"{t:032x}", plans={n: bodies[n].plan for n in names})
+        poses = [
+            BodyPose(
+                n,
+                round(bodies[n].x),
+                round(bodies[n].y),
+                round(bodies[n].heading) % 360,
+                bodies[n].radius,
+                bodies[n].plan == "help",
+                round(bodies[n].heading) % 360,
+                None,
+                True,
+            )
+            for n in names
+        ]
+        yield (
+            "world",
+            WorldFrame(
+                **env,
+                sender="world",
+                seq=t,
+                tick=t,
+                radius=o.radius,
+                bodies=poses,
+                objects=objects,  # type: ignore[arg-type]
+                events=world_events,
+                digest=f"{t:032x}",
+                plans={n: bodies[n].plan for n in names},
+            ),
+        )
     yield "world", RunEnd(**env, sender="world", seq=o.ticks, tick=o.ticks, outcome="done")  # type: ignore[arg-type]
     for n in names:
         # Like a creature process: the final tick's messages are still heard and counted before the bye.
         for m in in_flight:
-            if m.sender != n and not decide(o.faults, o.seed, str(type(m).__struct_config__.tag), m.sender, m.inc,
-                                            m.seq, n, m.tick).due:
+            if (
+                m.sender != n
+                and not decide(
+                    o.faults, o.seed, str(type(m).__struct_config__.tag), m.sender, m.inc, m.seq, n, m.tick
+                ).due
+            ):
                 bodies[n].counts["rf_dropped"] = bodies[n].counts.get("rf_dropped", 0) + 1
         yield n, Bye(**{**env, "inc": 1}, sender=n, seq=0, tick=o.ticks, counters=Counters(**bodies[n].counts))  # type: ignore[arg-type]
 
@@ -218,8 +296,16 @@ def _move(b: _Body, rng: random.Random, radius: int) -> None:
         b.heading = (b.heading + 180) % 360
 
 
-def _brain(o: SynthOptions, t: int, i: int, b: _Body, inbox: list[RfMsg], beacons: list[str],
-           objects: list[ObjectPose], rng: random.Random) -> tuple[list[RfMsg], list[Event]]:
+def _brain(
+    o: SynthOptions,
+    t: int,
+    i: int,
+    b: _Body,
+    inbox: list[RfMsg],
+    beacons: list[str],
+    objects: list[ObjectPose],
+    rng: random.Random,
+) -> tuple[list[RfMsg], list[Event]]:
     """What a creature sends and notes this tick: chirps, locate hops and answers, help episodes."""
     e = {"run": o.run_id, "sender": b.name, "inc": 1, "seq": 0, "tick": t}
     out: list[RfMsg] = []
@@ -228,8 +314,19 @@ def _brain(o: SynthOptions, t: int, i: int, b: _Body, inbox: list[RfMsg], beacon
         mid = MsgId(m.sender, m.inc, m.seq)
         if isinstance(m, LocateRequest) and m.to == b.name:
             obj = objects[hash(m.object) % len(objects)] if m.object else objects[0]
-            out.append(LocateReply(**e, to=m.sender, cause=mid, found=True, object=obj.name, x=obj.x, y=obj.y,  # type: ignore[arg-type]
-                                   by=b.name, hops=1))
+            out.append(
+                LocateReply(
+                    **e,
+                    to=m.sender,
+                    cause=mid,
+                    found=True,
+                    object=obj.name,
+                    x=obj.x,
+                    y=obj.y,  # type: ignore[arg-type]
+                    by=b.name,
+                    hops=1,
+                )
+            )
         elif isinstance(m, LocateReply) and m.to == b.name:
             events.append(Event(tick=t, kind="located", creature=b.name, object=m.object, by=m.by, x=m.x, y=m.y))
             b.plan = f"goto {m.object}"

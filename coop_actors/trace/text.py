@@ -21,8 +21,10 @@ def _info(out: Out, _args: argparse.Namespace) -> None:
     state = "complete" if f["complete"] else f"cut: no summary, read {f['readable_bytes']} of {f['bytes']} bytes"
     _w(f"trace {f['path']}  {f['bytes']} bytes  {f['chunks']} chunks  ({state})")
     _w(f"run {out['run'] or '?'}  scenario {out['scenario'] or '?'}  seed {out['seed']}")
-    _w(f"ticks {out['ticks']} ({out['frames']} world frames)  outcome {out['outcome'] or '-'}  "
-       f"messages {out['messages']}  (counts from {out['source']})")
+    _w(
+        f"ticks {out['ticks']} ({out['frames']} world frames)  outcome {out['outcome'] or '-'}  "
+        f"messages {out['messages']}  (counts from {out['source']})"
+    )
     faults = {k: v for k, v in out["faults"].items() if v not in ([], {}, 0.0, [1, 1], (1, 1))}
     _w("faults " + (" ".join(f"{k}={v}" for k, v in faults.items()) if faults else "none"))
     _w("channels:")
@@ -72,15 +74,19 @@ def _lost(out: Out, _args: argparse.Namespace) -> None:
             _w(f"  t={r['tick']:<6} {r['msg']:<14} {r['kind']:<11} {r['sender']} -> {r['to'] or '*'} {r['text']}{at}")
     ck = out["check"]
     verdict = "equal" if ck["equal"] else "DIFFERENT"
-    _w(f"check: {ck['dropped_in_trace']} drops in the trace, {ck['rf_dropped_in_last_acts']} rf_dropped in the "
-       f"creatures' last acts ({verdict})")
+    _w(
+        f"check: {ck['dropped_in_trace']} drops in the trace, {ck['rf_dropped_in_last_acts']} rf_dropped in the "
+        f"creatures' last acts ({verdict})"
+    )
     if "rf_dropped_in_byes" in ck:
         late = ck["decided_after_last_act"]
         both = ck["dropped_in_trace"] + late
-        _w(f"       {ck['rf_dropped_in_byes']} rf_dropped in their byes = {ck['dropped_in_trace']} + {late} "
-           "decided after "
-           f"the last act (final-tick messages, recomputed from the seed) = {both} "
-           f"({'equal' if both == ck['rf_dropped_in_byes'] else 'DIFFERENT'})")
+        _w(
+            f"       {ck['rf_dropped_in_byes']} rf_dropped in their byes = {ck['dropped_in_trace']} + {late} "
+            "decided after "
+            f"the last act (final-tick messages, recomputed from the seed) = {both} "
+            f"({'equal' if both == ck['rf_dropped_in_byes'] else 'DIFFERENT'})"
+        )
 
 
 def _why(out: Out, _args: argparse.Namespace) -> None:
@@ -95,8 +101,10 @@ def _why(out: Out, _args: argparse.Namespace) -> None:
         _w("help episodes:")
         for ep in out["help_episodes"]:
             until = f" until t={ep['until']}" if "until" in ep else ""
-            _w(f"  {ep['owner']} episode {ep['episode']} since t={ep['since']}{until}: {ep['status']}; "
-               f"claimed by {', '.join(ep['claims']) or 'nobody'}; helper {ep['helper'] or 'none'}")
+            _w(
+                f"  {ep['owner']} episode {ep['episode']} since t={ep['since']}{until}: {ep['status']}; "
+                f"claimed by {', '.join(ep['claims']) or 'nobody'}; helper {ep['helper'] or 'none'}"
+            )
     if out["events"]:
         _w("events (stuck, help, located, ...):")
         for e in out["events"]:
@@ -107,8 +115,11 @@ def _why(out: Out, _args: argparse.Namespace) -> None:
     for link, per in links.items():
         _w(f"  {link:<14} " + " ".join(f"{k}={v}" for k, v in per.items()))
     for n, chain in enumerate(out["chains"]):
-        _w("causal chain back from its last message:" if n == 0 and chain[0].get("sender") == out["creature"]
-           else "causal chain back from the last answer addressed to it:")
+        _w(
+            "causal chain back from its last message:"
+            if n == 0 and chain[0].get("sender") == out["creature"]
+            else "causal chain back from the last answer addressed to it:"
+        )
         for i, row in enumerate(chain):
             _w(f"  {'  ' * i}t={row['tick']} {row['text']}")
     if out["delivered_last"]:
@@ -134,5 +145,10 @@ def _render(out: Out, _args: argparse.Namespace) -> None:
 
 
 TEXT: dict[str, Callable[[Out, argparse.Namespace], None]] = {
-    "info": _info, "show": _show, "lost": _lost, "why": _why, "diff": _diff, "render": _render,
+    "info": _info,
+    "show": _show,
+    "lost": _lost,
+    "why": _why,
+    "diff": _diff,
+    "render": _render,
 }

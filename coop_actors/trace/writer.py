@@ -70,8 +70,9 @@ class TraceWriter:
     ) -> None:
         self._own = isinstance(out, str)
         self._stream: IO[bytes] = open(out, "wb") if isinstance(out, str) else out  # noqa: SIM115
-        self._w = Writer(self._stream, chunk_size=chunk_size,
-                         compression=best_compression() if compression is None else compression)
+        self._w = Writer(
+            self._stream, chunk_size=chunk_size, compression=best_compression() if compression is None else compression
+        )
         self._w.start(profile=PROFILE)
         self._chunk_size = chunk_size
         self._flush_s = flush_s
@@ -93,8 +94,9 @@ class TraceWriter:
 
     def write_run(self, run_id: str, seed: int, scenario: str, scenario_json: str, **extra: str) -> None:
         """The `run` metadata record: run id, seed, scenario name and the resolved scenario."""
-        self._w.add_metadata("run", {"run_id": run_id, "seed": str(seed), "scenario": scenario,
-                                     "scenario_json": scenario_json, **extra})
+        self._w.add_metadata(
+            "run", {"run_id": run_id, "seed": str(seed), "scenario": scenario, "scenario_json": scenario_json, **extra}
+        )
 
     def _time(self, tick: int) -> int:
         n = self._per_tick.get(tick, 0)

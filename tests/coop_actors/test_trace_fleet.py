@@ -117,8 +117,12 @@ def test_a_recorder_killed_mid_run_leaves_a_trace_that_coop_trace_still_reads(tm
     _require_record_command()
     work = tmp_path / "run"
     path = tmp_path / "killed.mcap"
-    launcher = subprocess.Popen([*COOP, "run", "swarm", "--max-ticks", "2500", "--workdir", str(work), "--trace",
-                                 str(path), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    launcher = subprocess.Popen(
+        [*COOP, "run", "swarm", "--max-ticks", "2500", "--workdir", str(work), "--trace", str(path), "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         recorder = None
         deadline = time.monotonic() + 60

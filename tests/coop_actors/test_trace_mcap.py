@@ -82,8 +82,16 @@ def test_every_message_validates_against_its_channels_json_schema(trace: tuple[P
                 validators[channel.id] = cls(doc)
             validators[channel.id].validate(msgspec.json.decode(message.data))
             seen.add(channel.topic)
-    assert {"/world/tick", "/world/frame", "/act/act", "/trace/faults", "/rf/chirp", "/rf/locate_req",
-            "/rf/help_req", SCENE_TOPIC} <= seen
+    assert {
+        "/world/tick",
+        "/world/frame",
+        "/act/act",
+        "/trace/faults",
+        "/rf/chirp",
+        "/rf/locate_req",
+        "/rf/help_req",
+        SCENE_TOPIC,
+    } <= seen
 
 
 def test_the_scene_channel_is_a_foxglove_scene_update_that_conforms_to_its_schema(trace: tuple[Path, int]) -> None:
@@ -106,9 +114,16 @@ def test_the_scene_channel_is_a_foxglove_scene_update_that_conforms_to_its_schem
 def test_a_scene_entity_shows_the_arm_and_the_tow_link_of_a_creature_holding_an_object() -> None:
     from protocol.messages import BodyPose, ObjectPose
 
-    f = WorldFrame(run="r-1", sender="world", inc=0, seq=5, tick=5, radius=100,
-                   bodies=[BodyPose("r2", 10, 0, 90, 12, True, 0, "Triangle4", True)],
-                   objects=[ObjectPose("Triangle4", "triangle", 20, 50, 0, 0, "r2")])
+    f = WorldFrame(
+        run="r-1",
+        sender="world",
+        inc=0,
+        seq=5,
+        tick=5,
+        radius=100,
+        bodies=[BodyPose("r2", 10, 0, 90, 12, True, 0, "Triangle4", True)],
+        objects=[ObjectPose("Triangle4", "triangle", 20, 50, 0, 0, "r2")],
+    )
     scene = SceneBuilder(arm_lengths={"r2": 40}).scene(f, 5_000_000)
     jsonschema.Draft202012Validator(SCENE_UPDATE_SCHEMA).validate(scene)
     body = next(e for e in scene["entities"] if e["id"] == "creature/r2")

@@ -48,8 +48,12 @@ def env(sender: str, seq: int, tick: int, inc: int = 1) -> dict[str, Any]:
 
 
 def write(path: Path, msgs: list[Msg], faults: FaultPlan | None = None) -> Path:
-    scenario = {"name": "hand", "radius": 100, "faults": msgspec.to_builtins(faults or FaultPlan()),
-                "creatures": [{"name": n, "kind": "retriever", "x": 0, "y": 0, "arm_length": 20} for n in NAMES]}
+    scenario = {
+        "name": "hand",
+        "radius": 100,
+        "faults": msgspec.to_builtins(faults or FaultPlan()),
+        "creatures": [{"name": n, "kind": "retriever", "x": 0, "y": 0, "arm_length": 20} for n in NAMES],
+    }
     w = TraceWriter(str(path), scenes=SceneBuilder())
     w.write_run(RUN, 1, "hand", msgspec.json.encode(scenario).decode())
     for m in msgs:
@@ -60,9 +64,14 @@ def write(path: Path, msgs: list[Msg], faults: FaultPlan | None = None) -> Path:
 
 def frame(t: int, events: list[Event] | None = None, x: int = 0, digest: str = "") -> WorldFrame:
     bodies = [BodyPose(n, x + 20 * i, 0, 0, 8, False, 0, None, True) for i, n in enumerate(NAMES)]
-    return WorldFrame(**env("world", t, t, 0), radius=100, bodies=bodies,
-                      objects=[ObjectPose("Block2", "block", 10, 50, 50, 0, None)], events=events or [],
-                      digest=digest)
+    return WorldFrame(
+        **env("world", t, t, 0),
+        radius=100,
+        bodies=bodies,
+        objects=[ObjectPose("Block2", "block", 10, 50, 50, 0, None)],
+        events=events or [],
+        digest=digest,
+    )
 
 
 def act(name: str, t: int, dropped: int = 0, plan: str = "", events: list[Event] | None = None) -> Act:
@@ -90,20 +99,33 @@ def hand_trace(path: Path) -> Path:
             msgs.append(claim)
         if t == 6:
             msgs.append(FaultDecisions(**env("b1", 6, 6), receiver="b1", items=[item(loc, "locate_req", [], "loss")]))
-            msgs.append(FaultDecisions(**env("r1", 6, 6), receiver="r1",
-                                       items=[item(loc, "locate_req", [6], "deliver")]))
+            msgs.append(
+                FaultDecisions(**env("r1", 6, 6), receiver="r1", items=[item(loc, "locate_req", [6], "deliver")])
+            )
         if t == 9:
-            msgs.append(FaultDecisions(**env("b1", 9, 9), receiver="b1",
-                                       items=[item(help_req, "help_req", [], "partition")]))
-            msgs.append(FaultDecisions(**env("r2", 9, 9), receiver="r2",
-                                       items=[item(help_req, "help_req", [9], "deliver")]))
+            msgs.append(
+                FaultDecisions(**env("b1", 9, 9), receiver="b1", items=[item(help_req, "help_req", [], "partition")])
+            )
+            msgs.append(
+                FaultDecisions(**env("r2", 9, 9), receiver="r2", items=[item(help_req, "help_req", [9], "deliver")])
+            )
         if t == 10:
-            msgs.append(FaultDecisions(**env("r3", 10, 10), receiver="r3",
-                                       items=[item(claim, "help_claim", [10, 11], "duplicate")]))
+            msgs.append(
+                FaultDecisions(
+                    **env("r3", 10, 10), receiver="r3", items=[item(claim, "help_claim", [10, 11], "duplicate")]
+                )
+            )
         for n in NAMES:
             plan = ("locating" if t < 8 else "waiting-for-help") if n == "r3" else "idle"
-            msgs.append(act(n, t, dropped=(1 if t >= 6 else 0) + (1 if t >= 9 else 0) if n == "b1" else 0, plan=plan,
-                            events=[stuck] if (n == "r3" and t == 8) else []))
+            msgs.append(
+                act(
+                    n,
+                    t,
+                    dropped=(1 if t >= 6 else 0) + (1 if t >= 9 else 0) if n == "b1" else 0,
+                    plan=plan,
+                    events=[stuck] if (n == "r3" and t == 8) else [],
+                )
+            )
         msgs.append(frame(t, [stuck] if t == 8 else []))
     return write(path, msgs)
 
@@ -125,7 +147,8 @@ def test_lost_lists_each_dropped_delivery_with_the_decision_that_dropped_it(hand
 def test_lost_names_requests_nobody_answered_and_not_those_that_were(hand: TraceReader) -> None:
     out = lost(hand)
     assert [(u["msg"], u["kind"], u["dropped_at"]) for u in out["unanswered"]] == [
-        ("r3.1.0", "locate_req", ["b1:loss"])]
+        ("r3.1.0", "locate_req", ["b1:loss"])
+    ]
 
 
 def test_lost_counts_equal_the_receivers_own_rf_dropped_counters(hand: TraceReader) -> None:
@@ -163,7 +186,11 @@ def test_show_follow_gives_a_message_and_everything_it_caused(hand: TraceReader)
     rows = show(hand, follow="r3.1.1")["rows"]
     # Within a tick, lines keep the order the bus carried them in.
     assert [(r["tick"], r["kind"], r["id"]) for r in rows] == [
-        (8, "help_req", "r3.1.1"), (9, "help_claim", "r2.1.0"), (9, "drop", "r3.1.1"), (10, "duplicate", "r2.1.0")]
+        (8, "help_req", "r3.1.1"),
+        (9, "help_claim", "r2.1.0"),
+        (9, "drop", "r3.1.1"),
+        (10, "duplicate", "r2.1.0"),
+    ]
 
 
 def test_show_filters_by_creature_kind_and_ticks(hand: TraceReader) -> None:
@@ -194,8 +221,10 @@ def test_diff_finds_the_first_tick_where_frames_differ_and_says_what(tmp_path: P
         after = [bump is not None and t >= bump for t in range(20)]
         return [frame(t, x=3 if after[t] else 0, digest=f"d{t}-{bump if after[t] else 0}") for t in range(1, 20)]
 
-    with TraceReader(str(write(tmp_path / "a.mcap", run(None)))) as a, \
-            TraceReader(str(write(tmp_path / "b.mcap", run(7)))) as b:
+    with (
+        TraceReader(str(write(tmp_path / "a.mcap", run(None)))) as a,
+        TraceReader(str(write(tmp_path / "b.mcap", run(7)))) as b,
+    ):
         out = diff(a, b)
     assert out["first_tick"] == 7 and not out["same"]
     assert {d["name"] for d in out["differences"] if d["what"] == "body"} == set(NAMES)
@@ -205,8 +234,10 @@ def test_diff_without_digests_compares_acts_too(tmp_path: Path) -> None:
     def run(plan_at: int) -> list[Msg]:
         return [m for t in range(1, 10) for m in (act("r1", t, plan="b" if t >= plan_at else "a"), frame(t))]
 
-    with TraceReader(str(write(tmp_path / "a.mcap", run(99)))) as a, \
-            TraceReader(str(write(tmp_path / "b.mcap", run(4)))) as b:
+    with (
+        TraceReader(str(write(tmp_path / "a.mcap", run(99)))) as a,
+        TraceReader(str(write(tmp_path / "b.mcap", run(4)))) as b,
+    ):
         out = diff(a, b)
     assert out["first_tick"] == 4
     assert out["differences"] == [{"what": "act", "name": "r1", "fields": {"plan": {"a": "a", "b": "b"}}}]
@@ -252,8 +283,9 @@ def test_info_from_the_recorders_totals_equals_info_from_reading_every_message(l
     for key in ("run", "seed", "scenario", "faults", "ticks", "frames", "outcome", "senders", "links", "decisions"):
         assert a[key] == b[key], key
     assert a["faults"]["loss"] == 0.3 and a["ticks"] == 150
-    assert a["links"]["w1->r1"]["delivered"] + a["links"]["w1->r1"]["dropped"] == a["links"]["w1->r1"]["deliver"] + \
-        a["links"]["w1->r1"].get("loss", 0)
+    assert a["links"]["w1->r1"]["delivered"] + a["links"]["w1->r1"]["dropped"] == a["links"]["w1->r1"]["deliver"] + a[
+        "links"
+    ]["w1->r1"].get("loss", 0)
 
 
 def test_a_cut_trace_still_answers_info_lost_and_why(tmp_path: Path) -> None:
@@ -287,8 +319,9 @@ def run_cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, s
     return code, capsys.readouterr().out
 
 
-def test_every_verb_prints_text_and_json_from_the_command_line(hand: TraceReader, capsys: pytest.CaptureFixture[str],
-                                                               tmp_path: Path) -> None:
+def test_every_verb_prints_text_and_json_from_the_command_line(
+    hand: TraceReader, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
     f = hand.path
     for verb in (["info", f], ["show", f], ["lost", f], ["why", f, "r3"], ["diff", f, f]):
         code, text = run_cli(["trace", *verb], capsys)

@@ -46,14 +46,30 @@ class Rig:
         self.out = tmp / "trace.mcap"
         scenario = tmp / "scenario.json"
         scenario.write_bytes(msgspec.json.encode(synthetic_scenario(opts)))
-        self.router = subprocess.Popen([*PY, "coop_actors", "router", "--listen", self.endpoint],
-                                       stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+        self.router = subprocess.Popen(
+            [*PY, "coop_actors", "router", "--listen", self.endpoint], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL
+        )
         _ready(self.router, "router")
         self.log = open(tmp / "recorder.log", "wb")  # noqa: SIM115
         self.recorder = subprocess.Popen(
-            [*PY, "coop_actors.trace", "record", "--run-id", opts.run_id, "--scenario", str(scenario), "--seed",
-             str(opts.seed), "--connect", self.endpoint, "--out", str(self.out)],
-            stdout=subprocess.PIPE, stderr=self.log)
+            [
+                *PY,
+                "coop_actors.trace",
+                "record",
+                "--run-id",
+                opts.run_id,
+                "--scenario",
+                str(scenario),
+                "--seed",
+                str(opts.seed),
+                "--connect",
+                self.endpoint,
+                "--out",
+                str(self.out),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=self.log,
+        )
         _ready(self.recorder, "recorder")
 
     def stop(self) -> None:
@@ -103,8 +119,9 @@ def rig_factory(tmp_path: Path):  # type: ignore[no-untyped-def]
 
 
 async def test_the_recorder_keeps_up_with_a_full_speed_run_and_loses_nothing(rig_factory) -> None:  # type: ignore[no-untyped-def]
-    opts = SynthOptions(run_id="rec-1-000001", ticks=1500, wanderers=5, retrievers=0, beacons=0,
-                        faults=FaultPlan(loss=0.2))
+    opts = SynthOptions(
+        run_id="rec-1-000001", ticks=1500, wanderers=5, retrievers=0, beacons=0, faults=FaultPlan(loss=0.2)
+    )
     rig = rig_factory(opts)
     t0 = time.monotonic()
     sent = await publish(rig)
@@ -123,8 +140,10 @@ async def test_the_recorder_keeps_up_with_a_full_speed_run_and_loses_nothing(rig
     stats = msgspec.json.decode(recorder["recorder"])
     assert stats["rejected"] == 0 and stats["write_failed"] == 0
     rate = sum(sent.values()) / elapsed
-    print(f"\nrecorder: {sum(sent.values())} messages in {elapsed:.2f} s end to end = {rate:,.0f} messages/s, "
-          f"{opts.ticks / elapsed:,.0f} ticks/s; recorder's own span {stats['span_s']} s")
+    print(
+        f"\nrecorder: {sum(sent.values())} messages in {elapsed:.2f} s end to end = {rate:,.0f} messages/s, "
+        f"{opts.ticks / elapsed:,.0f} ticks/s; recorder's own span {stats['span_s']} s"
+    )
 
 
 async def test_a_recorder_killed_by_sigkill_leaves_a_file_read_up_to_its_last_complete_chunk(rig_factory) -> None:  # type: ignore[no-untyped-def]

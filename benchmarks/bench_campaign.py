@@ -1,0 +1,94 @@
+"""Benchmark: campaign throughput, runs per minute of the paper scenario as real fleets, 2 at a time."""
+
+# Run: python benchmarks/bench_campaign.py [--runs N] [--workers 2] [--loss P] [--max-ticks N] [--json]
+# Prints runs/minute, seconds per run (wall, and inside the fleet), and the projected time of a 100-run campaign.
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from coop_actors.campaign.runner import run_campaign
+from coop_actors.campaign.settings import campaign_plan
+from coop_actors.cli import configure_logging
+from coop_actors.scenarios import resolve_scenario
+
+
+def _median(records: list[dict[str, Any]], key: str) -> float | None:
+    xs = [r["timing"][key] for r in records if r.get("timing", {}).get(key) is not None]
+    return round(statistics.median(xs), 2) if xs else None
+
+
+def bench(runs: int, workers: int, loss: float, max_ticks: int | None) -> dict[str, Any]:
+    """Run a campaign of `runs` paper runs (seeds 1..runs) and measure it."""
+    sc = resolve_scenario("paper")
+    plan = campaign_plan("paper", sc, list(range(1, runs + 1)), [loss], max_ticks=max_ticks)
+    with tempfile.TemporaryDirectory(prefix="bench-campaign-") as out:
+        t0 = time.monotonic()
+        result = asyncio.run(run_campaign(plan, sc, Path(out), workers))
+        wall = time.monotonic() - t0
+    records = result.records
+    per_min = 60.0 * len(records) / wall
+    return {
+        "runs": len(records),
+        "workers": workers,
+        "loss": loss,
+        "wall_s": round(wall, 1),
+        "runs_per_min": round(per_min, 1),
+        "projected_100_runs_s": round(100 * 60.0 / per_min, 0),
+        "median_run_wall_s": round(statistics.median(r["wall_s"] for r in records), 2),
+        "median_startup_s": _median(records, "startup_s"),
+        "median_ticking_s": _median(records, "run_s"),
+        "median_ticks": statistics.median(r["ticks"] for r in records),
+        "succeeded": sum(1 for r in records if r["ok"]),
+        "failed": [
+            {
+                "seed": r["seed"],
+                "outcome": r["outcome"],
+                "causes": [f["cause"] for f in r["failures"]],
+                "checkers": r["failed_checkers"],
+                "missed_ticks": r["counters"].get("missed_ticks", 0),
+                "reproduce": r["reproduce"],
+            }
+            for r in records
+            if not r["ok"]
+        ],
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--runs", type=int, default=20, help="paper runs (default 20; 100 for the full figure)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--loss", type=float, default=0.0)
+    ap.add_argument("--max-ticks", type=int, default=None)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    configure_logging(json_lines=False, level=30)
+    doc = bench(args.runs, args.workers, args.loss, args.max_ticks)
+    if args.json:
+        sys.stdout.write(json.dumps(doc) + "\n")
+        return 0
+    sys.stdout.write(
+        f"{doc['runs']} paper runs (loss {doc['loss']:g}) with {doc['workers']} workers in {doc['wall_s']} s: "
+        f"{doc['runs_per_min']} runs/min; median run {doc['median_run_wall_s']} s wall (startup "
+        f"{doc['median_startup_s']} s, ticking {doc['median_ticking_s']} s, the rest teardown), "
+        f"{doc['median_ticks']} ticks; "
+        f"{doc['succeeded']} succeeded\n"
+        f"projected 100-run campaign: {doc['projected_100_runs_s']:.0f} s ({doc['projected_100_runs_s'] / 60:.1f} min; "
+        "target <= 3 min)\n"
+    )
+    for f in doc["failed"]:
+        sys.stdout.write(f"failed: {json.dumps(f)}\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,145 @@
+"""Running the beacon experiment (in-process workers, or real fleets) and writing its table."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import csv
+import json
+import signal
+from concurrent.futures import Future, ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from rich.markup import escape
+from rich.table import Table
+
+from coop_actors.campaign.beacons import (
+    PLACEMENTS,
+    Placement,
+    make_layout,
+    outcome_of,
+    run_layout,
+    scenario_data,
+    scenario_for,
+    summarise_beacons,
+    to_toml,
+)
+from coop_actors.campaign.report import CampaignProgress
+from coop_actors.campaign.runner import run_fleet, run_timeout_for
+
+__all__ = ["render_beacons", "run_beacons", "write_beacons"]
+
+
+def _quiet() -> None:
+    from coop_actors.cli import configure_logging
+
+    configure_logging(json_lines=False, level=30)  # the world logs each join at info: not wanted per run
+
+
+def _worker_init() -> None:
+    _quiet()
+    # A terminal's Ctrl-C reaches the whole process group: only the parent should act on it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _inproc(
+    ns: argparse.Namespace, jobs: list[tuple[int, Placement]], workers: int, prog: CampaignProgress
+) -> list[dict[str, Any]]:
+    results: list[dict[str, Any]] = []
+    args = (ns.vision_range, ns.max_ticks)
+    if workers == 1:
+        _quiet()
+        for i, p in jobs:
+            results.append(run_layout(ns.seed, i, p, *args))
+            prog.record(results[-1])
+        return results
+    with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
+        futures: list[Future[dict[str, Any]]] = [pool.submit(run_layout, ns.seed, i, p, *args) for i, p in jobs]
+        try:
+            for f in futures:
+                results.append(f.result())
+                prog.record(results[-1])
+        except KeyboardInterrupt:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+    return results
+
+
+async def _fleets(
+    ns: argparse.Namespace, jobs: list[tuple[int, Placement]], workers: int, out: Path, prog: CampaignProgress
+) -> list[dict[str, Any]]:
+    layouts = out / "layouts"
+    layouts.mkdir(exist_ok=True)
+    sem = asyncio.Semaphore(workers)
+    results: list[dict[str, Any]] = []
+
+    async def one(i: int, p: Placement) -> None:
+        layout = make_layout(ns.seed, i)
+        path = layouts / f"L{i}-{p.placement}{p.beacons}.toml"
+        path.write_text(to_toml(scenario_data(layout, p, ns.vision_range, ns.max_ticks)))
+        async with sem:
+            argv = [str(path.resolve()), "--seed", str(ns.seed + i), "--no-trace"]
+            res = await run_fleet(argv, run_timeout_for(ns.max_ticks))
+        summary = res.summary or {"outcome": "error", "tasks": [], "events": []}
+        results.append(outcome_of(summary, scenario_for(layout, p, ns.vision_range, ns.max_ticks), i, p))
+        prog.record(results[-1])
+
+    await asyncio.gather(*(one(i, p) for i, p in jobs))
+    return results
+
+
+def run_beacons(ns: argparse.Namespace, workers: int, out: Path, prog: CampaignProgress) -> list[dict[str, Any]]:
+    """Every layout under every placement; one result per retrieval, in layout then placement order."""
+    jobs = [(i, p) for i in range(ns.layouts) for p in PLACEMENTS]
+    prog.start(len(jobs), 0)
+    if ns.engine == "fleet":
+        results = asyncio.run(_fleets(ns, jobs, workers, out, prog))
+    else:
+        results = _inproc(ns, jobs, workers, prog)
+    order = {(p.placement, p.beacons): k for k, p in enumerate(PLACEMENTS)}
+    return sorted(results, key=lambda r: (r["layout"], order[(r["placement"], r["beacons"])]))
+
+
+def write_beacons(results: list[dict[str, Any]], out: Path) -> list[dict[str, Any]]:
+    """beacons.jsonl (one line per retrieval) and beacons.csv (one row per placement); returns the rows."""
+    with open(out / "beacons.jsonl", "w") as f:
+        for r in results:
+            f.write(json.dumps(r) + "\n")
+    rows = summarise_beacons(results)
+    with open(out / "beacons.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["beacons", "placement", "layouts", "successes", "success_rate", "ci95_lo", "ci95_hi", "causes"])
+        for row in rows:
+            causes = ";".join(f"{k}={v}" for k, v in row["causes"].items())
+            w.writerow(
+                [
+                    row["beacons"],
+                    row["placement"],
+                    row["layouts"],
+                    row["successes"],
+                    row["success_rate"],
+                    *row["ci95"],
+                    causes,
+                ]
+            )
+    return rows
+
+
+def render_beacons(rows: list[dict[str, Any]], title: str) -> Table:
+    """The experiment's table: success with its Wilson interval and why retrievals failed."""
+    t = Table(title=title)
+    for col in ("beacons", "placement", "layouts", "success (95% CI)", "median ticks", "failure causes"):
+        t.add_column(col)
+    for r in rows:
+        lo, hi = r["ci95"]
+        mark = "  ← paper: over half" if r["placement"] == "diagonal" else ""
+        t.add_row(
+            str(r["beacons"]),
+            r["placement"],
+            str(r["layouts"]),
+            escape(f"{r['success_rate']:.2f} [{lo:.2f}, {hi:.2f}]{mark}"),
+            str(r["median_ticks"] if r["median_ticks"] is not None else "-"),
+            ", ".join(f"{k}:{v}" for k, v in r["causes"].items()) or "-",
+        )
+    return t

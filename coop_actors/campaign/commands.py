@@ -1,0 +1,224 @@
+"""The handlers of ``coop faults``: campaign, replay, shrink, beacons."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+
+from coop_actors.campaign.context import context_of
+from coop_actors.campaign.plots import plot_beacons, plot_campaign
+from coop_actors.campaign.records import find_record, load_records, make_record, results_path
+from coop_actors.campaign.report import CampaignProgress, render_table
+from coop_actors.campaign.runner import default_workers, run_campaign, run_fleet, run_timeout_for
+from coop_actors.campaign.settings import (
+    RunSpec,
+    Setting,
+    campaign_plan,
+    coop_run_argv,
+    fault_plan,
+    parse_float_list,
+    parse_latency_list,
+    parse_seeds,
+    run_key,
+)
+from coop_actors.campaign.stats import SettingSummary, summarise, summary_csv
+from protocol.errors import ScenarioError
+from protocol.scenario import Scenario
+
+__all__ = ["beacons", "campaign", "replay", "shrink"]
+
+EXIT_OK, EXIT_FAILED = 0, 1
+
+
+def _console(to_stderr: bool) -> Console:
+    stream = sys.stderr if to_stderr else sys.stdout
+    # A file or pipe gets a wide table instead of rich's 80 columns.
+    return Console(file=stream, width=None if stream.isatty() else 200)
+
+
+def _workers(n: int | None) -> int:
+    if n is not None and n < 1:
+        raise ScenarioError(f"--workers: {n} must be >= 1")
+    return n or default_workers()
+
+
+def _report(records: list[dict[str, Any]], name: str, out: Path, as_json: bool) -> list[SettingSummary]:
+    summaries = summarise(records)
+    con = _console(as_json)
+    con.print(render_table(summaries, f"{name}: {len(records)} runs"))
+    failing = [r for r in records if not r.get("ok")]
+    for r in failing[:5]:
+        why = ", ".join(f"{f['creature']} {f['cause']}" for f in r.get("failures", [])) or r.get("outcome")
+        checkers = ", ".join(f"{v['checker']}@{v['tick']}" for v in r.get("verdicts", []) if not v["ok"])
+        line = f"  failed {r['key']} ({r['setting']}, seed {r['seed']}): {why}"
+        con.print(line + (f"; checkers {checkers}" if checkers else ""), markup=False, highlight=False)
+        con.print(f"    {r.get('reproduce')}", markup=False, highlight=False, soft_wrap=True)
+    if len(failing) > 5:
+        con.print(f"  ... and {len(failing) - 5} more failing runs in results.jsonl", markup=False)
+    if as_json:
+        for s in summaries:
+            sys.stdout.write(json.dumps(s.to_json()) + "\n")
+        sys.stdout.flush()
+    (out / "summary.csv").write_text(summary_csv(summaries))
+    plots = plot_campaign(records, summaries, out, name) if records else []
+    con.print(
+        f"results {results_path(out)}  summary {out / 'summary.csv'}  plots {' '.join(p.name for p in plots)}",
+        markup=False,
+        highlight=False,
+    )
+    return summaries
+
+
+def campaign(ns: argparse.Namespace) -> int:
+    """``coop faults SCENARIO ...``."""
+    from coop_actors.scenarios import resolve_scenario
+
+    sc = resolve_scenario(ns.scenario)
+    plan = campaign_plan(
+        ns.scenario,
+        sc,
+        parse_seeds(ns.seeds),
+        parse_float_list(ns.loss, "--loss") if ns.loss is not None else None,
+        parse_latency_list(ns.latency) if ns.latency is not None else None,
+        parse_float_list(ns.dup, "--dup") if ns.dup is not None else None,
+        ns.partition,
+        ns.kill,
+        ns.max_ticks,
+    )
+    workers = _workers(ns.workers)
+    out = Path(ns.out)
+    t0 = time.monotonic()
+    with CampaignProgress(f"{sc.name}, {workers} workers") as prog:
+        result = asyncio.run(
+            run_campaign(plan, sc, out, workers, ns.resume, ns.trace, ns.run_timeout, prog.start, prog.record)
+        )
+    _report(result.records, sc.name, out, ns.json)
+    took = time.monotonic() - t0
+    sys.stderr.write(
+        f"{result.ran} runs in {took:.0f} s ({60 * result.ran / took:.1f} runs/min), {result.skipped} already done\n"
+        if took > 0
+        else ""
+    )
+    if result.interrupted:
+        sys.stderr.write(
+            f"interrupted: {len(result.records)} of {result.planned} runs are in {results_path(out)}; "
+            "run the same command with --resume to finish\n"
+        )
+        return EXIT_FAILED
+    return EXIT_FAILED if any(r.get("failed_checkers") for r in result.records) else EXIT_OK
+
+
+def _recorded(ns: argparse.Namespace) -> tuple[dict[str, Any], Scenario]:
+    from coop_actors.scenarios import resolve_scenario
+
+    path = results_path(ns.dir)
+    if not path.exists():
+        raise ScenarioError(f"{ns.dir}: no results.jsonl")
+    rec = find_record(load_records(path), ns.run)
+    return rec, resolve_scenario(rec["scenario"])
+
+
+def _rerun(rec: dict[str, Any], sc: Scenario, s: Setting) -> dict[str, Any]:
+    """Run one setting with the recorded run's scenario, seed and tick limit; returns its record."""
+    max_ticks = rec.get("max_ticks")
+    argv = coop_run_argv(rec["scenario"], s, int(rec["seed"]), max_ticks, base=sc.faults)
+    res = asyncio.run(run_fleet(argv, run_timeout_for(max_ticks or sc.max_ticks)))
+    summary = res.summary or {"outcome": "error", "tasks": [], "events": [], "counters": {}, "trace_digest": ""}
+    spec = RunSpec(s, int(rec["seed"]), run_key("", s, int(rec["seed"]), max_ticks), 0)
+    ctx = context_of(sc, fault_plan(sc.faults, s), max_ticks)
+    return make_record(spec, rec["scenario"], max_ticks, summary, ctx, 0, res.exit_code, res.wall_s, res.stderr[-500:])
+
+
+def replay(ns: argparse.Namespace) -> int:
+    """``coop faults replay DIR RUN``: rerun a recorded run and compare trace digests."""
+    rec, sc = _recorded(ns)
+    new = _rerun(rec, sc, Setting.from_json(rec["settings"]))
+    same = bool(new["trace_digest"]) and new["trace_digest"] == rec["trace_digest"]
+    if ns.json:
+        doc = {"key": rec["key"], "recorded": rec["trace_digest"], "replayed": new["trace_digest"], "match": same}
+        sys.stdout.write(json.dumps(doc) + "\n")
+    else:
+        sys.stdout.write(f"run {rec['key']}  {rec['setting']}  seed {rec['seed']}\n")
+        sys.stdout.write(f"recorded digest {rec['trace_digest']}\nreplayed digest {new['trace_digest']}\n")
+        sys.stdout.write(("match" if same else "MISMATCH") + f"\nreproduce: {new['reproduce']}\n")
+    return EXIT_OK if same else EXIT_FAILED
+
+
+def _why(r: dict[str, Any]) -> str:
+    parts = [f"{f['creature']} {f['cause']}" for f in r.get("failures", [])] + list(r.get("failed_checkers", []))
+    return ", ".join(parts) or "ok"
+
+
+def shrink(ns: argparse.Namespace) -> int:
+    """``coop faults shrink DIR RUN``: the smallest fault schedule that still fails the same way."""
+    from coop_actors.campaign.shrink import same_failure
+    from coop_actors.campaign.shrink import shrink as shrink_setting
+
+    rec, sc = _recorded(ns)
+    if rec.get("ok"):
+        raise ScenarioError(f"run {rec['key']} did not fail: nothing to shrink")
+    original = Setting.from_json(rec["settings"])
+    err = sys.stderr
+    err.write(f"shrinking {rec['key']} ({original.fault_count} faults): {_why(rec)}\n")
+    again = _rerun(rec, sc, original)
+    if not same_failure(rec, again):
+        err.write(f"the run does not fail the same way when rerun ({_why(again)}): not shrinkable\n")
+        return EXIT_FAILED
+    commands = {original: str(again["reproduce"])}
+
+    def fails(s: Setting) -> bool:
+        r = _rerun(rec, sc, s)
+        commands[s] = str(r["reproduce"])
+        verdict = same_failure(rec, r)
+        err.write(f"  {'still fails' if verdict else 'passes    '}  {s.label}  ({_why(r)})\n")
+        return verdict
+
+    result = shrink_setting(original, fails, ns.max_runs)
+    smallest = result.smallest
+    if ns.json:
+        doc = {
+            "key": rec["key"],
+            "original": commands[original],
+            "smallest": commands[smallest],
+            "faults_before": original.fault_count,
+            "faults_after": smallest.fault_count,
+            "runs": result.runs + 1,
+            "steps": [{"what": s.what, "setting": s.setting.to_json(), "fails": s.fails} for s in result.steps],
+        }
+        sys.stdout.write(json.dumps(doc) + "\n")
+    else:
+        sys.stdout.write(f"original ({original.fault_count} faults): {commands[original]}\n")
+        sys.stdout.write(f"smallest ({smallest.fault_count} faults): {commands[smallest]}\n")
+        sys.stdout.write(f"{result.runs + 1} runs\n")
+    return EXIT_OK
+
+
+def beacons(ns: argparse.Namespace) -> int:
+    """``coop faults beacons``: the paper's beacon-placement experiment."""
+    from coop_actors.campaign.beacon_runs import render_beacons, run_beacons, write_beacons
+
+    if ns.layouts < 1:
+        raise ScenarioError(f"--layouts: {ns.layouts} must be >= 1")
+    out = Path(ns.out)
+    out.mkdir(parents=True, exist_ok=True)
+    workers = _workers(ns.workers)
+    t0 = time.monotonic()
+    with CampaignProgress(f"beacons, {workers} workers") as prog:
+        results = run_beacons(ns, workers, out, prog)
+    rows = write_beacons(results, out)
+    plot = plot_beacons(rows, out / "beacons.png", f"retrieval success by beacon placement ({ns.layouts} layouts)")
+    con = _console(ns.json)
+    con.print(render_beacons(rows, f"beacons: {ns.layouts} layouts, vision range {ns.vision_range:g}, seed {ns.seed}"))
+    con.print(f"results {out / 'beacons.jsonl'}  table {out / 'beacons.csv'}  plot {plot}", markup=False)
+    sys.stderr.write(f"{len(results)} retrievals in {time.monotonic() - t0:.0f} s ({ns.engine})\n")
+    if ns.json:
+        for row in rows:
+            sys.stdout.write(json.dumps(row) + "\n")
+    return EXIT_OK
