@@ -8,8 +8,10 @@ from __future__ import annotations
 import heapq
 import math
 import random
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import msgspec
 
@@ -84,8 +86,8 @@ def synthetic_scenario(o: SynthOptions) -> Scenario:
         creatures.append(
             CreatureSpec(
                 name=name,
-                kind=kind,
-                x=round(0.6 * o.radius * math.cos(a)),  # type: ignore[arg-type]
+                kind=cast(Any, kind),
+                x=round(0.6 * o.radius * math.cos(a)),
                 y=round(0.6 * o.radius * math.sin(a)),
                 radius=8 if kind == "beacon" else 12,
                 arm_length=0 if kind == "beacon" else 30,
@@ -95,8 +97,8 @@ def synthetic_scenario(o: SynthOptions) -> Scenario:
     objects = [
         ObjectSpec(
             name=f"{SHAPES[i % 3].capitalize()}{i + 1}",
-            shape=SHAPES[i % 3],
-            size=15,  # type: ignore[arg-type]
+            shape=cast(Any, SHAPES[i % 3]),
+            size=15,
             x=rng.randint(-o.radius // 2, o.radius // 2),
             y=rng.randint(-o.radius // 2, o.radius // 2),
         )
@@ -148,7 +150,7 @@ def synthetic_traffic(o: SynthOptions) -> Iterator[tuple[str, Msg]]:
     """(creature the key names, message) for every message of a synthetic run, in bus order."""
     sc = synthetic_scenario(o)
     rng = random.Random(o.seed * 7919 + 1)
-    env = {"run": o.run_id, "inc": 0}
+    env: dict[str, Any] = {"run": o.run_id, "inc": 0}
     bodies = {c.name: _Body(c.name, c.kind, c.x, c.y, c.heading, int(c.radius)) for c in sc.creatures}
     names = sorted(bodies)
     beacons = [n for n in names if bodies[n].kind == "beacon"]
@@ -165,7 +167,7 @@ def synthetic_traffic(o: SynthOptions) -> Iterator[tuple[str, Msg]]:
                             **env,
                             sender="world",
                             seq=t,
-                            tick=t,  # type: ignore[arg-type]
+                            tick=t,
                             x=round(bodies[n].x),
                             y=round(bodies[n].y),
                             heading=round(bodies[n].heading) % 360,
@@ -179,7 +181,7 @@ def synthetic_traffic(o: SynthOptions) -> Iterator[tuple[str, Msg]]:
             else {}
         )
         # Like the world service: every creature's observation travels inside the tick.
-        yield "world", Tick(**env, sender="world", seq=t, tick=t, sent=sent, roster=names, obs=obs)  # type: ignore[arg-type]
+        yield "world", Tick(**env, sender="world", seq=t, tick=t, sent=sent, roster=names, obs=obs)
         world_events: list[Event] = []
         fresh: list[RfMsg] = []
         for i, n in enumerate(names):
@@ -219,7 +221,7 @@ def synthetic_traffic(o: SynthOptions) -> Iterator[tuple[str, Msg]]:
                     sender=n,
                     seq=t,
                     tick=t,
-                    heading=round(b.heading) % 360,  # type: ignore[arg-type]
+                    heading=round(b.heading) % 360,
                     speed=5,
                     rf_count=b.seq,
                     delivered=delivered,
@@ -232,7 +234,7 @@ def synthetic_traffic(o: SynthOptions) -> Iterator[tuple[str, Msg]]:
             )
             world_events.extend(events)
             if items:
-                yield n, FaultDecisions(**{**env, "inc": 1}, sender=n, seq=t, tick=t, receiver=n, items=items)  # type: ignore[arg-type]
+                yield n, FaultDecisions(**{**env, "inc": 1}, sender=n, seq=t, tick=t, receiver=n, items=items)
         in_flight = fresh
         if t % 97 == 0:
             a, c = names[t % len(names)], names[(t // 97) % len(names)]
@@ -261,13 +263,13 @@ def synthetic_traffic(o: SynthOptions) -> Iterator[tuple[str, Msg]]:
                 tick=t,
                 radius=o.radius,
                 bodies=poses,
-                objects=objects,  # type: ignore[arg-type]
+                objects=objects,
                 events=world_events,
                 digest=f"{t:032x}",
                 plans={n: bodies[n].plan for n in names},
             ),
         )
-    yield "world", RunEnd(**env, sender="world", seq=o.ticks, tick=o.ticks, outcome="done")  # type: ignore[arg-type]
+    yield "world", RunEnd(**env, sender="world", seq=o.ticks, tick=o.ticks, outcome="done")
     for n in names:
         # Like a creature process: the final tick's messages are still heard and counted before the bye.
         for m in in_flight:
@@ -278,7 +280,7 @@ def synthetic_traffic(o: SynthOptions) -> Iterator[tuple[str, Msg]]:
                 ).due
             ):
                 bodies[n].counts["rf_dropped"] = bodies[n].counts.get("rf_dropped", 0) + 1
-        yield n, Bye(**{**env, "inc": 1}, sender=n, seq=0, tick=o.ticks, counters=Counters(**bodies[n].counts))  # type: ignore[arg-type]
+        yield n, Bye(**{**env, "inc": 1}, sender=n, seq=0, tick=o.ticks, counters=Counters(**bodies[n].counts))
 
 
 def _stamp(m: RfMsg, b: _Body, t: int) -> RfMsg:
@@ -307,13 +309,13 @@ def _brain(
     rng: random.Random,
 ) -> tuple[list[RfMsg], list[Event]]:
     """What a creature sends and notes this tick: chirps, locate hops and answers, help episodes."""
-    e = {"run": o.run_id, "sender": b.name, "inc": 1, "seq": 0, "tick": t}
+    e: dict[str, Any] = {"run": o.run_id, "sender": b.name, "inc": 1, "seq": 0, "tick": t}
     out: list[RfMsg] = []
     events: list[Event] = []
     for m in inbox:
         mid = MsgId(m.sender, m.inc, m.seq)
         if isinstance(m, LocateRequest) and m.to == b.name:
-            obj = objects[hash(m.object) % len(objects)] if m.object else objects[0]
+            obj = objects[zlib.crc32(m.object.encode()) % len(objects)] if m.object else objects[0]
             out.append(
                 LocateReply(
                     **e,
@@ -322,7 +324,7 @@ def _brain(
                     found=True,
                     object=obj.name,
                     x=obj.x,
-                    y=obj.y,  # type: ignore[arg-type]
+                    y=obj.y,
                     by=b.name,
                     hops=1,
                 )
@@ -331,30 +333,30 @@ def _brain(
             events.append(Event(tick=t, kind="located", creature=b.name, object=m.object, by=m.by, x=m.x, y=m.y))
             b.plan = f"goto {m.object}"
         elif isinstance(m, HelpRequest) and b.kind == "retriever" and b.helping is None and b.plan != "stuck":
-            out.append(HelpClaim(**e, to=m.sender, episode=m.episode, cause=mid))  # type: ignore[arg-type]
+            out.append(HelpClaim(**e, to=m.sender, episode=m.episode, cause=mid))
             b.helping = m.sender
         elif isinstance(m, HelpClaim) and m.to == b.name and b.plan == "stuck":
-            out.append(HelpConfirm(**e, helper=m.sender, episode=m.episode, cause=mid))  # type: ignore[arg-type]
+            out.append(HelpConfirm(**e, helper=m.sender, episode=m.episode, cause=mid))
             events.append(Event(tick=t, kind="help_confirmed", creature=b.name, helper=m.sender))
             b.plan = "wait for help"
         elif isinstance(m, HelpConfirm) and m.helper == b.name:
             b.plan = "help"
-            out.append(HelpDone(**e, to=m.sender, episode=m.episode, cause=mid))  # type: ignore[arg-type]
+            out.append(HelpDone(**e, to=m.sender, episode=m.episode, cause=mid))
             events.append(Event(tick=t, kind="help_done", creature=b.name, other=m.sender))
             b.helping = None
         elif isinstance(m, HelpDone) and m.to == b.name:
             events.append(Event(tick=t, kind="unstuck", creature=b.name, helper=m.sender))
             b.plan = "retrieve"
     if b.kind == "wanderer" and (t + i) % o.chirp_every == 0:
-        out.append(Chirp(**e, x=round(b.x), y=round(b.y)))  # type: ignore[arg-type]
+        out.append(Chirp(**e, x=round(b.x), y=round(b.y)))
     if b.kind == "retriever" and beacons and (t + 7 * i) % o.locate_every == 0:
         target = objects[rng.randrange(len(objects))].name if objects else None
-        out.append(LocateRequest(**e, to=beacons[rng.randrange(len(beacons))], origin=b.name, object=target))  # type: ignore[arg-type]
+        out.append(LocateRequest(**e, to=beacons[rng.randrange(len(beacons))], origin=b.name, object=target))
         b.plan = f"locate {target}"
     if b.kind == "retriever" and (t + 13 * i) % o.help_every == 0 and b.plan != "stuck":
         b.episode += 1
         b.plan = "stuck"
         events.append(Event(tick=t, kind="stuck", creature=b.name, x=round(b.x), y=round(b.y)))
         events.append(Event(tick=t, kind="help_requested", creature=b.name, x=round(b.x), y=round(b.y)))
-        out.append(HelpRequest(**e, episode=b.episode, x=round(b.x), y=round(b.y)))  # type: ignore[arg-type]
+        out.append(HelpRequest(**e, episode=b.episode, x=round(b.x), y=round(b.y)))
     return out, events
