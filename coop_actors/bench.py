@@ -150,6 +150,12 @@ def fleet_run(n: int, ticks: int) -> dict[str, Any]:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    import os
+
+    from coop_actors.launcher import ZENOH_RUNTIME
+
+    # The round trip is measured with the same Zenoh runtime the fleets get (children inherit it).
+    os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
     if args.echo:
         return _echo(args.echo[0], args.echo[1])
     sizes = [int(x) for x in args.sizes.split(",")]
