@@ -14,7 +14,7 @@ import numpy as np
 
 from protocol.faults import FaultPlan, decide
 from protocol.messages import MsgId
-from world_service.geometry import cc_radius, circle_inside_area, circle_overlaps_object, circles_overlap
+from world_service.geometry import cc_radius, circle_inside_area, circle_overlaps_object, circles_overlap, pair_indices
 from world_service.state import WorldState
 
 __all__ = ["RfLedger", "Violation", "safety_violations"]
@@ -125,7 +125,7 @@ def safety_violations(state: WorldState) -> list[Violation]:
         a = alive[i]
         if not circle_inside_area(a.x, a.y, a.radius, state.radius):
             out.append(Violation("inside_area", t, f"{a.name} at ({a.x:.1f}, {a.y:.1f}) leaves the work area"))
-    ii, jj = np.triu_indices(len(alive), 1)
+    ii, jj = pair_indices(len(alive))
     close = np.nonzero(np.hypot(*(xy[ii] - xy[jj]).T) < r[ii] + r[jj])[0]
     for i, j in zip(ii[close].tolist(), jj[close].tolist(), strict=True):
         a, b = alive[i], alive[j]

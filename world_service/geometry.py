@@ -6,6 +6,8 @@ import math
 from functools import lru_cache
 from typing import NamedTuple
 
+import numpy as np
+import numpy.typing as npt
 from shapely import Polygon
 from shapely.geometry import Point
 
@@ -202,3 +204,12 @@ def gap_to_object(x: float, y: float, r: float, o: Obj) -> float:
     if o.shape == "cylinder":
         return math.hypot(x - o.x, y - o.y) - o.size - r
     return point_polygon_signed_distance(x, y, vertices(o.shape, o.size, o.x, o.y, o.heading)) - r
+
+
+@lru_cache(maxsize=64)
+def pair_indices(n: int) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
+    """Every unordered pair (i < j) of n items as two index arrays (numpy's triu_indices, cached: it costs ~50 us)."""
+    ii, jj = np.triu_indices(n, 1)
+    ii.setflags(write=False)
+    jj.setflags(write=False)
+    return ii, jj

@@ -17,6 +17,7 @@ from world_service.geometry import (
     body_footprint,
     gap_to_object,
     object_footprint,
+    pair_indices,
     penetration,
     translated,
 )
@@ -213,7 +214,7 @@ def _resolve_pairs(units: list[_Unit]) -> None:
     old = np.array([(u.body.x, u.body.y) for u in units])
     disp = np.array([(u.gx, u.gy) for u in units])
     moving = (disp != 0.0).any(axis=1)
-    ii, jj = np.triu_indices(n, 1)
+    ii, jj = pair_indices(n)
     reach = np.array([u.reach for u in units])
     limit = (reach[ii] + reach[jj]) ** 2
     while moving.any():
@@ -281,7 +282,7 @@ def _encounters(
     xy = np.array([(b.x, b.y) for b in alive])
     reach = np.array([b.range_factor * b.radius for b in alive])
     r = np.array([b.radius for b in alive])
-    ii, jj = np.triu_indices(len(alive), 1)
+    ii, jj = pair_indices(len(alive))
     # An encounter is what a ring would register: one body's rim within the other's sensing range.
     near = np.nonzero(np.hypot(*(xy[ii] - xy[jj]).T) <= np.maximum(reach[ii] + r[jj], reach[jj] + r[ii]))[0]
     ii, jj = ii[near], jj[near]
