@@ -13,6 +13,7 @@ from typing import Any, TypeVar
 
 import structlog
 
+from coop_actors.faultspec import parse_probability, parse_range
 from protocol.errors import CoopError, ScenarioError
 
 __all__ = ["main"]
@@ -35,31 +36,6 @@ def configure_logging(json_lines: bool, level: int = logging.INFO) -> None:
         logger_factory=structlog.PrintLoggerFactory(file=sys.stderr),
         cache_logger_on_first_use=True,
     )
-
-
-def parse_range(text: str, what: str) -> tuple[int, int]:
-    """``3`` or ``1..3`` as an inclusive (lo, hi) pair."""
-    try:
-        if ".." in text:
-            a, b = text.split("..", 1)
-            lo, hi = int(a), int(b)
-        else:
-            lo = hi = int(text)
-    except ValueError:
-        raise ScenarioError(f"{what}: {text!r} is not N or A..B") from None
-    if lo < 1 or hi < lo:
-        raise ScenarioError(f"{what}: {text!r} must be a non-empty range of ticks >= 1")
-    return lo, hi
-
-
-def parse_probability(text: str, what: str) -> float:
-    try:
-        p = float(text)
-    except ValueError:
-        raise ScenarioError(f"{what}: {text!r} is not a number") from None
-    if not 0.0 <= p <= 1.0:
-        raise ScenarioError(f"{what}: {p} is outside 0..1")
-    return p
 
 
 def _process_args(p: argparse.ArgumentParser) -> None:

@@ -22,6 +22,8 @@ __all__ = [
     "normal_partition",
     "parse_kill",
     "parse_partition",
+    "parse_probability",
+    "parse_range",
 ]
 
 GRAMMAR = """fault specs:
@@ -108,3 +110,29 @@ def check_names(partitions: Iterable[Partition], kills: Iterable[Kill], names: I
     for k in kills:
         if k.creature not in known:
             raise ScenarioError(f"--kill {format_kill(k)!r}: no creature named {k.creature!r}")
+
+
+def parse_range(text: str, what: str) -> tuple[int, int]:
+    """``3`` or ``1..3`` as an inclusive (lo, hi) pair."""
+    try:
+        if ".." in text:
+            a, b = text.split("..", 1)
+            lo, hi = int(a), int(b)
+        else:
+            lo = hi = int(text)
+    except ValueError:
+        raise ScenarioError(f"{what}: {text!r} is not N or A..B") from None
+    if lo < 1 or hi < lo:
+        raise ScenarioError(f"{what}: {text!r} must be a non-empty range of ticks >= 1")
+    return lo, hi
+
+
+def parse_probability(text: str, what: str) -> float:
+    """A probability in 0..1, or ScenarioError naming the option."""
+    try:
+        p = float(text)
+    except ValueError:
+        raise ScenarioError(f"{what}: {text!r} is not a number") from None
+    if not 0.0 <= p <= 1.0:
+        raise ScenarioError(f"{what}: {p} is outside 0..1")
+    return p

@@ -260,14 +260,14 @@ class World:
                 self.state = set_alive(self.state, k.creature, True)
                 self._event(Event(tick=t, kind="restarted", creature=k.creature))
 
+    def _envelope(self) -> dict[str, Any]:
+        """The envelope of a message the world sends now."""
+        return {"run": self.opts.run_id, "sender": WORLD, "inc": 0, "seq": self.tick, "tick": self.tick}
+
     async def _proc(self, action: Literal["kill", "restart"], creature: str, inc: int) -> None:
         self.proc_done.pop((action, creature), None)
         req = ProcRequest(
-            run=self.opts.run_id,
-            sender=WORLD,
-            inc=0,
-            seq=self.tick,
-            tick=self.tick,
+            **self._envelope(),
             action=action,
             creature=creature,
             new_inc=inc,
@@ -416,11 +416,7 @@ class World:
         checked, rf_violations = self.audit
         failed = [Verdict(v.checker, v.tick, v.detail) for v in [*self.violations, *rf_violations][:200]]
         verdicts = Verdicts(
-            run=self.opts.run_id,
-            sender=WORLD,
-            inc=0,
-            seq=self.tick,
-            tick=self.tick,
+            **self._envelope(),
             outcome=outcome,
             checked={"rf_delivery": checked, "safety": self.state.tick},
             failed=failed,
@@ -428,7 +424,7 @@ class World:
         self.bus.put(self.keys.trace_world, verdicts)
         self.bus.put(
             self.keys.tick,
-            RunEnd(run=self.opts.run_id, sender=WORLD, inc=0, seq=self.tick, tick=self.tick, outcome=outcome),
+            RunEnd(**self._envelope(), outcome=outcome),
         )
         self.stopping = False
         await self._until(lambda: not any(m.joined for m in self.members.values()), BYE_WAIT_S)

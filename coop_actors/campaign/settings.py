@@ -12,7 +12,7 @@ from typing import Any
 
 import msgspec
 
-from coop_actors.faultspec import check_names, normal_kill, normal_partition, parse_kill, parse_partition
+from coop_actors.faultspec import check_names, normal_kill, normal_partition, parse_kill, parse_partition, parse_range
 from protocol.errors import ScenarioError
 from protocol.faults import FaultPlan
 from protocol.scenario import Scenario
@@ -153,17 +153,7 @@ def parse_float_list(text: str, what: str) -> list[float]:
 
 def parse_latency(text: str) -> tuple[int, int]:
     """``3`` or ``1..3`` as an inclusive (lo, hi) range of ticks >= 1."""
-    try:
-        if ".." in text:
-            a, b = text.split("..", 1)
-            lo, hi = int(a), int(b)
-        else:
-            lo = hi = int(text)
-    except ValueError:
-        raise ScenarioError(f"--latency: {text!r} is not N or A..B") from None
-    if lo < 1 or hi < lo:
-        raise ScenarioError(f"--latency: {text!r} must be a non-empty range of ticks >= 1")
-    return lo, hi
+    return parse_range(text, "--latency")
 
 
 def parse_latency_list(text: str) -> list[tuple[int, int]]:
