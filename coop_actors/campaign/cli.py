@@ -49,7 +49,9 @@ def campaign_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None, help="fleets at once (default: one per core)")
     p.add_argument("--out", default="campaign-out", metavar="DIR", help="results folder (default campaign-out)")
     p.add_argument("--resume", action="store_true", help="skip runs already in DIR/results.jsonl")
-    p.add_argument("--trace", action="store_true", help="record an MCAP trace of every run in DIR/traces")
+    p.add_argument(
+        "--no-trace", dest="trace", action="store_false", help="do not record an MCAP trace of every run in DIR/traces"
+    )
     p.add_argument("--run-timeout", type=float, default=None, metavar="S", help="wall-clock limit of one run")
     p.add_argument("--json", action="store_true", help="print one JSON object per fault setting (table on stderr)")
     return p

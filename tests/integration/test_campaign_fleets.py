@@ -52,6 +52,7 @@ def test_a_four_run_campaign_writes_four_checked_lines_a_summary_and_plots(campa
     assert (out / "summary.csv").read_text().count("\n") == 3
     for png in ("success_vs_loss.png", "ticks_to_finish.png", "failures_by_run.png"):
         assert (out / png).stat().st_size > 1000, png
+    assert sorted(p.stem for p in (out / "traces").glob("*.mcap")) == sorted(r["key"] for r in records)
 
 
 def test_replay_reruns_a_recorded_run_to_the_same_digest(campaign: tuple[Path, Any]) -> None:
