@@ -1,5 +1,12 @@
 """``python -m coop_actors`` is the ``coop`` command."""
 
+import sys
+
+if len(sys.argv) > 1 and sys.argv[1] in ("creature", "world-service", "router", "record"):
+    # Child processes write JSON logs and never draw on a terminal; without this, importing structlog
+    # imports rich for its console renderer: ~90 ms more start-up for every process of a fleet.
+    sys.modules["rich"] = None  # type: ignore[assignment]
+
 from coop_actors.cli import main
 
 raise SystemExit(main())
