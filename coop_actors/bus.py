@@ -102,40 +102,31 @@ class RejectCounter:
 
 
 class Inbox(Generic[T]):
-    """A bounded asyncio queue of decoded messages for one subscription; overflow is counted."""
+    """One subscription's gate on the loop: decode and validate, then hand to the handler; rejects are counted."""
 
     def __init__(
         self,
         codec: TopicCodec[T],
         run_id: str,
         rejects: RejectCounter,
-        maxsize: int,
+        handler: Callable[[str, T], None],
         sender_from_key: Callable[[str], str] | None,
     ) -> None:
         self.codec = codec
         self.run_id = run_id
         self.rejects = rejects
-        self.queue: asyncio.Queue[tuple[str, T]] = asyncio.Queue(maxsize)
-        self.overflow = 0
+        self.handler = handler
         self._sender_from_key = sender_from_key
-        self.on_message: Callable[[str, T], None] | None = None
 
     def offer(self, key: str, data: bytes) -> None:
-        """Runs on the loop: decode, validate, then queue or hand to on_message."""
+        """Runs on the loop: a bad payload is logged and counted here and goes no further."""
         sender = self._sender_from_key(key) if self._sender_from_key else None
         try:
             msg = self.codec.decode(data, self.run_id, sender)
         except DecodeError as exc:
             self.rejects.reject(self.codec.topic, key, exc, len(data))
             return
-        if self.on_message is not None:
-            self.on_message(key, msg)
-            return
-        try:
-            self.queue.put_nowait((key, msg))
-        except asyncio.QueueFull:
-            self.overflow += 1
-            log.error("queue_overflow", topic=self.codec.topic, key=key, overflow=self.overflow)
+        self.handler(key, msg)
 
 
 class Bus(AbstractContextManager["Bus"]):
@@ -217,13 +208,12 @@ class Bus(AbstractContextManager["Bus"]):
         self,
         key: str,
         codec: TopicCodec[T],
-        maxsize: int = 10_000,
+        handler: Callable[[str, T], None],
         sender_from_key: Callable[[str], str] | None = None,
     ) -> Inbox[T]:
-        """Subscribe key; decoded messages land in the returned Inbox."""
-        inbox: Inbox[T] = Inbox(codec, self.run_id, self.rejects, maxsize, sender_from_key)
-        sub = self.session.declare_subscriber(key, self._handoff(inbox.offer))
-        self._entities.append(sub)
+        """Subscribe key; each valid message is handed to handler on the loop, in arrival order."""
+        inbox: Inbox[T] = Inbox(codec, self.run_id, self.rejects, handler, sender_from_key)
+        self._entities.append(self.session.declare_subscriber(key, self._handoff(inbox.offer)))
         return inbox
 
     def subscribe_raw(self, key: str, handler: Callable[[str, bytes], None]) -> None:

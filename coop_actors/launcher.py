@@ -258,7 +258,7 @@ async def launch(cfg: RunConfig) -> dict[str, Any]:
                     if isinstance(msg, ProcRequest):
                         tg.create_task(fleet.on_proc(bus, keys, msg))
 
-                bus.subscribe(keys.proc, proc_codec).on_message = on_proc
+                bus.subscribe(keys.proc, proc_codec, on_proc)
                 if cfg.trace:
                     rec = await fleet.start_recorder(cfg.trace)
                     assert rec.proc.stdout is not None

@@ -107,9 +107,8 @@ class _Shell:
     async def run(self) -> None:
         me = self.opts.name
         self.last_heard = time.monotonic()
-        self.bus.subscribe(self.keys.tick, tick_codec).on_message = self.on_tick
-        rf = self.bus.subscribe(self.keys.rf_all, rf_codec, sender_from_key=self.keys.sender_in_rf)
-        rf.on_message = self.on_rf
+        self.bus.subscribe(self.keys.tick, tick_codec, self.on_tick)
+        self.bus.subscribe(self.keys.rf_all, rf_codec, self.on_rf, sender_from_key=self.keys.sender_in_rf)
         self.bus.declare_token(self.keys.alive(me))
         hello = Hello(
             run=self.opts.run_id, sender=me, inc=self.opts.inc, seq=0, tick=0, kind=self.persona.kind, pid=os.getpid()

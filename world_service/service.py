@@ -493,8 +493,8 @@ async def run_world(opts: WorldOptions, scenario: Scenario) -> str:
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, stop)
         keys = world.keys
-        bus.subscribe(keys.act_all, act_codec, sender_from_key=keys.name_in).on_message = world.on_act
-        bus.subscribe(keys.proc, proc_codec).on_message = world.on_proc
+        bus.subscribe(keys.act_all, act_codec, world.on_act, sender_from_key=keys.name_in)
+        bus.subscribe(keys.proc, proc_codec, world.on_proc)
         bus.watch_liveliness(keys.alive_all, world.on_liveliness)
         bus.declare_queryable(keys.cmd, world.on_query)
         bus.declare_token(keys.alive(WORLD))
