@@ -108,6 +108,7 @@ class LocateRequest(Msg, frozen=True, tag="locate_req"):
     visited: list[Name] = []
     hops: UInt16 = 1
     cause: MsgId | None = None
+    exclude: Name | None = None  # an object that is not the answer (the helped creature's own tow)
 
 
 class LocateReply(Msg, frozen=True, tag="locate_reply"):
@@ -130,6 +131,7 @@ class HelpRequest(Msg, frozen=True, tag="help_req"):
     episode: UInt16
     x: Int16
     y: Int16
+    tow: Name | None = None  # what the sender holds: never the obstacle to pull away
 
 
 class HelpClaim(Msg, frozen=True, tag="help_claim"):
@@ -331,6 +333,7 @@ class SenseRequest(Struct, frozen=True):
     object: Name | None = None
     x: Int16 = 0
     y: Int16 = 0
+    exclude: Name | None = None
 
 
 class Counters(Struct, frozen=True):

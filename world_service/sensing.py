@@ -129,7 +129,7 @@ def _ray_segments(px: float, py: float, a: Floats, b: Floats) -> Floats:
     ex, ey = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
     wx, wy = a[:, 0] - px, a[:, 1] - py
     denom = _UX * ey - _UY * ex
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t = (wx * ey - wy * ex) / denom
         s = (wx * _UY - wy * _UX) / denom
     hit = (np.abs(denom) > 1e-12) & (t >= 0.0) & (s >= 0.0) & (s <= 1.0)
@@ -210,7 +210,7 @@ def _sight_blockers(objs: _Objects, px: float, py: float, qx: float, qy: float, 
         ex, ey = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
         wx, wy = a[:, 0] - px, a[:, 1] - py
         denom = dx * ey - dy * ex
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             t = (wx * ey - wy * ex) / denom
             s = (wx * dy - wy * dx) / denom
         ok = (np.abs(denom) > 1e-12) & (t >= 0.0) & (t <= 1.0) & (s >= 0.0) & (s <= 1.0)
@@ -253,7 +253,7 @@ def locate(state: WorldState, name: str, sought: str) -> VisionResult:
     return VisionResult(request="locate", found=True, object=sought, x=to_int16(target.x), y=to_int16(target.y))
 
 
-def identify_at(state: WorldState, name: str, x: float, y: float) -> VisionResult:
+def identify_at(state: WorldState, name: str, x: float, y: float, exclude: str | None = None) -> VisionResult:
     """The paper's `:identify-object-at`: the object nearest (x, y), if it is in range and in sight."""
     me = body(state, name)
     qx, qy = to_int16(x), to_int16(y)
@@ -264,6 +264,8 @@ def identify_at(state: WorldState, name: str, x: float, y: float) -> VisionResul
     search = max(3.0 * objs.max_cc, IDENTIFY_MIN_RADIUS)
     best: tuple[float, int] | None = None
     for j in objs.near(x, y, search).tolist():
+        if objs.objects[j].name == exclude:
+            continue  # the asker knows this one is not it (the helped creature's own tow)
         d = distance_to_object(x, y, objs.objects[j])
         if d <= search and (best is None or (d, j) < best):
             best = (d, j)
@@ -284,7 +286,7 @@ def _answer(state: WorldState, name: str, req: SenseRequest) -> VisionResult:
             return VisionResult(request="locate", found=False, reason="not_found")
         return locate(state, name, req.object)
     if req.request == "identify":
-        return identify_at(state, name, req.x, req.y)
+        return identify_at(state, name, req.x, req.y, req.exclude)
     return VisionResult(request=req.request, found=False, reason="unknown_request")
 
 

@@ -92,7 +92,7 @@ def request_help(ctx: Ctx, x: int, y: int, dist: float) -> None:
         end_task(ctx, "task_failed", reason="stuck_without_help")
         return
     episode = ctx.mem.episodes % 65535 + 1
-    msg = ctx.send(HelpRequest, episode=episode, x=x, y=y)
+    msg = ctx.send(HelpRequest, episode=episode, x=x, y=y, tow=ctx.obs.holding)
     rescue = Rescue(episode=episode, x=x, y=y, request_id=msg_id(msg), request_tick=ctx.now, dist=dist)
     ctx.update(episodes=episode, help_requests=ctx.mem.help_requests + 1, rescue=rescue)
     ctx.event("help_requested", x=x, y=y)
@@ -160,6 +160,7 @@ def on_request(ctx: Ctx, msg: HelpRequest) -> None:
         y=msg.y,
         heard=ctx.xy,
         tick=ctx.now,
+        tow=msg.tow,
     )
     ctx.send(HelpClaim, to=msg.sender, episode=msg.episode, cause=msg_id(msg))
     ctx.update(claim=claim)
@@ -187,7 +188,7 @@ def on_confirm(ctx: Ctx, msg: HelpConfirm) -> None:
     ctx.update(task=task, marks=[], marks_target=None, help_requests=0)
     ctx.event("help_claimed", other=c.requester, x=c.x, y=c.y)
     # :locate-object-at the obstacle's coordinates, to learn its name and where it really is.
-    ctx.set_task(locate_key=locate.start_own(ctx, at=(c.x, c.y)))
+    ctx.set_task(locate_key=locate.start_own(ctx, at=(c.x, c.y), exclude=c.tow))
 
 
 def on_cancel(ctx: Ctx, msg: HelpCancel) -> None:

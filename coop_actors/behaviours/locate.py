@@ -69,7 +69,9 @@ def _add(ctx: Ctx, relay: Relay) -> Relay:
     return relay
 
 
-def start_own(ctx: Ctx, object: str | None = None, at: tuple[int, int] | None = None) -> int:
+def start_own(
+    ctx: Ctx, object: str | None = None, at: tuple[int, int] | None = None, exclude: str | None = None
+) -> int:
     """Begin locating an object (or identifying the object at a point) for this creature; returns the key."""
     relay = Relay(
         key=ctx.mem.next_key,
@@ -82,6 +84,7 @@ def start_own(ctx: Ctx, object: str | None = None, at: tuple[int, int] | None = 
         visited=[ctx.me],
         hops=0,
         state="sense" if ctx.p.has_vision else "waiting",
+        exclude=exclude,
     )
     _add(ctx, relay)
     if not ctx.p.has_vision:
@@ -184,6 +187,7 @@ def _ask(ctx: Ctx, relay: Relay, to: str, cause: MsgId | None) -> LocateRequest:
         visited=list(relay.visited),
         hops=relay.hops + 1,
         cause=cause,
+        exclude=relay.exclude,
     )
 
 
@@ -228,6 +232,7 @@ def on_request(ctx: Ctx, msg: LocateRequest) -> None:
         hops=msg.hops,
         state="sense" if ctx.p.has_vision else "waiting",
         link=link,
+        exclude=msg.exclude,
     )
     _add(ctx, relay)
     if msg.object is None and at is None:
@@ -324,7 +329,7 @@ def maintain(ctx: Ctx) -> None:
         if relay.object is not None:
             ctx.sense.append(SenseRequest("locate", object=relay.object))
         elif relay.at is not None:
-            ctx.sense.append(SenseRequest("identify", x=relay.at[0], y=relay.at[1]))
+            ctx.sense.append(SenseRequest("identify", x=relay.at[0], y=relay.at[1], exclude=relay.exclude))
         else:
             continue
         _put(ctx, msgspec.structs.replace(relay, state="sensing"))

@@ -196,6 +196,7 @@ class Claim(Struct, frozen=True):
     heard: tuple[int, int]
     tick: int
     sends: int = 1
+    tow: str | None = None
 
 
 class Relay(Struct, frozen=True):
@@ -221,6 +222,7 @@ class Relay(Struct, frozen=True):
     current: list[MsgId] = []
     obstructed: list[str] = []
     blocked: bool = False
+    exclude: str | None = None
 
 
 class Answer(Struct, frozen=True):

@@ -1,0 +1,11 @@
+"""Suite-wide settings: CI explores the same hypothesis examples on every run, so a red build is reproducible."""
+
+from __future__ import annotations
+
+import os
+
+from hypothesis import settings
+
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
