@@ -141,7 +141,7 @@ class Bus(AbstractContextManager["Bus"]):
         self._entities: list[Any] = []  # kept: an entity that is garbage-collected is undeclared
         self._publishers: dict[str, zenoh.Publisher] = {}
         self.closed = False
-        self.handoff = {"wakeups": 0, "overflow": 0}
+        self.handoff_overflow = 0  # samples refused because a subscription's backlog was full
 
     def __enter__(self) -> Bus:
         try:
@@ -179,7 +179,6 @@ class Bus(AbstractContextManager["Bus"]):
         loop = self.loop
         pending: deque[tuple[str, bytes]] = deque()
         scheduled = [False]  # read and written only under the GIL
-        counters = self.handoff
 
         def drain() -> None:
             scheduled[0] = False
@@ -190,13 +189,12 @@ class Bus(AbstractContextManager["Bus"]):
         def callback(sample: zenoh.Sample) -> None:
             # Zenoh thread: copy out the bytes and hand off; never block, never call Zenoh.
             if len(pending) >= limit:
-                counters["overflow"] += 1
+                self.handoff_overflow += 1
                 return
             pending.append((str(sample.key_expr), sample.payload.to_bytes()))
             if scheduled[0]:
                 return  # a drain is already queued and will see this sample
             scheduled[0] = True
-            counters["wakeups"] += 1
             try:  # noqa: SIM105  (a with-block costs more on this per-sample path)
                 loop.call_soon_threadsafe(drain)
             except RuntimeError:

@@ -17,7 +17,7 @@ from coop_actors.behaviours import Memory, Persona, decide, initial_memory, trim
 from protocol.codec import encode
 from protocol.faults import FaultPlan
 from protocol.faults import decide as fault_decide
-from protocol.messages import Act, Counters, FaultDecisions, FaultItem, MsgId, Observation, RfMsg, SentCount, Tick
+from protocol.messages import Act, Counters, FaultDecisions, FaultItem, MsgId, Observation, RfMsg, Tick
 from protocol.scenario import Budget
 
 __all__ = ["CreatureLoop", "TickOutput"]
@@ -209,9 +209,6 @@ class CreatureLoop:
             self.c.rf_sent += 1
             self.c.rf_bytes += len(data)
         return sent
-
-    def manifest_entry(self) -> SentCount:
-        return SentCount(self.persona.name, self.persona.inc, self.rf_count)
 
     def counters(self) -> Counters:
         return self.c.snapshot()

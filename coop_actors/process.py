@@ -139,7 +139,7 @@ class _Shell:
             for old in [k for k in self.ticks if k <= t]:
                 del self.ticks[old]
             self.loop.c.rejected = self.bus.rejects.total
-            self.loop.c.queue_overflow = self.bus.handoff["overflow"]
+            self.loop.c.queue_overflow = self.bus.handoff_overflow
             try:
                 obs = observation_in(tick, me)
             except DecodeError as exc:

@@ -84,10 +84,3 @@ def observation_in(tick: Tick, creature: str) -> Observation:
     if raw is None:
         raise DecodeError("malformed", f"tick: no observation for {creature!r}")
     return obs_codec.decode(bytes(raw), tick.run)
-
-
-def expand_tick(tick: Tick) -> dict[str, Any]:
-    """A tick as plain data with every observation decoded (for traces and display)."""
-    data: dict[str, Any] = msgspec.to_builtins(msgspec.structs.replace(tick, obs={}))
-    data["obs"] = {name: msgspec.to_builtins(observation_in(tick, name)) for name in tick.obs}
-    return data

@@ -12,7 +12,15 @@ from typing import Any
 
 import msgspec
 
-from coop_actors.faultspec import check_names, normal_kill, normal_partition, parse_kill, parse_partition, parse_range
+from coop_actors.faultspec import (
+    check_names,
+    normal_kill,
+    normal_partition,
+    parse_kill,
+    parse_partition,
+    parse_probability,
+    parse_range,
+)
 from protocol.errors import ScenarioError
 from protocol.faults import FaultPlan
 from protocol.scenario import Scenario
@@ -139,16 +147,7 @@ def parse_seeds(text: str) -> list[int]:
 
 def parse_float_list(text: str, what: str) -> list[float]:
     """``0,0.1,0.2`` as probabilities in 0..1."""
-    out: list[float] = []
-    for part in text.split(","):
-        try:
-            p = float(part)
-        except ValueError:
-            raise ScenarioError(f"{what}: {part!r} is not a number") from None
-        if not 0.0 <= p <= 1.0:
-            raise ScenarioError(f"{what}: {p} is outside 0..1")
-        out.append(p)
-    return list(dict.fromkeys(out))
+    return list(dict.fromkeys(parse_probability(part, what) for part in text.split(",")))
 
 
 def parse_latency(text: str) -> tuple[int, int]:
