@@ -1,7 +1,13 @@
-"""Benchmark: campaign throughput, runs per minute of the paper scenario as real fleets, 2 at a time."""
+"""Benchmark: campaign throughput, runs per minute of the paper scenario as real fleets, 2 at a time.
 
-# Run: python benchmarks/bench_campaign.py [--runs N] [--workers 2] [--loss P] [--max-ticks N] [--json]
-# Prints runs/minute, seconds per run (wall, and inside the fleet), and the projected time of a 100-run campaign.
+Each spawn mode runs the same campaign in the same invocation: fleets forked from a fork
+server (the default) beside the baseline of one exec per process.
+"""
+
+# Run: python benchmarks/bench_campaign.py [--runs N] [--workers 2] [--loss P] [--max-ticks N]
+#        [--modes fork,exec] [--json]
+# Prints, per mode, runs/minute, seconds per run (wall, and inside the fleet) and the projected time of a
+# 100-run campaign, then the ratio of the two.
 
 from __future__ import annotations
 
@@ -13,12 +19,13 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from coop_actors.campaign.runner import run_campaign
 from coop_actors.campaign.settings import campaign_plan
 from coop_actors.cli import configure_logging
 from coop_actors.scenarios import resolve_scenario
+from coop_actors.spawners import SpawnMode
 
 
 def _median(records: list[dict[str, Any]], key: str) -> float | None:
@@ -26,17 +33,18 @@ def _median(records: list[dict[str, Any]], key: str) -> float | None:
     return round(statistics.median(xs), 2) if xs else None
 
 
-def bench(runs: int, workers: int, loss: float, max_ticks: int | None) -> dict[str, Any]:
+def bench(runs: int, workers: int, loss: float, max_ticks: int | None, spawn: SpawnMode) -> dict[str, Any]:
     """Run a campaign of `runs` paper runs (seeds 1..runs) and measure it."""
     sc = resolve_scenario("paper")
     plan = campaign_plan("paper", sc, list(range(1, runs + 1)), [loss], max_ticks=max_ticks)
     with tempfile.TemporaryDirectory(prefix="bench-campaign-") as out:
         t0 = time.monotonic()
-        result = asyncio.run(run_campaign(plan, sc, Path(out), workers))
+        result = asyncio.run(run_campaign(plan, sc, Path(out), workers, spawn=spawn))
         wall = time.monotonic() - t0
     records = result.records
     per_min = 60.0 * len(records) / wall
     return {
+        "spawn": spawn,
         "runs": len(records),
         "workers": workers,
         "loss": loss,
@@ -65,28 +73,38 @@ def bench(runs: int, workers: int, loss: float, max_ticks: int | None) -> dict[s
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--runs", type=int, default=20, help="paper runs (default 20; 100 for the full figure)")
+    ap.add_argument("--runs", type=int, default=20, help="paper runs per mode (default 20; 100 for the full figure)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--loss", type=float, default=0.0)
     ap.add_argument("--max-ticks", type=int, default=None)
+    ap.add_argument("--modes", default="fork,exec", help="spawn modes to measure, in this order")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     configure_logging(json_lines=False, level=30)
-    doc = bench(args.runs, args.workers, args.loss, args.max_ticks)
+    docs = []
+    for mode in args.modes.split(","):
+        if mode not in ("fork", "exec"):
+            ap.error(f"--modes: {mode!r} is not fork or exec")
+        doc = bench(args.runs, args.workers, args.loss, args.max_ticks, cast(SpawnMode, mode))
+        docs.append(doc)
+        if args.json:
+            continue
+        sys.stdout.write(
+            f"[{mode}] {doc['runs']} paper runs (loss {doc['loss']:g}) with {doc['workers']} workers in "
+            f"{doc['wall_s']} s: {doc['runs_per_min']} runs/min; median run {doc['median_run_wall_s']} s wall "
+            f"(startup {doc['median_startup_s']} s, ticking {doc['median_ticking_s']} s, the rest teardown), "
+            f"{doc['median_ticks']} ticks; {doc['succeeded']} succeeded; projected 100-run campaign: "
+            f"{doc['projected_100_runs_s']:.0f} s ({doc['projected_100_runs_s'] / 60:.1f} min; target <= 3 min)\n",
+        )
+        for f in doc["failed"]:
+            sys.stdout.write(f"  failed: {json.dumps(f)}\n")
+        sys.stdout.flush()
+    by_mode = {d["spawn"]: d for d in docs}
     if args.json:
-        sys.stdout.write(json.dumps(doc) + "\n")
-        return 0
-    sys.stdout.write(
-        f"{doc['runs']} paper runs (loss {doc['loss']:g}) with {doc['workers']} workers in {doc['wall_s']} s: "
-        f"{doc['runs_per_min']} runs/min; median run {doc['median_run_wall_s']} s wall (startup "
-        f"{doc['median_startup_s']} s, ticking {doc['median_ticking_s']} s, the rest teardown), "
-        f"{doc['median_ticks']} ticks; "
-        f"{doc['succeeded']} succeeded\n"
-        f"projected 100-run campaign: {doc['projected_100_runs_s']:.0f} s ({doc['projected_100_runs_s'] / 60:.1f} min; "
-        "target <= 3 min)\n"
-    )
-    for f in doc["failed"]:
-        sys.stdout.write(f"failed: {json.dumps(f)}\n")
+        sys.stdout.write(json.dumps(docs) + "\n")
+    elif "fork" in by_mode and "exec" in by_mode:
+        ratio = by_mode["fork"]["runs_per_min"] / by_mode["exec"]["runs_per_min"]
+        sys.stdout.write(f"fork server vs one exec per process: {ratio:.2f}x the runs per minute\n")
     return 0
 
 

@@ -42,7 +42,7 @@ def write_trace(path: str, ticks: int, creatures: int, loss: float) -> dict[str,
     )
     sc = synthetic_scenario(opts)
     t0 = time.perf_counter()
-    kinds = {c.name: c.kind for c in sc.creatures}
+    kinds: dict[str, str] = {c.name: c.kind for c in sc.creatures}
     arms = {c.name: c.arm_length for c in sc.creatures}
     w = TraceWriter(path, scenes=SceneBuilder(kinds, arms))
     w.write_run(opts.run_id, opts.seed, sc.name, msgspec.json.encode(sc).decode())

@@ -19,6 +19,8 @@ from protocol.errors import CoopError, ScenarioError
 __all__ = ["main"]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+# Roles the launcher starts: they log JSON lines to stderr and never draw on a terminal.
+CHILD_ROLES = ("creature", "world-service", "router", "record", "fork-server")
 T = TypeVar("T")
 
 
@@ -73,6 +75,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-trace", action="store_true", help="do not record a trace")
     run.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     run.add_argument("--workdir", default=None, help="keep process logs and the summary in this folder")
+    run.add_argument(
+        "--spawn",
+        choices=("fork", "exec"),
+        default="fork",
+        help="start children from a pre-imported fork server (default) or with one exec each",
+    )
 
     creature = sub.add_parser("creature", help="one creature process (started by the launcher)")
     _process_args(creature)
@@ -90,6 +98,10 @@ def build_parser() -> argparse.ArgumentParser:
     router.add_argument("--listen", action="append", required=True)
     router.add_argument("--run-id", default=None, help="the run this router serves (for ps and logs)")
     router.add_argument("--zenoh-config", default=None)
+
+    fork = sub.add_parser("fork-server", help="fork a fleet's processes from one pre-imported process (launcher's)")
+    fork.add_argument("--parent", type=int, required=True, help="the launcher's pid: the server dies with it")
+    fork.add_argument("--label", default="", help="what the server serves (for ps)")
 
     from coop_actors.bench import add_bench_parser
     from coop_actors.campaign.cli import add_faults_parsers
@@ -164,6 +176,7 @@ def _resolve_run(args: argparse.Namespace) -> Any:
         trace=trace,
         workdir=args.workdir,
         keep_workdir=args.workdir is not None,
+        spawn=args.spawn,
     )
 
 
@@ -267,6 +280,12 @@ def _cmd_world(args: argparse.Namespace) -> int:
     return EXIT_OK if outcome != "startup_failed" else EXIT_FAILED
 
 
+def _cmd_fork_server(args: argparse.Namespace) -> int:
+    from coop_actors.forkserver import serve
+
+    return serve(args.parent)
+
+
 def _cmd_router(args: argparse.Namespace) -> int:
     import signal
     import threading
@@ -291,15 +310,12 @@ def _cmd_router(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    import os
-
-    if os.environ.get("COOP_SWITCH"):
-        sys.setswitchinterval(float(os.environ["COOP_SWITCH"]))
     parser = build_parser()
     args = parser.parse_args(argv)
-    child = args.command in ("creature", "world-service", "router", "record")
+    child = args.command in CHILD_ROLES
     configure_logging(json_lines=child, level=logging.INFO if child else logging.WARNING)
     handlers = {"run": _cmd_run, "creature": _cmd_creature, "world-service": _cmd_world, "router": _cmd_router}
+    handlers["fork-server"] = _cmd_fork_server
     from coop_actors.bench import BENCH_COMMANDS
     from coop_actors.campaign.cli import FAULTS_COMMANDS
     from coop_actors.operator import OPERATOR_COMMANDS

@@ -1,7 +1,8 @@
 """The launcher: starts a router, the world service and one process per creature, and stops them all.
 
-Every child is started with exec (never fork after a session is open) and stopped by
-its own pid: on the end of the run, on Ctrl-C, and when the world or router dies.
+Children are forked by the run's fork server (one exec, then a few milliseconds a child;
+no process forks after opening a Zenoh session) and stopped by their own pid: on the end
+of the run, on Ctrl-C, and when the world or router dies.
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ import os
 import secrets
 import shutil
 import signal
-import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -25,6 +25,7 @@ import structlog
 
 from coop_actors.bus import Bus, client_config, free_port
 from coop_actors.operator import register_run, unregister_run
+from coop_actors.spawners import ChildProcess, Spawner, SpawnMode, open_spawner
 from protocol.codec import proc_codec
 from protocol.keys import Keys
 from protocol.messages import ProcDone, ProcRequest
@@ -63,6 +64,7 @@ class RunConfig:
     trace: str | None = None
     workdir: str | None = None
     keep_workdir: bool = False
+    spawn: SpawnMode = "fork"  # fork children from a fork server, or exec each (the slower baseline)
 
 
 @dataclass(slots=True)
@@ -70,7 +72,7 @@ class Child:
     """A child process the launcher owns."""
 
     name: str
-    proc: asyncio.subprocess.Process
+    proc: ChildProcess
     role: str
     log_path: str
     exit_code: int | None = None
@@ -85,15 +87,12 @@ def reproduce_command(cfg: RunConfig) -> str:
     return " ".join(["coop", "run", *cfg.argv])
 
 
-def _python() -> list[str]:
-    return [sys.executable, "-m", "coop_actors"]
-
-
 class Fleet:
     """The children of one run and the launcher's side of process faults."""
 
-    def __init__(self, cfg: RunConfig, workdir: Path) -> None:
+    def __init__(self, cfg: RunConfig, workdir: Path, forks: Spawner) -> None:
         self.cfg = cfg
+        self.forks = forks
         self.workdir = workdir
         self.children: list[Child] = []
         self.scenario_path = workdir / "scenario.json"
@@ -104,17 +103,8 @@ class Fleet:
 
     async def _spawn(self, name: str, role: str, args: list[str], stdout: bool = False) -> Child:
         log_path = self.workdir / f"{name}.log"
-        with open(log_path, "ab") as err:
-            proc = await asyncio.create_subprocess_exec(
-                *_python(),
-                *args,
-                stdin=asyncio.subprocess.DEVNULL,
-                stdout=asyncio.subprocess.PIPE if stdout else asyncio.subprocess.DEVNULL,
-                stderr=err,
-                env={**os.environ, "ZENOH_RUNTIME": os.environ.get("ZENOH_RUNTIME") or ZENOH_RUNTIME},
-                # Own process group: a Ctrl-C reaches the launcher only, which stops children by pid.
-                start_new_session=True,
-            )
+        # Each child leads its own session: a Ctrl-C reaches the launcher only, which stops children by pid.
+        proc = await self.forks.spawn(args, str(log_path), capture_stdout=stdout)
         child = Child(name, proc, role, str(log_path))
         self.children.append(child)
         return child
@@ -126,9 +116,8 @@ class Fleet:
             child = await self._spawn(
                 "router", "router", ["router", "--listen", endpoint, "--run-id", self.cfg.run_id], stdout=True
             )
-            assert child.proc.stdout is not None
             try:
-                line = await asyncio.wait_for(child.proc.stdout.readline(), ROUTER_READY_S)
+                line = await asyncio.wait_for(child.proc.readline(), ROUTER_READY_S)
             except TimeoutError:
                 line = b""
             if line.startswith(b"ready"):
@@ -214,8 +203,6 @@ class Fleet:
             except TimeoutError:
                 child.proc.send_signal(signal.SIGKILL)
                 child.exit_code = await child.proc.wait()
-            except ProcessLookupError:
-                child.exit_code = await child.proc.wait()
         else:
             child.exit_code = child.proc.returncode
 
@@ -235,55 +222,66 @@ class Fleet:
             c.exit_code = c.proc.returncode
 
 
+async def _run_fleet(fleet: Fleet, launch_time: float, interrupted: asyncio.Event) -> None:
+    """Start router, recorder, world and creatures; return when the world has ended the run and all have stopped."""
+    cfg = fleet.cfg
+    await fleet.start_router()
+    register_run(cfg.run_id, fleet.endpoint, os.getpid())
+    keys = Keys(cfg.run_id)
+    loop = asyncio.get_running_loop()
+    with Bus(client_config([fleet.endpoint], cfg.config_file), cfg.run_id, loop) as bus:
+        async with asyncio.TaskGroup() as tg:
+
+            def on_proc(_key: str, msg: ProcRequest | ProcDone) -> None:
+                if isinstance(msg, ProcRequest):
+                    tg.create_task(fleet.on_proc(bus, keys, msg))
+
+            bus.subscribe(keys.proc, proc_codec, on_proc)
+            if cfg.trace:
+                rec = await fleet.start_recorder(cfg.trace)
+                await asyncio.wait_for(rec.proc.readline(), ROUTER_READY_S)
+            world = await fleet.start_world(launch_time)
+            await asyncio.gather(*(fleet.start_creature(c.name, 1) for c in cfg.scenario.creatures))
+            world_done = tg.create_task(world.proc.wait())
+            router = fleet.children[0]
+            router_done = tg.create_task(router.proc.wait())
+            stop_wait = tg.create_task(interrupted.wait())
+            await asyncio.wait({world_done, router_done, stop_wait}, return_when=asyncio.FIRST_COMPLETED)
+            if not world_done.done():
+                # Ctrl-C or a dead router: ask the world to finish, then stop everything.
+                world.proc.send_signal(signal.SIGTERM)
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(asyncio.shield(world_done), STOP_GRACE_S)
+            for t in (world_done, router_done, stop_wait):
+                t.cancel()
+    await fleet.stop_all(STOP_GRACE_S if not interrupted.is_set() else 0.5)
+
+
 async def launch(cfg: RunConfig) -> dict[str, Any]:
     """Run one fleet to its end and return the run's summary (world summary plus processes)."""
     launch_time = time.monotonic()
     workdir = Path(cfg.workdir) if cfg.workdir else Path(tempfile.mkdtemp(prefix="coop-run-"))
     workdir.mkdir(parents=True, exist_ok=True)
-    fleet = Fleet(cfg, workdir)
     loop = asyncio.get_running_loop()
     interrupted = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, interrupted.set)
-    world: Child | None = None
     summary: dict[str, Any] = {}
+    children: list[Child] = []
+    # Children inherit the fork server's environment, so its Zenoh runtime is theirs.
+    env = {"ZENOH_RUNTIME": os.environ.get("ZENOH_RUNTIME") or ZENOH_RUNTIME}
     try:
-        await fleet.start_router()
-        register_run(cfg.run_id, fleet.endpoint, os.getpid())
-        keys = Keys(cfg.run_id)
-        with Bus(client_config([fleet.endpoint], cfg.config_file), cfg.run_id, loop) as bus:
-            async with asyncio.TaskGroup() as tg:
-
-                def on_proc(_key: str, msg: ProcRequest | ProcDone) -> None:
-                    if isinstance(msg, ProcRequest):
-                        tg.create_task(fleet.on_proc(bus, keys, msg))
-
-                bus.subscribe(keys.proc, proc_codec, on_proc)
-                if cfg.trace:
-                    rec = await fleet.start_recorder(cfg.trace)
-                    assert rec.proc.stdout is not None
-                    await asyncio.wait_for(rec.proc.stdout.readline(), ROUTER_READY_S)
-                world = await fleet.start_world(launch_time)
-                await asyncio.gather(*(fleet.start_creature(c.name, 1) for c in cfg.scenario.creatures))
-                world_done = tg.create_task(world.proc.wait())
-                router = fleet.children[0]
-                router_done = tg.create_task(router.proc.wait())
-                stop_wait = tg.create_task(interrupted.wait())
-                await asyncio.wait({world_done, router_done, stop_wait}, return_when=asyncio.FIRST_COMPLETED)
-                if not world_done.done():
-                    # Ctrl-C or a dead router: ask the world to finish, then stop everything.
-                    if world.proc.returncode is None:
-                        world.proc.send_signal(signal.SIGTERM)
-                    with contextlib.suppress(TimeoutError):
-                        await asyncio.wait_for(asyncio.shield(world_done), STOP_GRACE_S)
-                for t in (world_done, router_done, stop_wait):
-                    t.cancel()
-        await fleet.stop_all(STOP_GRACE_S if not interrupted.is_set() else 0.5)
-        if fleet.summary_path.exists():
-            summary = json.loads(fleet.summary_path.read_text())
+        async with open_spawner(cfg.spawn, cfg.run_id, str(workdir / "fork-server.log"), env) as forks:
+            fleet = Fleet(cfg, workdir, forks)
+            children = fleet.children
+            try:
+                await _run_fleet(fleet, launch_time, interrupted)
+                if fleet.summary_path.exists():
+                    summary = json.loads(fleet.summary_path.read_text())
+            finally:
+                unregister_run(cfg.run_id)
+                await fleet.stop_all(0.0)
     finally:
-        unregister_run(cfg.run_id)
-        await fleet.stop_all(0.0)
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.remove_signal_handler(sig)
         if not cfg.keep_workdir and not cfg.workdir:
@@ -303,9 +301,7 @@ async def launch(cfg: RunConfig) -> dict[str, Any]:
         }
     if interrupted.is_set():
         summary["outcome"] = "interrupted"
-    summary["processes"] = [
-        {"name": c.name, "role": c.role, "pid": c.pid, "exit_code": c.exit_code} for c in fleet.children
-    ]
+    summary["processes"] = [{"name": c.name, "role": c.role, "pid": c.pid, "exit_code": c.exit_code} for c in children]
     summary["reproduce"] = reproduce_command(cfg)
     if cfg.trace:
         summary["trace"] = os.path.abspath(cfg.trace)

@@ -54,6 +54,9 @@ def campaign_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--run-timeout", type=float, default=None, metavar="S", help="wall-clock limit of one run")
     p.add_argument("--json", action="store_true", help="print one JSON object per fault setting (table on stderr)")
+    p.add_argument(
+        "--spawn", choices=("fork", "exec"), default="fork", help="how each fleet starts its processes (see coop run)"
+    )
     return p
 
 

@@ -97,7 +97,7 @@ def campaign(ns: argparse.Namespace) -> int:
     t0 = time.monotonic()
     with CampaignProgress(f"{sc.name}, {workers} workers") as prog:
         result = asyncio.run(
-            run_campaign(plan, sc, out, workers, ns.resume, ns.trace, ns.run_timeout, prog.start, prog.record)
+            run_campaign(plan, sc, out, workers, ns.resume, ns.trace, ns.run_timeout, prog.start, prog.record, ns.spawn)
         )
     _report(result.records, sc.name, out, ns.json)
     took = time.monotonic() - t0

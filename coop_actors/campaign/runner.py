@@ -23,13 +23,14 @@ from typing import IO, Any
 from coop_actors.campaign.context import RunContext, context_of
 from coop_actors.campaign.records import append_record, load_records, make_record, repair_tail, results_path
 from coop_actors.campaign.settings import Plan, RunSpec, Setting, coop_run_argv, fault_plan, python_coop
+from coop_actors.forkserver import die_with_parent
+from coop_actors.spawners import SpawnMode
 from protocol.errors import ScenarioError
 from protocol.scenario import Scenario
 
 __all__ = ["CampaignResult", "RunResult", "default_workers", "run_campaign", "run_fleet", "run_timeout_for"]
 
 STOP_WAIT_S = 15.0  # how long an interrupted run may take to stop its fleet before it is SIGKILLed
-_PR_SET_PDEATHSIG = 1
 
 
 def default_workers() -> int:
@@ -48,12 +49,7 @@ def run_timeout_for(max_ticks: int) -> float:
 
 def _die_with_parent() -> None:
     # Runs in the child between fork and exec: the kernel sends SIGTERM when the campaign dies, even by SIGKILL.
-    try:
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-    except (OSError, AttributeError):
-        pass
+    die_with_parent(signal.SIGTERM)
 
 
 @dataclass(slots=True)
@@ -85,7 +81,9 @@ def _signal(proc: asyncio.subprocess.Process, sig: int) -> None:
             proc.send_signal(sig)
 
 
-async def run_fleet(argv: list[str], timeout_s: float, stop: asyncio.Event | None = None) -> RunResult:
+async def run_fleet(
+    argv: list[str], timeout_s: float, stop: asyncio.Event | None = None, spawn: SpawnMode = "fork"
+) -> RunResult:
     """Run ``coop run ARGV --json`` to its end (or until stop is set or timeout_s passes)."""
     t0 = time.monotonic()
     proc = await asyncio.create_subprocess_exec(
@@ -93,6 +91,8 @@ async def run_fleet(argv: list[str], timeout_s: float, stop: asyncio.Event | Non
         "run",
         *argv,
         "--json",
+        "--spawn",
+        spawn,
         stdin=asyncio.subprocess.DEVNULL,
         stdout=asyncio.subprocess.PIPE,
         stderr=asyncio.subprocess.PIPE,
@@ -163,12 +163,13 @@ async def run_campaign(
     run_timeout_s: float | None = None,
     on_start: Callable[[int, int], None] | None = None,
     on_record: Progress | None = None,
+    spawn: SpawnMode = "fork",
 ) -> CampaignResult:
     """Run every run of the plan not yet in out_dir/results.jsonl, `workers` fleets at a time."""
     out_dir.mkdir(parents=True, exist_ok=True)
     lock = _lock(out_dir)
     try:
-        return await _run_locked(plan, sc, out_dir, workers, resume, trace, run_timeout_s, on_start, on_record)
+        return await _run_locked(plan, sc, out_dir, workers, resume, trace, run_timeout_s, on_start, on_record, spawn)
     finally:
         lock.close()
 
@@ -194,6 +195,7 @@ async def _run_locked(
     run_timeout_s: float | None,
     on_start: Callable[[int, int], None] | None,
     on_record: Progress | None,
+    spawn: SpawnMode,
 ) -> CampaignResult:
     path = results_path(out_dir)
     repair_tail(path)
@@ -229,7 +231,7 @@ async def _run_locked(
                 traces.mkdir(exist_ok=True)
                 mcap = str(traces / f"{spec.key}.mcap")
             argv = coop_run_argv(plan.scenario, spec.setting, spec.seed, plan.max_ticks, mcap, sc.faults)
-            res = await run_fleet(argv, timeout, stop)
+            res = await run_fleet(argv, timeout, stop, spawn)
             if res.interrupted:
                 continue  # not finished: a resumption runs it again
             summary = res.summary or _error_summary(res, spec)

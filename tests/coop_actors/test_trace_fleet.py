@@ -90,19 +90,23 @@ def test_the_paper_run_explains_r3_s_stuck_episode_and_the_help_from_r2(tmp_path
     assert gif.stat().st_size > 10_000
 
 
-def _children(pid: int) -> list[int]:
-    out = []
+def _descendants(pid: int) -> list[int]:
+    """Children, grandchildren and so on (a fleet's processes are the launcher's fork server's children)."""
+    parent_of: dict[int, int] = {}
     for entry in os.listdir("/proc"):
         if not entry.isdigit():
             continue
         try:
             with open(f"/proc/{entry}/stat") as f:
-                fields = f.read().rsplit(")", 1)[1].split()
+                parent_of[int(entry)] = int(f.read().rsplit(")", 1)[1].split()[1])
         except OSError:
             continue
-        if int(fields[1]) == pid:
-            out.append(int(entry))
-    return out
+    found, frontier = [], [pid]
+    while frontier:
+        kids = [p for p, pp in parent_of.items() if pp in frontier]
+        found += kids
+        frontier = kids
+    return found
 
 
 def _cmdline(pid: int) -> str:
@@ -127,7 +131,7 @@ def test_a_recorder_killed_mid_run_leaves_a_trace_that_coop_trace_still_reads(tm
         recorder = None
         deadline = time.monotonic() + 60
         while recorder is None and time.monotonic() < deadline:
-            recorder = next((c for c in _children(launcher.pid) if " record " in _cmdline(c)), None)
+            recorder = next((c for c in _descendants(launcher.pid) if " record " in _cmdline(c)), None)
             time.sleep(0.1)
         assert recorder is not None, "no recorder child found"
         while time.monotonic() < deadline and (not path.exists() or path.stat().st_size < 100_000):
@@ -139,6 +143,9 @@ def test_a_recorder_killed_mid_run_leaves_a_trace_that_coop_trace_still_reads(tm
         if launcher.poll() is None:
             launcher.kill()
             launcher.wait()
+        for pipe in (launcher.stdout, launcher.stderr):
+            if pipe is not None:
+                pipe.close()
     doc = json.loads(out)
     assert doc["ticks"] > 0, err[-2000:]
     with TraceReader(str(path)) as r:
