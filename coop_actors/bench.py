@@ -15,7 +15,11 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
+
+if TYPE_CHECKING:
+    from coop_actors.launcher import BusProfile
+    from coop_actors.spawners import SpawnMode
 
 __all__ = ["add_bench_parser", "swarm_scenario"]
 
@@ -139,14 +143,31 @@ def round_trip(mode: str, count: int = 2000) -> dict[str, float]:
 # ---------------------------------------------------------------- fleets
 
 
-def fleet_run(n: int, ticks: int) -> dict[str, Any]:
+def fleet_run(n: int, ticks: int, bus: str = "router", spawn: str = "fork") -> dict[str, Any]:
     """Run a swarm of n wanderer processes for `ticks` lockstep ticks and return its summary."""
     from coop_actors.launcher import RunConfig, launch, new_run_id
     from protocol.scenario import parse_scenario
 
     sc = parse_scenario(swarm_scenario(n, ticks))
-    cfg = RunConfig(scenario=sc, seed=1, run_id=new_run_id(sc.name, 1), argv=[])
+    cfg = RunConfig(
+        scenario=sc,
+        seed=1,
+        run_id=new_run_id(sc.name, 1),
+        argv=[],
+        bus=cast("BusProfile", bus),
+        spawn=cast("SpawnMode", spawn),
+    )
     return asyncio.run(launch(cfg))
+
+
+def _startup(n: int, repeat: int) -> dict[str, Any]:
+    """Launch to first tick of an n-creature fleet, forked from the fork server beside one exec per process."""
+    out: dict[str, Any] = {"creatures": n, "processes": n + 2}
+    for spawn in ("fork", "exec"):
+        xs = [fleet_run(n, 50, spawn=spawn)["timing"]["startup_s"] or 0.0 for _ in range(repeat)]
+        out[spawn] = {"median_s": round(statistics.median(xs), 3), "runs": xs}
+    out["exec_over_fork"] = round(out["exec"]["median_s"] / max(1e-9, out["fork"]["median_s"]), 2)
+    return out
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -167,10 +188,18 @@ def _bench(args: argparse.Namespace) -> int:
             f"zenoh round trip {mode:>6}: median {statistics.median(rts):8.1f} us over {args.repeat} x {args.rt_count}",
             flush=True,
         )
-    rt_router = out["round_trip"]["router"]["median_us"]
-    for n in sizes:
+    first = _startup(sizes[0], args.repeat)
+    out["startup"] = first
+    print(
+        f"launch to first tick, {first['processes']} processes: {first['fork']['median_s']} s forked from the fork"
+        f" server, {first['exec']['median_s']} s with one exec each ({first['exec_over_fork']}x)",
+        flush=True,
+    )
+    buses = args.bus.split(",")
+    for n, bus in [(n, b) for n in sizes for b in buses if b == "router" or n <= args.peer_max]:
+        rt = out["round_trip"]["peer" if bus == "peer" else "router"]["median_us"]
         ticks = args.ticks if args.ticks else max(300, 3000 // max(1, n // 5))
-        runs = [fleet_run(n, ticks) for _ in range(args.repeat)]
+        runs = [fleet_run(n, ticks, bus) for _ in range(args.repeat)]
         tps = [r["timing"]["ticks_per_s"] or 0.0 for r in runs]
         start = [r["timing"]["startup_s"] or 0.0 for r in runs]
         rss = [kb for r in runs for kb in r.get("peak_rss_kb", {}).values()]
@@ -179,11 +208,12 @@ def _bench(args: argparse.Namespace) -> int:
         period_us = 1e6 / med if med else float("inf")
         row = {
             "creatures": n,
+            "bus": bus,
             "ticks": ticks,
             "ticks_per_s": round(med, 1),
             "runs_ticks_per_s": tps,
             "tick_period_us": round(period_us, 1),
-            "period_over_round_trip": round(period_us / rt_router, 2),
+            "period_over_round_trip": round(period_us / rt, 2),
             "startup_s": round(statistics.median(start), 3),
             "peak_rss_mb_max": round(max(rss) / 1024, 1) if rss else None,
             "peak_rss_mb_median": round(statistics.median(rss) / 1024, 1) if rss else None,
@@ -191,8 +221,8 @@ def _bench(args: argparse.Namespace) -> int:
         }
         out["fleets"].append(row)
         print(
-            f"fleet of {n:>3} creature processes: {med:8.1f} ticks/s (period {period_us:7.0f} us ="
-            f" {row['period_over_round_trip']}x router round trip), first tick {row['startup_s']} s after launch"
+            f"fleet of {n:>3} creature processes, {bus:>6} bus: {med:8.1f} ticks/s (period {period_us:7.0f} us ="
+            f" {row['period_over_round_trip']}x the {bus} round trip), first tick {row['startup_s']} s after launch"
             f" ({n + 2} processes), peak RSS per creature {row['peak_rss_mb_median']} MB median /"
             f" {row['peak_rss_mb_max']} MB max, missed ticks {missed}",
             flush=True,
@@ -210,6 +240,8 @@ def add_bench_parser(sub: Any) -> None:
     p.add_argument("--ticks", type=int, default=0, help="ticks per fleet run (default: by size)")
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--rt-count", type=int, default=2000)
+    p.add_argument("--bus", default="router,peer", help="bus profiles to measure fleets on")
+    p.add_argument("--peer-max", type=int, default=20, help="largest fleet measured on the peer profile (a full mesh)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", default=None)
     p.add_argument("--echo", nargs=2, default=None, help=argparse.SUPPRESS)

@@ -22,7 +22,7 @@ import zenoh
 from protocol.codec import TopicCodec, encode
 from protocol.errors import BusError, DecodeError
 
-__all__ = ["Bus", "Inbox", "RejectCounter", "client_config", "free_port", "router_config"]
+__all__ = ["Bus", "Handoff", "Inbox", "RejectCounter", "Waker", "client_config", "free_port", "router_config"]
 
 T = TypeVar("T")
 log = structlog.get_logger("coop.bus")
@@ -52,15 +52,23 @@ def _base_config(config_file: str | None) -> zenoh.Config:
     return conf
 
 
-def client_config(connect: list[str], config_file: str | None = None, lease_ms: int = LEASE_MS) -> zenoh.Config:
+def client_config(
+    connect: list[str], config_file: str | None = None, lease_ms: int = LEASE_MS, peer: bool = False
+) -> zenoh.Config:
     """A client session connecting to the given endpoints, multicast scouting off.
 
+    With peer, a peer session instead: it listens on a port of its own, learns the other
+    peers from the router's gossip and sends to them directly, one hop instead of two.
     A config file supplies everything else (TLS, authentication, timeouts); its own
     mode and connect endpoints win when it sets them.
     """
     conf = _base_config(config_file)
+    if peer and not config_file:
+        conf.insert_json5("mode", '"peer"')
+        conf.insert_json5("listen/endpoints", '["tcp/127.0.0.1:0"]')
+        conf.insert_json5("scouting/gossip/enabled", "true")
     if not config_file or _unset(conf, "mode"):
-        conf.insert_json5("mode", '"client"')
+        conf.insert_json5("mode", '"peer"' if peer else '"client"')
     if not config_file or _unset(conf, "connect/endpoints"):
         conf.insert_json5("connect/endpoints", json.dumps(connect))
     if not config_file:
@@ -68,9 +76,11 @@ def client_config(connect: list[str], config_file: str | None = None, lease_ms: 
     return conf
 
 
-def router_config(listen: list[str], config_file: str | None = None) -> zenoh.Config:
-    """A router session listening on the given endpoints."""
+def router_config(listen: list[str], config_file: str | None = None, gossip: bool = False) -> zenoh.Config:
+    """A router session listening on the given endpoints (gossiping peers to each other with gossip)."""
     conf = _base_config(config_file)
+    if gossip:
+        conf.insert_json5("scouting/gossip/enabled", "true")
     conf.insert_json5("mode", '"router"')
     if not config_file or _unset(conf, "listen/endpoints"):
         conf.insert_json5("listen/endpoints", json.dumps(listen))
@@ -85,6 +95,33 @@ def _unset(conf: zenoh.Config, key: str) -> bool:
     except (zenoh.ZError, ValueError):
         return True
     return value in (None, [], {}, "")
+
+
+class Waker:
+    """One waiter at a time on the loop, woken by set(); no task per wait, since the tick loop waits per message.
+
+    A set() with nobody waiting is forgotten: callers re-check their condition before each wait,
+    and both run on the loop, so no wake-up can fall between the check and the wait.
+    """
+
+    def __init__(self) -> None:
+        self._waiter: asyncio.Future[None] | None = None
+
+    def set(self) -> None:
+        w = self._waiter
+        if w is not None and not w.done():
+            w.set_result(None)
+
+    async def wait(self, timeout: float) -> None:
+        """Return when set() is called or timeout seconds pass, whichever is first."""
+        loop = asyncio.get_running_loop()
+        self._waiter = w = loop.create_future()
+        handle = loop.call_later(max(0.0, timeout), self.set)
+        try:
+            await w
+        finally:
+            handle.cancel()
+            self._waiter = None
 
 
 class RejectCounter:
@@ -127,6 +164,49 @@ class Inbox(Generic[T]):
             self.rejects.reject(self.codec.topic, key, exc, len(data))
             return
         self.handler(key, msg)
+
+
+class Handoff:
+    """A Zenoh callback that hands samples to a target on the loop, one loop wake-up per burst.
+
+    On Zenoh's thread it only copies the bytes out and, when ``len(pending) >= wake_at``,
+    schedules a drain with ``call_soon_threadsafe``. The loop can raise ``wake_at`` while it
+    does not need the samples yet (a creature holding no tick, a world waiting for N acts)
+    and ``flush()`` them itself: under the GIL, a sample appended before the loop lowered
+    ``wake_at`` is seen by the loop's next flush, and one appended after it schedules a drain.
+    """
+
+    def __init__(self, bus: Bus, target: Callable[[str, bytes], None], limit: int) -> None:
+        self._bus = bus
+        self._loop = bus.loop
+        self._target = target
+        self._limit = limit
+        self._pending: deque[tuple[str, bytes]] = deque()
+        self._scheduled = False  # read and written only under the GIL
+        self.wake_at = 1
+
+    def flush(self) -> None:
+        """On the loop: hand every pending sample to the target now."""
+        self._scheduled = False
+        pending = self._pending
+        while pending:
+            key, data = pending.popleft()
+            self._target(key, data)
+
+    def __call__(self, sample: zenoh.Sample) -> None:
+        # Zenoh thread: copy out the bytes and hand off; never block, never call Zenoh.
+        pending = self._pending
+        if len(pending) >= self._limit:
+            self._bus.handoff_overflow += 1
+            return
+        pending.append((str(sample.key_expr), sample.payload.to_bytes()))
+        if self._scheduled or len(pending) < self.wake_at:
+            return  # a drain is already queued, or the loop will flush when it wants these
+        self._scheduled = True
+        try:  # noqa: SIM105  (a with-block costs more on this per-sample path)
+            self._loop.call_soon_threadsafe(self.flush)
+        except RuntimeError:
+            pass  # the loop has closed during shutdown; nothing is waiting for this sample
 
 
 class Bus(AbstractContextManager["Bus"]):
@@ -174,33 +254,8 @@ class Bus(AbstractContextManager["Bus"]):
             raise BusError("bus is not open")
         return self._session
 
-    def _handoff(self, target: Callable[[str, bytes], None], limit: int = 100_000) -> Callable[[zenoh.Sample], None]:
-        """A Zenoh callback that hands samples to target on the loop, one loop wake-up per burst."""
-        loop = self.loop
-        pending: deque[tuple[str, bytes]] = deque()
-        scheduled = [False]  # read and written only under the GIL
-
-        def drain() -> None:
-            scheduled[0] = False
-            while pending:
-                key, data = pending.popleft()
-                target(key, data)
-
-        def callback(sample: zenoh.Sample) -> None:
-            # Zenoh thread: copy out the bytes and hand off; never block, never call Zenoh.
-            if len(pending) >= limit:
-                self.handoff_overflow += 1
-                return
-            pending.append((str(sample.key_expr), sample.payload.to_bytes()))
-            if scheduled[0]:
-                return  # a drain is already queued and will see this sample
-            scheduled[0] = True
-            try:  # noqa: SIM105  (a with-block costs more on this per-sample path)
-                loop.call_soon_threadsafe(drain)
-            except RuntimeError:
-                pass  # the loop has closed during shutdown; nothing is waiting for this sample
-
-        return callback
+    def _handoff(self, target: Callable[[str, bytes], None], limit: int = 100_000) -> Handoff:
+        return Handoff(self, target, limit)
 
     def subscribe(
         self,
@@ -208,11 +263,16 @@ class Bus(AbstractContextManager["Bus"]):
         codec: TopicCodec[T],
         handler: Callable[[str, T], None],
         sender_from_key: Callable[[str], str] | None = None,
-    ) -> Inbox[T]:
-        """Subscribe key; each valid message is handed to handler on the loop, in arrival order."""
+    ) -> Handoff:
+        """Subscribe key; each valid message is handed to handler on the loop, in arrival order.
+
+        The returned Handoff lets a caller that knows how many samples it waits for wake the
+        loop only when they may all be there (``wake_at``), and take what came meanwhile (``flush``).
+        """
         inbox: Inbox[T] = Inbox(codec, self.run_id, self.rejects, handler, sender_from_key)
-        self._entities.append(self.session.declare_subscriber(key, self._handoff(inbox.offer)))
-        return inbox
+        handoff = self._handoff(inbox.offer)
+        self._entities.append(self.session.declare_subscriber(key, handoff))
+        return handoff
 
     def subscribe_raw(self, key: str, handler: Callable[[str, bytes], None]) -> None:
         """Subscribe key with a raw-bytes handler that runs on the loop."""

@@ -46,6 +46,7 @@ def _process_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, required=True)
     p.add_argument("--connect", action="append", required=True)
     p.add_argument("--zenoh-config", default=None)
+    p.add_argument("--peer", action="store_true", help="a peer session (the peer bus profile), not a client")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -76,6 +77,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     run.add_argument("--workdir", default=None, help="keep process logs and the summary in this folder")
     run.add_argument(
+        "--bus",
+        choices=("router", "peer"),
+        default="router",
+        help="every session a client of the run's router (default), or peers that send to each other directly",
+    )
+    run.add_argument(
         "--spawn",
         choices=("fork", "exec"),
         default="fork",
@@ -98,6 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     router.add_argument("--listen", action="append", required=True)
     router.add_argument("--run-id", default=None, help="the run this router serves (for ps and logs)")
     router.add_argument("--zenoh-config", default=None)
+    router.add_argument("--gossip", action="store_true", help="tell peers about each other (the peer bus profile)")
 
     fork = sub.add_parser("fork-server", help="fork a fleet's processes from one pre-imported process (launcher's)")
     fork.add_argument("--parent", type=int, required=True, help="the launcher's pid: the server dies with it")
@@ -177,6 +185,7 @@ def _resolve_run(args: argparse.Namespace) -> Any:
         workdir=args.workdir,
         keep_workdir=args.workdir is not None,
         spawn=args.spawn,
+        bus=args.bus,
     )
 
 
@@ -240,14 +249,18 @@ def _cmd_creature(args: argparse.Namespace) -> int:
 
     from coop_actors.process import CreatureOptions, run_creature
 
-    if os.environ.get("COOP_NICE"):
-        os.nice(int(os.environ["COOP_NICE"]))
     sc = _load_resolved(args.scenario)
     opts = CreatureOptions(
-        args.run_id, args.name, args.inc, args.seed, args.connect, args.zenoh_config, realtime=args.realtime
+        args.run_id,
+        args.name,
+        args.inc,
+        args.seed,
+        args.connect,
+        args.zenoh_config,
+        realtime=args.realtime,
+        peer=args.peer,
     )
     structlog.contextvars.bind_contextvars(run=args.run_id, creature=args.name)
-    import os
 
     if os.environ.get("COOP_PROFILE"):
         import cProfile
@@ -265,7 +278,14 @@ def _cmd_world(args: argparse.Namespace) -> int:
 
     sc = _load_resolved(args.scenario)
     opts = WorldOptions(
-        args.run_id, args.seed, args.connect, args.summary, args.zenoh_config, args.launch_time, args.realtime
+        args.run_id,
+        args.seed,
+        args.connect,
+        args.summary,
+        args.zenoh_config,
+        args.launch_time,
+        args.realtime,
+        peer=args.peer,
     )
     import os
 
@@ -298,7 +318,7 @@ def _cmd_router(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     try:
-        session = zenoh.open(router_config(args.listen, args.zenoh_config))
+        session = zenoh.open(router_config(args.listen, args.zenoh_config, gossip=args.gossip))
     except zenoh.ZError as exc:
         sys.stderr.write(f"router: cannot listen on {args.listen}: {exc}\n")
         return EXIT_FAILED

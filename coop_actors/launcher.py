@@ -18,7 +18,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import msgspec
 import structlog
@@ -45,6 +45,9 @@ ZENOH_RUNTIME = (
 ROUTER_READY_S = 10.0
 
 
+BusProfile = Literal["router", "peer"]
+
+
 def new_run_id(scenario: str, seed: int) -> str:
     """A run id unique on this machine: scenario, seed and a random suffix."""
     base = "".join(ch if ch.isalnum() else "-" for ch in scenario.lower())[:20].strip("-") or "run"
@@ -65,6 +68,7 @@ class RunConfig:
     workdir: str | None = None
     keep_workdir: bool = False
     spawn: SpawnMode = "fork"  # fork children from a fork server, or exec each (the slower baseline)
+    bus: BusProfile = "router"  # every session a client of the router, or peers sending directly
 
 
 @dataclass(slots=True)
@@ -113,9 +117,10 @@ class Fleet:
         for _attempt in range(5):
             port = free_port()
             endpoint = f"tcp/127.0.0.1:{port}"
-            child = await self._spawn(
-                "router", "router", ["router", "--listen", endpoint, "--run-id", self.cfg.run_id], stdout=True
-            )
+            args = ["router", "--listen", endpoint, "--run-id", self.cfg.run_id]
+            if self.cfg.bus == "peer":
+                args.append("--gossip")
+            child = await self._spawn("router", "router", args, stdout=True)
             try:
                 line = await asyncio.wait_for(child.proc.readline(), ROUTER_READY_S)
             except TimeoutError:
@@ -140,6 +145,8 @@ class Fleet:
         ]
         if self.cfg.config_file:
             args += ["--zenoh-config", self.cfg.config_file]
+        if self.cfg.bus == "peer":
+            args.append("--peer")
         return args
 
     async def start_world(self, launch_time: float) -> Child:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import structlog
 
 from coop_actors.behaviours import persona_from_spec
-from coop_actors.bus import Bus, client_config
+from coop_actors.bus import Bus, Waker, client_config
 from coop_actors.loop import CreatureLoop
 from protocol.codec import observation_in, rf_codec, tick_codec
 from protocol.errors import DecodeError
@@ -31,6 +31,7 @@ log = structlog.get_logger("coop.creature")
 HELLO_EVERY_S = 0.1  # until the world's first tick arrives
 FAULTS_EVERY = 50  # ticks between fault-trace batches: the trace is not on the lockstep path
 WORLD_SILENCE_S = 30.0  # a world gone this long means the run is over for us
+RF_IDLE_WAKE_AT = 256  # RF samples that wake an idle creature anyway (keeps its backlog bounded)
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,6 +46,7 @@ class CreatureOptions:
     config_file: str | None = None
     rf_wait_s: float = 0.5  # how long to wait for messages a manifest names before giving up on them
     realtime: bool = False
+    peer: bool = False  # a peer session (the peer bus profile) instead of a client of the router
 
 
 class _Shell:
@@ -58,25 +60,9 @@ class _Shell:
         self.ticks: dict[int, Tick] = {}
         self.ended = False
         self.started = False
-        self._waiter: asyncio.Future[None] | None = None
+        self.waker = Waker()
         self._faults: list[FaultItem] = []
         self.log = log.bind(run=opts.run_id, creature=opts.name)
-
-    def _wake(self) -> None:
-        w = self._waiter
-        if w is not None and not w.done():
-            w.set_result(None)
-
-    async def _wait(self, timeout: float) -> None:
-        """Wait until something arrives or timeout passes (no task per wait: this is the hot path)."""
-        loop = asyncio.get_running_loop()
-        self._waiter = w = loop.create_future()
-        handle = loop.call_later(max(0.0, timeout), self._wake)
-        try:
-            await w
-        finally:
-            handle.cancel()
-            self._waiter = None
 
     def on_tick(self, _key: str, msg: Tick | RunEnd) -> None:
         self.last_heard = time.monotonic()
@@ -89,11 +75,11 @@ class _Shell:
         elif msg.tick == self.loop.last_tick and self.loop.last_act is not None:
             self.bus.put(self.keys.act(self.opts.name), self.loop.last_act)  # the world missed our act: repeat it
         self.started = True
-        self._wake()
+        self.waker.set()
 
     def on_rf(self, _key: str, msg: RfMsg) -> None:
         self.loop.receive(msg)
-        self._wake()
+        self.waker.set()
 
     def _flush_faults(self, tick: int) -> None:
         if self._faults:
@@ -108,7 +94,10 @@ class _Shell:
         me = self.opts.name
         self.last_heard = time.monotonic()
         self.bus.subscribe(self.keys.tick, tick_codec, self.on_tick)
-        self.bus.subscribe(self.keys.rf_all, rf_codec, self.on_rf, sender_from_key=self.keys.sender_in_rf)
+        rf_in = self.bus.subscribe(self.keys.rf_all, rf_codec, self.on_rf, sender_from_key=self.keys.sender_in_rf)
+        # RF alone never wakes this loop: it is taken when a tick is, and waited for only when a
+        # tick's manifest names messages not here yet. At 50 creatures that saves most wake-ups.
+        rf_in.wake_at = RF_IDLE_WAKE_AT
         self.bus.declare_token(self.keys.alive(me))
         hello = Hello(
             run=self.opts.run_id, sender=me, inc=self.opts.inc, seq=0, tick=0, kind=self.persona.kind, pid=os.getpid()
@@ -123,17 +112,22 @@ class _Shell:
                 self.log.error("world_silent", seconds=WORLD_SILENCE_S)
                 break
             if not self.ticks:
-                await self._wait(HELLO_EVERY_S if not self.started else 1.0)
+                await self.waker.wait(HELLO_EVERY_S if not self.started else 1.0)
                 continue
             # Lockstep acts on the oldest tick it holds; realtime skips to the newest.
             t = max(self.ticks) if self.opts.realtime else min(self.ticks)
             tick = self.ticks[t]
+            rf_in.flush()
             missing = self.loop.missing(tick)
             if missing:
+                rf_in.wake_at = 1
+                rf_in.flush()  # what came between the flush above and wake_at = 1
+                missing = self.loop.missing(tick)
                 deadline = time.monotonic() + self.opts.rf_wait_s
                 while missing and time.monotonic() < deadline and not self.ended:
-                    await self._wait(deadline - time.monotonic())
+                    await self.waker.wait(deadline - time.monotonic())
                     missing = self.loop.missing(tick)
+                rf_in.wake_at = RF_IDLE_WAKE_AT
                 if missing:
                     self.log.warning("rf_missing", tick=t, missing=missing)
             for old in [k for k in self.ticks if k <= t]:
@@ -171,12 +165,12 @@ class _Shell:
 async def run_creature(opts: CreatureOptions, scenario: Scenario) -> None:
     """Run one creature until the world ends the run or the process is told to stop."""
     loop = asyncio.get_running_loop()
-    with Bus(client_config(opts.connect, opts.config_file), opts.run_id, loop) as bus:
+    with Bus(client_config(opts.connect, opts.config_file, peer=opts.peer), opts.run_id, loop) as bus:
         shell = _Shell(opts, scenario, bus)
 
         def stop() -> None:
             shell.ended = True
-            shell._wake()
+            shell.waker.set()
 
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, stop)

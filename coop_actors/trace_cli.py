@@ -37,6 +37,7 @@ def add_trace_parsers(sub: Any) -> None:
     rec.add_argument("--seed", type=int, required=True)
     rec.add_argument("--connect", action="append", required=True)
     rec.add_argument("--zenoh-config", default=None)
+    rec.add_argument("--peer", action="store_true", help="a peer session (the peer bus profile), not a client")
     rec.add_argument("--out", required=True, help="the MCAP file to write")
     rec.add_argument("--no-scene", action="store_true", help="do not write the foxglove.SceneUpdate channel")
 
@@ -85,7 +86,14 @@ def _cmd_record(args: argparse.Namespace) -> int:
     from coop_actors.trace.recorder import RecorderOptions, run_recorder
 
     opts = RecorderOptions(
-        args.run_id, args.seed, args.scenario, args.out, args.connect, args.zenoh_config, scenes=not args.no_scene
+        args.run_id,
+        args.seed,
+        args.scenario,
+        args.out,
+        args.connect,
+        args.zenoh_config,
+        scenes=not args.no_scene,
+        peer=args.peer,
     )
     return asyncio.run(run_recorder(opts))
 

@@ -111,6 +111,31 @@ _objects: _IdentityCache[tuple[Obj, ...], _Objects] = _IdentityCache(_Objects)
 _bodies: _IdentityCache[tuple[Body, ...], _Bodies] = _IdentityCache(_Bodies)
 
 
+def _clearances(state: WorldState) -> dict[str, float]:
+    """Per alive body, the gap to the nearest other body, object circumcircle or the rim, in one pass.
+
+    A ring whose reach is below its gap sees nothing, so proximity() skips its 360 rays:
+    in a sparse fleet that is most creatures on most ticks.
+    """
+    bs, objs = _bodies(state.bodies), _objects(state.objects)
+    n = len(bs.r)
+    if n == 0:
+        return {}
+    gap = state.radius - np.hypot(bs.xy[:, 0], bs.xy[:, 1])
+    if n > 1:
+        d = np.hypot(bs.xy[:, None, 0] - bs.xy[None, :, 0], bs.xy[:, None, 1] - bs.xy[None, :, 1]) - bs.r[None, :]
+        np.fill_diagonal(d, np.inf)
+        gap = np.minimum(gap, d.min(axis=1))
+    if len(objs.cc):
+        d = np.hypot(bs.xy[:, None, 0] - objs.xy[None, :, 0], bs.xy[:, None, 1] - objs.xy[None, :, 1])
+        gap = np.minimum(gap, (d - objs.cc[None, :]).min(axis=1))
+    values = gap.tolist()
+    return {name: values[i] for name, i in bs.index.items()}
+
+
+_clearance: _IdentityCache[WorldState, dict[str, float]] = _IdentityCache(_clearances, size=2)
+
+
 def _ray_circles(px: float, py: float, cx: Floats, cy: Floats, rho: Floats) -> Floats:
     """Distance along each of the 360 rays to the first of the circles (inf if none)."""
     ox, oy = cx - px, cy - py
@@ -149,7 +174,7 @@ def proximity(state: WorldState, name: str) -> Ping | None:
     """The ring's nearest obstruction within range_factor * radius of the body centre, or None."""
     me = body(state, name)
     reach = me.range_factor * me.radius
-    if reach <= 0.0 or not me.alive:
+    if reach <= 0.0 or not me.alive or _clearance(state)[name] > reach:
         return None
     px, py = me.x, me.y
     bs, objs = _bodies(state.bodies), _objects(state.objects)

@@ -8,7 +8,6 @@ deadline passed), then apply all actions at once with the pure ``step``.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import hashlib
 import json
 import signal
@@ -22,7 +21,7 @@ import msgspec
 import structlog
 import zenoh
 
-from coop_actors.bus import Bus, client_config
+from coop_actors.bus import Bus, Handoff, Waker, client_config
 from protocol.codec import act_codec, cmd_codec, encode, proc_codec
 from protocol.errors import DecodeError
 from protocol.keys import Keys
@@ -80,6 +79,7 @@ class WorldOptions:
     config_file: str | None = None
     launch_time: float = 0.0  # time.monotonic() of the launcher at launch
     realtime_hz: float = 0.0
+    peer: bool = False  # a peer session (the peer bus profile) instead of a client of the router
 
 
 def scheduled_to_command(run: str, sc: ScheduledCommand, seq: int) -> Command:
@@ -139,7 +139,7 @@ class World:
         self.tasks = TaskBook()
         self.events: list[Event] = []
         self.digest = hashlib.blake2b(digest_size=16)
-        self.wake = asyncio.Event()
+        self.wake = Waker()
         self.proc_done: dict[tuple[str, str], ProcDone] = {}
         self.stopping = False
         self.late_acts = 0
@@ -150,6 +150,7 @@ class World:
         self.violations: list[Violation] = []
         self.peak_rss_kb: dict[str, int] = {}
         self.audit: tuple[int, list[Violation]] = (0, [])
+        self.act_in: Handoff | None = None  # set once the act subscription exists
 
     # ------------------------------------------------------------------ inputs (on the loop)
 
@@ -220,6 +221,17 @@ class World:
 
     # ------------------------------------------------------------------ the tick loop
 
+    def _all_acted(self) -> bool:
+        """Whether every live creature has acted; until then acts wake the loop only once they may all be here."""
+        if self.act_in is not None:
+            self.act_in.flush()
+        waiting = sum(1 for n in self.roster() if n not in self.acts)
+        if self.act_in is not None:
+            # Raised only after the flush: an act that came in between is counted in the pending
+            # backlog towards this threshold, so the last of them still wakes the loop.
+            self.act_in.wake_at = max(1, waiting)
+        return waiting == 0
+
     def roster(self) -> list[str]:
         return sorted(n for n, m in self.members.items() if m.alive and m.joined)
 
@@ -229,9 +241,7 @@ class World:
             left = deadline - time.monotonic()
             if left <= 0 or self.stopping:
                 return done()
-            self.wake.clear()
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(self.wake.wait(), left)
+            await self.wake.wait(left)
         return True
 
     async def startup(self) -> bool:
@@ -354,18 +364,20 @@ class World:
                 await self._until(lambda: False, max(0.0, due - time.monotonic()))
             else:
                 while True:
-                    waiting = [n for n in self.roster() if n not in self.acts]
-                    if not waiting:
+                    if self._all_acted():
                         break
+                    waiting = [n for n in self.roster() if n not in self.acts]
                     left = deadline_s - (time.monotonic() - tick_start)
                     if left <= 0:
                         for n in waiting:
                             self.members[n].missed += 1
                         self.log.warning("tick_missed", tick=t, waiting=waiting)
                         break
-                    if await self._until(lambda: all(n in self.acts for n in self.roster()), min(RESEND_S, left)):
+                    if await self._until(self._all_acted, min(RESEND_S, left)):
                         break
                     self._publish_tick(t, cmds, [n for n in self.roster() if n not in self.acts])
+                if self.act_in is not None:
+                    self.act_in.wake_at = 1  # hellos, byes and late acts wake the loop again
             self._step(t)
             if self.tasks.all_ended and not self.scheduled and not self.pending_cmds:
                 outcome = "done"
@@ -483,7 +495,7 @@ def _v(v: Violation) -> dict[str, Any]:
 async def run_world(opts: WorldOptions, scenario: Scenario) -> str:
     """Run the world service until the run ends; returns the outcome."""
     loop = asyncio.get_running_loop()
-    with Bus(client_config(opts.connect, opts.config_file), opts.run_id, loop) as bus:
+    with Bus(client_config(opts.connect, opts.config_file, peer=opts.peer), opts.run_id, loop) as bus:
         world = World(opts, scenario, bus)
 
         def stop() -> None:
@@ -493,7 +505,7 @@ async def run_world(opts: WorldOptions, scenario: Scenario) -> str:
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, stop)
         keys = world.keys
-        bus.subscribe(keys.act_all, act_codec, world.on_act, sender_from_key=keys.name_in)
+        world.act_in = bus.subscribe(keys.act_all, act_codec, world.on_act, sender_from_key=keys.name_in)
         bus.subscribe(keys.proc, proc_codec, world.on_proc)
         bus.watch_liveliness(keys.alive_all, world.on_liveliness)
         bus.declare_queryable(keys.cmd, world.on_query)

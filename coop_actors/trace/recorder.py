@@ -41,6 +41,7 @@ class RecorderOptions:
     connect: list[str]
     config_file: str | None = None
     scenes: bool = True
+    peer: bool = False  # a peer session (the peer bus profile) instead of a client of the router
 
 
 class _Recorder:
@@ -123,7 +124,7 @@ async def run_recorder(opts: RecorderOptions) -> int:
     writer.write_run(opts.run_id, opts.seed, name, text)
     rec: _Recorder | None = None
     try:
-        with Bus(client_config(opts.connect, opts.config_file), opts.run_id, loop) as bus:
+        with Bus(client_config(opts.connect, opts.config_file, peer=opts.peer), opts.run_id, loop) as bus:
             rec = _Recorder(opts, writer, bus)
             bus.subscribe_raw(rec.keys.everything, rec.on_raw)
             sys.stdout.write(f"ready {opts.out}\n")

@@ -57,6 +57,17 @@ def test_the_same_seed_gives_the_same_digest_and_another_seed_another() -> None:
     assert a["run_id"] != b["run_id"]
 
 
+def test_the_peer_bus_and_exec_spawning_give_the_same_run_as_the_default() -> None:
+    args = ("run", "paper", "--seed", "1", "--loss", "0.2", "--latency", "1..3", "--no-trace")
+    runs = {how: coop(*args, *how) for how in [(), ("--bus", "peer"), ("--spawn", "exec")]}
+    digests = {how: doc["trace_digest"] for how, (_, doc, _) in runs.items()}
+    assert all(code == 0 for code, _, _ in runs.values()), {h: e[-1000:] for h, (_, _, e) in runs.items()}
+    assert len(set(digests.values())) == 1, digests
+    _, peer_doc, _ = runs[("--bus", "peer")]
+    assert peer_doc["ticks"] == runs[()][1]["ticks"]
+    assert all(p["exit_code"] == 0 for p in peer_doc["processes"])
+
+
 def test_a_scheduled_kill_and_restart_do_not_hang_the_barrier(tmp_path: Path) -> None:
     scenario = tmp_path / "kill.toml"
     from coop_actors.scenarios import builtin_names  # noqa: F401  (the package is importable)
