@@ -24,8 +24,8 @@ if TYPE_CHECKING:
 __all__ = ["add_bench_parser", "swarm_scenario"]
 
 
-def swarm_scenario(n: int, max_ticks: int, radius: float = 0.0) -> dict[str, Any]:
-    """A work area with n wanderers on a ring, big enough that they rarely touch."""
+def swarm_scenario(n: int, max_ticks: int, radius: float = 0.0, chirp_every: int = 10) -> dict[str, Any]:
+    """A work area with n wanderers on a ring, big enough that they rarely touch, each chirping every few ticks."""
     import math
 
     radius = radius or max(300.0, 60.0 * math.sqrt(n) * 3)
@@ -40,6 +40,7 @@ def swarm_scenario(n: int, max_ticks: int, radius: float = 0.0) -> dict[str, Any
                 "x": round(r * math.cos(a), 1),
                 "y": round(r * math.sin(a), 1),
                 "heading": round(math.degrees(a)) % 360,
+                "chirp_every": chirp_every,
             }
         )
     return {"name": f"swarm{n}", "radius": radius, "max_ticks": max_ticks, "creatures": creatures}
@@ -143,12 +144,12 @@ def round_trip(mode: str, count: int = 2000) -> dict[str, float]:
 # ---------------------------------------------------------------- fleets
 
 
-def fleet_run(n: int, ticks: int, bus: str = "router", spawn: str = "fork") -> dict[str, Any]:
+def fleet_run(n: int, ticks: int, bus: str = "router", spawn: str = "fork", chirp_every: int = 10) -> dict[str, Any]:
     """Run a swarm of n wanderer processes for `ticks` lockstep ticks and return its summary."""
     from coop_actors.launcher import RunConfig, launch, new_run_id
     from protocol.scenario import parse_scenario
 
-    sc = parse_scenario(swarm_scenario(n, ticks))
+    sc = parse_scenario(swarm_scenario(n, ticks, chirp_every=chirp_every))
     cfg = RunConfig(
         scenario=sc,
         seed=1,
@@ -199,11 +200,14 @@ def _bench(args: argparse.Namespace) -> int:
     for n, bus in [(n, b) for n in sizes for b in buses if b == "router" or n <= args.peer_max]:
         rt = out["round_trip"]["peer" if bus == "peer" else "router"]["median_us"]
         ticks = args.ticks if args.ticks else max(300, 3000 // max(1, n // 5))
-        runs = [fleet_run(n, ticks, bus) for _ in range(args.repeat)]
+        runs = [fleet_run(n, ticks, bus, chirp_every=args.chirp_every) for _ in range(args.repeat)]
         tps = [r["timing"]["ticks_per_s"] or 0.0 for r in runs]
         start = [r["timing"]["startup_s"] or 0.0 for r in runs]
         rss = [kb for r in runs for kb in r.get("peak_rss_kb", {}).values()]
         missed = sum(c["missed_ticks"] for r in runs for c in r["counters"].values())
+        rf_per_tick = statistics.median(
+            sum(c["rf_delivered"] for c in r["counters"].values()) / max(1, r["ticks"]) for r in runs
+        )
         med = statistics.median(tps)
         period_us = 1e6 / med if med else float("inf")
         row = {
@@ -218,13 +222,15 @@ def _bench(args: argparse.Namespace) -> int:
             "peak_rss_mb_max": round(max(rss) / 1024, 1) if rss else None,
             "peak_rss_mb_median": round(statistics.median(rss) / 1024, 1) if rss else None,
             "missed_ticks": missed,
+            "rf_deliveries_per_tick": round(rf_per_tick, 1),
         }
         out["fleets"].append(row)
         print(
             f"fleet of {n:>3} creature processes, {bus:>6} bus: {med:8.1f} ticks/s (period {period_us:7.0f} us ="
             f" {row['period_over_round_trip']}x the {bus} round trip), first tick {row['startup_s']} s after launch"
             f" ({n + 2} processes), peak RSS per creature {row['peak_rss_mb_median']} MB median /"
-            f" {row['peak_rss_mb_max']} MB max, missed ticks {missed}",
+            f" {row['peak_rss_mb_max']} MB max, RF deliveries per tick {row['rf_deliveries_per_tick']},"
+            f" missed ticks {missed}",
             flush=True,
         )
     if args.json:
@@ -241,6 +247,9 @@ def add_bench_parser(sub: Any) -> None:
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--rt-count", type=int, default=2000)
     p.add_argument("--bus", default="router,peer", help="bus profiles to measure fleets on")
+    p.add_argument(
+        "--chirp-every", type=int, default=10, help="each wanderer's ticks between RF chirps (0: the lockstep alone)"
+    )
     p.add_argument("--peer-max", type=int, default=20, help="largest fleet measured on the peer profile (a full mesh)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", default=None)

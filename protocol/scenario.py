@@ -63,6 +63,7 @@ class CreatureSpec(Struct, frozen=True, forbid_unknown_fields=True):
     arm_length: Annotated[float, Meta(ge=0, le=1000)] = 8.0
     vision_range: Annotated[float, Meta(ge=0, le=100000)] = 0.0
     budget: Budget = Budget()
+    chirp_every: Annotated[int, Meta(ge=0, le=100000)] = 10  # a wanderer's ticks between chirps; 0: silent
 
 
 class ScheduledCommand(Struct, frozen=True, forbid_unknown_fields=True):

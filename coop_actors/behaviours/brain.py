@@ -8,7 +8,6 @@ from coop_actors.behaviours import help, locate, retrieval
 from coop_actors.behaviours.motion import record_obstacle, runaway, sense, wander
 from coop_actors.behaviours.types import (
     BEHAVIOUR_RESERVE,
-    CHIRP_EVERY,
     COST_MESSAGE,
     MAX_DEFERRED,
     MAX_SEEN,
@@ -98,7 +97,8 @@ def _wanderer(ctx: Ctx) -> None:
     else:
         wander(ctx)
         ctx.plan = "wander"
-    if ctx.now - ctx.mem.chirp_tick >= CHIRP_EVERY or ctx.now < ctx.mem.chirp_tick:
+    every = ctx.p.chirp_every
+    if every and (ctx.now - ctx.mem.chirp_tick >= every or ctx.now < ctx.mem.chirp_tick):
         ctx.send(Chirp, x=ctx.obs.x, y=ctx.obs.y)
         ctx.update(chirp_tick=ctx.now)
 

@@ -53,7 +53,7 @@ STUCK_DISTANCE = 3.0  # "3 distance units" of progress expected ...
 STUCK_TIME = 10  # ... over "ten clock ticks"
 OBSTACLE_MEMORY = 12  # obstacle-memory is cleared after every 12 sensings
 WANDER_EVERY = 25  # ticks between new wander target-directions
-CHIRP_EVERY = 10  # ticks between a wanderer's chirps
+CHIRP_EVERY = 10  # ticks between a wanderer's chirps, unless its scenario says otherwise
 
 RELOCATE_EVERY = 40  # ticks between re-locates of a target that may be moving
 LOCATE_RETRY_EVERY = 30  # ticks between locate attempts after a definite failure
@@ -104,6 +104,7 @@ class Persona(Struct, frozen=True):
     range_factor: float = 2.0
     arm_length: float = 8.0
     has_vision: bool = False
+    chirp_every: int = CHIRP_EVERY  # a wanderer's ticks between chirps; 0: never
 
 
 def persona_from_spec(spec: CreatureSpec, run: str, inc: int, seed: int) -> Persona:
@@ -120,6 +121,7 @@ def persona_from_spec(spec: CreatureSpec, run: str, inc: int, seed: int) -> Pers
         range_factor=spec.range_factor,
         arm_length=spec.arm_length,
         has_vision=spec.vision_range > 0,
+        chirp_every=spec.chirp_every,
     )
 
 

@@ -84,3 +84,13 @@ def test_wandering_is_reproducible_from_the_seed_and_differs_between_seeds(kit):
     a, b = kit.persona("W1", kind="wanderer"), kit.persona("W1", kind="wanderer", seed=8)
     assert [wander_direction(a, t) for t in range(0, 500, 25)] == [wander_direction(a, t) for t in range(0, 500, 25)]
     assert [wander_direction(a, t) for t in range(0, 500, 25)] != [wander_direction(b, t) for t in range(0, 500, 25)]
+
+
+def test_a_wanderer_chirps_at_its_scenarios_period_and_a_silent_one_never(kit):
+    for every, expected in ((3, list(range(0, 12, 3))), (0, [])):
+        p, mem = kit.persona("W1", kind="wanderer", chirp_every=every), Memory()
+        ticks = []
+        for t in range(12):
+            out, mem = decide(kit.obs(t), [], ["W1"], mem, p, 4000)
+            ticks += [m.tick for m in out.rf if isinstance(m, Chirp)]
+        assert ticks == expected
