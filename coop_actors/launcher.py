@@ -94,9 +94,9 @@ def reproduce_command(cfg: RunConfig) -> str:
 class Fleet:
     """The children of one run and the launcher's side of process faults."""
 
-    def __init__(self, cfg: RunConfig, workdir: Path, forks: Spawner) -> None:
+    def __init__(self, cfg: RunConfig, workdir: Path, spawner: Spawner) -> None:
         self.cfg = cfg
-        self.forks = forks
+        self.spawner = spawner
         self.workdir = workdir
         self.children: list[Child] = []
         self.scenario_path = workdir / "scenario.json"
@@ -108,7 +108,7 @@ class Fleet:
     async def _spawn(self, name: str, role: str, args: list[str], stdout: bool = False) -> Child:
         log_path = self.workdir / f"{name}.log"
         # Each child leads its own session: a Ctrl-C reaches the launcher only, which stops children by pid.
-        proc = await self.forks.spawn(args, str(log_path), capture_stdout=stdout)
+        proc = await self.spawner.spawn(args, str(log_path), capture_stdout=stdout)
         child = Child(name, proc, role, str(log_path))
         self.children.append(child)
         return child
@@ -278,8 +278,8 @@ async def launch(cfg: RunConfig) -> dict[str, Any]:
     # Children inherit the fork server's environment, so its Zenoh runtime is theirs.
     env = {"ZENOH_RUNTIME": os.environ.get("ZENOH_RUNTIME") or ZENOH_RUNTIME}
     try:
-        async with open_spawner(cfg.spawn, cfg.run_id, str(workdir / "fork-server.log"), env) as forks:
-            fleet = Fleet(cfg, workdir, forks)
+        async with open_spawner(cfg.spawn, cfg.run_id, str(workdir / "fork-server.log"), env) as spawner:
+            fleet = Fleet(cfg, workdir, spawner)
             children = fleet.children
             try:
                 await _run_fleet(fleet, launch_time, interrupted)

@@ -166,6 +166,23 @@ def test_ctrl_c_leaves_no_child_process_and_no_listening_port(tmp_path: Path) ->
     assert not _listening(info["endpoint"])
 
 
+def test_a_launcher_killed_by_sigkill_leaves_no_process_behind(tmp_path: Path) -> None:
+    with background_run("swarm", "--max-ticks", "200000", "--no-trace", workdir=tmp_path) as proc:
+        info = wait_for(lambda: registered_run(proc.pid), 20, "the run to register")
+        # fork server, router, world and 5 creatures: 8 besides the launcher
+        fleet = wait_for(
+            lambda: [p for p in descendants_of_run(info["run_id"]) if p != proc.pid][7:]
+            and [p for p in descendants_of_run(info["run_id"]) if p != proc.pid],
+            20,
+            "the fork server, router, world and 5 creatures",
+        )
+        proc.kill()  # no handler runs: only the kernel's parent-death signals can clean up
+        proc.wait(30)
+        wait_for(lambda: not any(pid_alive(p) for p in fleet), 10, "every process of the fleet to die")
+    assert descendants_of_run(info["run_id"]) == []
+    wait_for(lambda: not _listening(info["endpoint"]), 5, "the router's port to close")
+
+
 def test_a_bad_scenario_field_exits_2_naming_the_field(tmp_path: Path) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "bad"\nradius = 100\n[[creatures]]\nname = "w1"\nkind = "wanderer"\nx = "left"\ny = 0\n')
