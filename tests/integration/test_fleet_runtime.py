@@ -171,8 +171,10 @@ def test_a_launcher_killed_by_sigkill_leaves_no_process_behind(tmp_path: Path) -
         info = wait_for(lambda: registered_run(proc.pid), 20, "the run to register")
         # fork server, router, world and 5 creatures: 8 besides the launcher
         fleet = wait_for(
-            lambda: [p for p in descendants_of_run(info["run_id"]) if p != proc.pid][7:]
-            and [p for p in descendants_of_run(info["run_id"]) if p != proc.pid],
+            lambda: (
+                [p for p in descendants_of_run(info["run_id"]) if p != proc.pid][7:]
+                and [p for p in descendants_of_run(info["run_id"]) if p != proc.pid]
+            ),
             20,
             "the fork server, router, world and 5 creatures",
         )
