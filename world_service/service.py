@@ -151,6 +151,7 @@ class World:
         self.peak_rss_kb: dict[str, int] = {}
         self.audit: tuple[int, list[Violation]] = (0, [])
         self.act_in: Handoff | None = None  # set once the act subscription exists
+        self.ended = False  # RunEnd sent: creatures now leave, and leaving is not dying
 
     # ------------------------------------------------------------------ inputs (on the loop)
 
@@ -189,8 +190,9 @@ class World:
         m = self.members.get(name)
         if m is not None and not alive and m.joined:
             m.joined = False
-            if not m.killing:
+            if not m.killing and not self.ended:
                 # Not a scheduled kill: a crash, an outside SIGKILL, or a hung process whose lease ran out.
+                # After RunEnd a creature leaves; its token may go before its Bye arrives (two keys, no order).
                 self._event(Event(tick=self.tick, kind="died", creature=name))
                 self.tasks.on_killed(name, self.tick)
             self.log.warning("creature_gone", creature=name, tick=self.tick, scheduled=m.killing)
@@ -434,6 +436,7 @@ class World:
             failed=failed,
         )
         self.bus.put(self.keys.trace_world, verdicts)
+        self.ended = True
         self.bus.put(
             self.keys.tick,
             RunEnd(**self._envelope(), outcome=outcome),

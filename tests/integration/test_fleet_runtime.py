@@ -63,6 +63,8 @@ def test_the_peer_bus_and_exec_spawning_give_the_same_run_as_the_default() -> No
     digests = {how: doc["trace_digest"] for how, (_, doc, _) in runs.items()}
     assert all(code == 0 for code, _, _ in runs.values()), {h: e[-1000:] for h, (_, _, e) in runs.items()}
     assert len(set(digests.values())) == 1, digests
+    # Creatures leaving after the run's end are not reported as deaths, however their tokens and byes race.
+    assert [e for _, doc, _ in runs.values() for e in doc["events"] if e["kind"] == "died"] == []
     _, peer_doc, _ = runs[("--bus", "peer")]
     assert peer_doc["ticks"] == runs[()][1]["ticks"]
     assert all(p["exit_code"] == 0 for p in peer_doc["processes"])
