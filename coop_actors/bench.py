@@ -161,6 +161,22 @@ def fleet_run(n: int, ticks: int, bus: str = "router", spawn: str = "fork", chir
     return asyncio.run(launch(cfg))
 
 
+def _phases(n: int, ticks: int = 2000) -> dict[str, float]:
+    """One fleet run with every process marking its tick phases, reduced to medians."""
+    import os
+    import tempfile
+
+    from coop_actors.phases import PHASES_ENV, tick_breakdown
+
+    with tempfile.TemporaryDirectory(prefix="coop-phases-") as d:
+        os.environ[PHASES_ENV] = d
+        try:
+            fleet_run(n, ticks)
+        finally:
+            del os.environ[PHASES_ENV]
+        return tick_breakdown(Path(d))
+
+
 def _startup(n: int, repeat: int) -> dict[str, Any]:
     """Launch to first tick of an n-creature fleet, forked from the fork server beside one exec per process."""
     out: dict[str, Any] = {"creatures": n, "processes": n + 2}
@@ -196,6 +212,18 @@ def _bench(args: argparse.Namespace) -> int:
         f" server, {first['exec']['median_s']} s with one exec each ({first['exec_over_fork']}x)",
         flush=True,
     )
+    if args.phases:
+        parts = _phases(sizes[0])
+        out["tick_phases"] = parts
+        print(
+            f"where a tick of {sizes[0]} creatures goes (median us over {int(parts.get('ticks', 0))} ticks):"
+            f" world publishes {parts.get('world_publish_us')}, first creature has it after"
+            f" {parts.get('to_first_creature_us')}, the last after {parts.get('to_last_creature_us')};"
+            f" a creature works {parts.get('creature_work_us')}; the world has the last act"
+            f" {parts.get('last_act_to_world_us')} after it is sent and steps for {parts.get('world_step_us')};"
+            f" period {parts.get('period_us')}",
+            flush=True,
+        )
     buses = args.bus.split(",")
     for n, bus in [(n, b) for n in sizes for b in buses if b == "router" or n <= args.peer_max]:
         rt = out["round_trip"]["peer" if bus == "peer" else "router"]["median_us"]
@@ -250,6 +278,7 @@ def add_bench_parser(sub: Any) -> None:
     p.add_argument(
         "--chirp-every", type=int, default=10, help="each wanderer's ticks between RF chirps (0: the lockstep alone)"
     )
+    p.add_argument("--no-phases", dest="phases", action="store_false", help="skip the run that shows where a tick goes")
     p.add_argument("--peer-max", type=int, default=20, help="largest fleet measured on the peer profile (a full mesh)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", default=None)

@@ -14,6 +14,7 @@ The launcher talks to it over the server's stdin and stdout, one JSON message a 
 from __future__ import annotations
 
 import asyncio
+import atexit
 import contextlib
 import os
 import selectors
@@ -134,6 +135,10 @@ def _run_child(req: Spawn, stdout_fd: int | None) -> None:
     except BaseException:
         traceback.print_exc()
     finally:
+        # What an exec'd interpreter does at exit (atexit handlers, logging's flush), then leave without
+        # unwinding into the server's own stack.
+        with contextlib.suppress(Exception):
+            atexit._run_exitfuncs()
         with contextlib.suppress(Exception):
             sys.stdout.flush()
             sys.stderr.flush()

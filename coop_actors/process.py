@@ -18,6 +18,7 @@ import structlog
 from coop_actors.behaviours import persona_from_spec
 from coop_actors.bus import Bus, Waker, client_config
 from coop_actors.loop import CreatureLoop
+from coop_actors.phases import PhaseMarks
 from protocol.codec import observation_in, rf_codec, tick_codec
 from protocol.errors import DecodeError
 from protocol.keys import Keys
@@ -61,6 +62,7 @@ class _Shell:
         self.ended = False
         self.started = False
         self.waker = Waker()
+        self.phases = PhaseMarks(f"{opts.name}.{opts.inc}")
         self._faults: list[FaultItem] = []
         self.log = log.bind(run=opts.run_id, creature=opts.name)
 
@@ -71,6 +73,7 @@ class _Shell:
         elif self.opts.name not in msg.obs:
             return  # not on the roster yet (or any more)
         elif msg.tick > self.loop.last_tick:
+            self.phases.mark("rx", msg.tick)
             self.ticks[msg.tick] = msg
         elif msg.tick == self.loop.last_tick and self.loop.last_act is not None:
             self.bus.put(self.keys.act(self.opts.name), self.loop.last_act)  # the world missed our act: repeat it
@@ -143,6 +146,7 @@ class _Shell:
             for kind, data in out.rf:
                 self.bus.put_bytes(self.keys.rf(me, kind), data)
             self.bus.put(self.keys.act(me), out.act)
+            self.phases.mark("act", t)
             if out.faults is not None:
                 self._faults.extend(out.faults.items)
             if len(self._faults) >= 256 or t % FAULTS_EVERY == 0:
@@ -159,6 +163,7 @@ class _Shell:
             peak_rss_kb=rss,
         )
         self.bus.put(self.keys.act(me), bye)
+        self.phases.dump()
         self.log.info("creature_stopped", tick=self.loop.last_tick)
 
 

@@ -22,6 +22,7 @@ import structlog
 import zenoh
 
 from coop_actors.bus import Bus, Handoff, Waker, client_config
+from coop_actors.phases import PhaseMarks
 from protocol.codec import act_codec, cmd_codec, encode, proc_codec
 from protocol.errors import DecodeError
 from protocol.keys import Keys
@@ -152,6 +153,7 @@ class World:
         self.audit: tuple[int, list[Violation]] = (0, [])
         self.act_in: Handoff | None = None  # set once the act subscription exists
         self.ended = False  # RunEnd sent: creatures now leave, and leaving is not dying
+        self.phases = PhaseMarks(WORLD)
 
     # ------------------------------------------------------------------ inputs (on the loop)
 
@@ -352,11 +354,13 @@ class World:
         outcome = "max_ticks"
         while self.tick < self.sc.max_ticks and not self.stopping:
             t = self.tick = self.state.tick + 1
+            self.phases.mark("start", t)
             await self._process_faults(t)
             cmds = self._commands_for(t)
             self.acts = {}
             roster = self.roster()
             self._publish_tick(t, cmds, roster)
+            self.phases.mark("published", t)
             if t == 1:
                 self.first_tick_at = time.monotonic()
             tick_start = time.monotonic()
@@ -380,6 +384,7 @@ class World:
                     self._publish_tick(t, cmds, [n for n in self.roster() if n not in self.acts])
                 if self.act_in is not None:
                     self.act_in.wake_at = 1  # hellos, byes and late acts wake the loop again
+            self.phases.mark("acted", t)
             self._step(t)
             if self.tasks.all_ended and not self.scheduled and not self.pending_cmds:
                 outcome = "done"
@@ -444,6 +449,7 @@ class World:
         self.stopping = False
         await self._until(lambda: not any(m.joined for m in self.members.values()), BYE_WAIT_S)
         self.write_summary(outcome)
+        self.phases.dump()
 
     def write_summary(self, outcome: str) -> None:
         end = time.monotonic()
