@@ -312,6 +312,8 @@ class Forked:
 
     async def readline(self) -> bytes:
         """The next line the child printed (with its newline), or b"" once it has exited and printed all."""
+        if self.returncode is not None and self._lines.empty():
+            return b""
         return await self._lines.get()
 
     def _line(self, text: str) -> None:

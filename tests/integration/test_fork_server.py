@@ -50,6 +50,7 @@ async def test_a_child_killed_by_signal_reports_the_negative_signal_number(tmp_p
         router.send_signal(signal.SIGKILL)
         assert await asyncio.wait_for(router.wait(), 30) == -signal.SIGKILL
         assert await router.readline() == b""  # nothing more will come from it
+        assert await router.readline() == b""  # and asking again does not wait
 
 
 async def test_closing_the_server_stops_every_child_it_still_has(tmp_path: Path) -> None:
