@@ -9,9 +9,11 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -163,9 +165,6 @@ def fleet_run(n: int, ticks: int, bus: str = "router", spawn: str = "fork", chir
 
 def _phases(n: int, ticks: int = 2000) -> dict[str, float]:
     """One fleet run with every process marking its tick phases, reduced to medians."""
-    import os
-    import tempfile
-
     from coop_actors.phases import PHASES_ENV, tick_breakdown
 
     with tempfile.TemporaryDirectory(prefix="coop-phases-") as d:
@@ -188,8 +187,6 @@ def _startup(n: int, repeat: int) -> dict[str, Any]:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    import os
-
     from coop_actors.launcher import ZENOH_RUNTIME
 
     # The round trip is measured with the same Zenoh runtime the fleets get (children inherit it).

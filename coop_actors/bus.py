@@ -28,6 +28,7 @@ T = TypeVar("T")
 log = structlog.get_logger("coop.bus")
 
 LEASE_MS = 1000  # a hung creature is noticed within about a second
+HANDOFF_LIMIT = 100_000  # samples a subscription may hold for the loop before it refuses and counts them
 
 
 def free_port() -> int:
@@ -254,9 +255,6 @@ class Bus(AbstractContextManager["Bus"]):
             raise BusError("bus is not open")
         return self._session
 
-    def _handoff(self, target: Callable[[str, bytes], None], limit: int = 100_000) -> Handoff:
-        return Handoff(self, target, limit)
-
     def subscribe(
         self,
         key: str,
@@ -270,13 +268,13 @@ class Bus(AbstractContextManager["Bus"]):
         loop only when they may all be there (``wake_at``), and take what came meanwhile (``flush``).
         """
         inbox: Inbox[T] = Inbox(codec, self.run_id, self.rejects, handler, sender_from_key)
-        handoff = self._handoff(inbox.offer)
+        handoff = Handoff(self, inbox.offer, HANDOFF_LIMIT)
         self._entities.append(self.session.declare_subscriber(key, handoff))
         return handoff
 
     def subscribe_raw(self, key: str, handler: Callable[[str, bytes], None]) -> None:
         """Subscribe key with a raw-bytes handler that runs on the loop."""
-        self._entities.append(self.session.declare_subscriber(key, self._handoff(handler)))
+        self._entities.append(self.session.declare_subscriber(key, Handoff(self, handler, HANDOFF_LIMIT)))
 
     def put(self, key: str, msg: Any) -> int:
         """Publish msg on key with congestion control BLOCK (never silently dropped); returns bytes sent."""
