@@ -186,6 +186,18 @@ def _startup(n: int, repeat: int) -> dict[str, Any]:
     return out
 
 
+def _floor(n: int, ticks: int, repeat: int) -> dict[str, Any]:
+    """The zero-work lockstep of n processes, both hand-offs, medians over repeats."""
+    from coop_actors.floor import floor_run
+
+    out: dict[str, Any] = {"creatures": n, "ticks": ticks}
+    for mode in ("loop", "thread"):
+        runs = [floor_run(n, ticks, mode) for _ in range(repeat)]
+        tps = [r["ticks_per_s"] for r in runs]
+        out[mode] = {"ticks_per_s": round(statistics.median(tps), 1), "runs": tps}
+    return out
+
+
 def _bench(args: argparse.Namespace) -> int:
     from coop_actors.launcher import ZENOH_RUNTIME
 
@@ -222,9 +234,19 @@ def _bench(args: argparse.Namespace) -> int:
             flush=True,
         )
     buses = args.bus.split(",")
+    out["floors"] = []
     for n, bus in [(n, b) for n in sizes for b in buses if b == "router" or n <= args.peer_max]:
         rt = out["round_trip"]["peer" if bus == "peer" else "router"]["median_us"]
         ticks = args.ticks if args.ticks else max(300, 3000 // max(1, n // 5))
+        if args.floor and not any(f["creatures"] == n for f in out["floors"]):
+            floor = _floor(n, ticks, args.repeat)
+            out["floors"].append(floor)
+            print(
+                f"zero-work lockstep of {n:>3} processes via the router: {floor['loop']['ticks_per_s']:8.1f} ticks/s"
+                f" handing each sample to the asyncio loop (as every creature and the world do),"
+                f" {floor['thread']['ticks_per_s']:8.1f} ticks/s answering on Zenoh's callback thread",
+                flush=True,
+            )
         runs = [fleet_run(n, ticks, bus, chirp_every=args.chirp_every) for _ in range(args.repeat)]
         tps = [r["timing"]["ticks_per_s"] or 0.0 for r in runs]
         start = [r["timing"]["startup_s"] or 0.0 for r in runs]
@@ -235,6 +257,9 @@ def _bench(args: argparse.Namespace) -> int:
         )
         med = statistics.median(tps)
         period_us = 1e6 / med if med else float("inf")
+        # The floor runs through a router, so it bounds the router profile's fleets.
+        floor_tps = next((f["loop"]["ticks_per_s"] for f in out["floors"] if f["creatures"] == n), None)
+        floor_tps = floor_tps if bus == "router" else None
         row = {
             "creatures": n,
             "bus": bus,
@@ -248,6 +273,7 @@ def _bench(args: argparse.Namespace) -> int:
             "peak_rss_mb_median": round(statistics.median(rss) / 1024, 1) if rss else None,
             "missed_ticks": missed,
             "rf_deliveries_per_tick": round(rf_per_tick, 1),
+            "of_zero_work_floor": round(med / floor_tps, 2) if floor_tps else None,
         }
         out["fleets"].append(row)
         print(
@@ -255,7 +281,8 @@ def _bench(args: argparse.Namespace) -> int:
             f" {row['period_over_round_trip']}x the {bus} round trip), first tick {row['startup_s']} s after launch"
             f" ({n + 2} processes), peak RSS per creature {row['peak_rss_mb_median']} MB median /"
             f" {row['peak_rss_mb_max']} MB max, RF deliveries per tick {row['rf_deliveries_per_tick']},"
-            f" missed ticks {missed}",
+            f" missed ticks {missed}"
+            + (f", {row['of_zero_work_floor']:.0%} of the zero-work floor" if floor_tps else ""),
             flush=True,
         )
     if args.json:
@@ -276,6 +303,9 @@ def add_bench_parser(sub: Any) -> None:
         "--chirp-every", type=int, default=10, help="each wanderer's ticks between RF chirps (0: the lockstep alone)"
     )
     p.add_argument("--no-phases", dest="phases", action="store_false", help="skip the run that shows where a tick goes")
+    p.add_argument(
+        "--no-floor", dest="floor", action="store_false", help="skip the zero-work lockstep beside each fleet size"
+    )
     p.add_argument("--peer-max", type=int, default=20, help="largest fleet measured on the peer profile (a full mesh)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", default=None)

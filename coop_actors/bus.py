@@ -31,10 +31,10 @@ LEASE_MS = 1000  # a hung creature is noticed within about a second
 HANDOFF_LIMIT = 100_000  # samples a subscription may hold for the loop before it refuses and counts them
 
 
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that was free a moment ago (the router retries if it is taken)."""
+def free_port(host: str = "127.0.0.1") -> int:
+    """A TCP port on host that was free a moment ago (the router retries if it is taken)."""
     with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
+        s.bind((host, 0))
         return int(s.getsockname()[1])
 
 
@@ -220,7 +220,7 @@ class Bus(AbstractContextManager["Bus"]):
         self._conf = conf
         self._session: zenoh.Session | None = None
         self._entities: list[Any] = []  # kept: an entity that is garbage-collected is undeclared
-        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._publishers: dict[tuple[str, bool], zenoh.Publisher] = {}
         self.closed = False
         self.handoff_overflow = 0  # samples refused because a subscription's backlog was full
 
@@ -272,25 +272,33 @@ class Bus(AbstractContextManager["Bus"]):
         self._entities.append(self.session.declare_subscriber(key, handoff))
         return handoff
 
-    def subscribe_raw(self, key: str, handler: Callable[[str, bytes], None]) -> None:
-        """Subscribe key with a raw-bytes handler that runs on the loop."""
-        self._entities.append(self.session.declare_subscriber(key, Handoff(self, handler, HANDOFF_LIMIT)))
+    def subscribe_raw(self, key: str, handler: Callable[[str, bytes], None]) -> Handoff:
+        """Subscribe key with a raw-bytes handler that runs on the loop (its Handoff as in `subscribe`)."""
+        handoff = Handoff(self, handler, HANDOFF_LIMIT)
+        self._entities.append(self.session.declare_subscriber(key, handoff))
+        return handoff
 
-    def put(self, key: str, msg: Any) -> int:
-        """Publish msg on key with congestion control BLOCK (never silently dropped); returns bytes sent."""
+    def put(self, key: str, msg: Any, express: bool = True) -> int:
+        """Publish msg on key with congestion control BLOCK (never silently dropped); returns bytes sent.
+
+        ``express=False`` lets Zenoh batch the message with others on the same link (a router
+        forwarding many senders' RF to one receiver sends them in one frame: about a third of the
+        receiver's CPU per message). Use it only for messages nobody waits on at once; order
+        within one sender and priority is kept either way.
+        """
         data = encode(msg)
-        self.put_bytes(key, data)
+        self.put_bytes(key, data, express)
         return len(data)
 
-    def _publisher(self, key: str) -> zenoh.Publisher:
-        pub = self._publishers.get(key)
+    def _publisher(self, key: str, express: bool = True) -> zenoh.Publisher:
+        pub = self._publishers.get((key, express))
         if pub is None:
-            pub = self.session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK, express=True)
-            self._publishers[key] = pub
+            pub = self.session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK, express=express)
+            self._publishers[(key, express)] = pub
         return pub
 
-    def put_bytes(self, key: str, data: bytes) -> None:
-        self._publisher(key).put(data)
+    def put_bytes(self, key: str, data: bytes, express: bool = True) -> None:
+        self._publisher(key, express).put(data)
 
     def has_subscribers(self, key: str) -> bool:
         """Whether anyone listens on key now (a put nobody hears still costs the caller)."""

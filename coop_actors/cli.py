@@ -83,6 +83,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="every session a client of the run's router (default), or peers that send to each other directly",
     )
     run.add_argument(
+        "--listen",
+        default="127.0.0.1",
+        metavar="HOST",
+        help="address the run's router listens on (another host's creatures connect to it)",
+    )
+    run.add_argument(
+        "--remote",
+        action="append",
+        default=None,
+        metavar="CREATURE",
+        help="a creature started on another host: the launcher prints its command and waits for it (repeatable)",
+    )
+    run.add_argument(
         "--spawn",
         choices=("fork", "exec"),
         default="fork",
@@ -169,6 +182,11 @@ def _resolve_run(args: argparse.Namespace) -> Any:
     if args.realtime:
         argv += ["--realtime", str(args.realtime)]
     sc = parse_scenario(data)
+    remote = _check_hosts(args, sc)
+    if args.listen != "127.0.0.1":
+        argv += ["--listen", args.listen]
+    for name in remote:
+        argv += ["--remote", name]
     # Every run is recorded unless told not to, as rosbag2 users expect of a robot run.
     run_id = new_run_id(sc.name, args.seed)
     trace = None if args.no_trace else (args.trace or os.path.join("traces", f"{run_id}.mcap"))
@@ -186,7 +204,33 @@ def _resolve_run(args: argparse.Namespace) -> Any:
         keep_workdir=args.workdir is not None,
         spawn=args.spawn,
         bus=args.bus,
+        listen_host=args.listen,
+        remote=remote,
     )
+
+
+def _check_hosts(args: argparse.Namespace, sc: Any) -> tuple[str, ...]:
+    """Validate --listen and --remote against the scenario; the remote creatures' names."""
+    import ipaddress
+
+    try:
+        ipaddress.ip_address(args.listen)
+    except ValueError:
+        raise ScenarioError(f"--listen {args.listen!r}: not an IP address") from None
+    remote = tuple(dict.fromkeys(args.remote or []))
+    names = {c.name for c in sc.creatures}
+    for name in remote:
+        if name not in names:
+            raise ScenarioError(f"--remote {name!r}: no creature named {name!r}")
+        for k in sc.faults.kills:
+            if k.creature == name:
+                raise ScenarioError(
+                    f"--remote {name!r}: the scenario kills {name} at tick {k.tick}, and the launcher"
+                    " cannot kill a process on another host"
+                )
+    if args.bus == "peer" and (remote or args.listen != "127.0.0.1"):
+        raise ScenarioError("--bus peer: peers listen on 127.0.0.1 only; --listen and --remote need --bus router")
+    return remote
 
 
 def _print_summary(summary: dict[str, Any]) -> None:

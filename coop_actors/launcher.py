@@ -12,8 +12,10 @@ import contextlib
 import json
 import os
 import secrets
+import shlex
 import shutil
 import signal
+import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -69,6 +71,8 @@ class RunConfig:
     keep_workdir: bool = False
     spawn: SpawnMode = "fork"  # fork children from a fork server, or exec each (the slower baseline)
     bus: BusProfile = "router"  # every session a client of the router, or peers sending directly
+    listen_host: str = "127.0.0.1"  # the router's address; another one lets creatures on other hosts in
+    remote: tuple[str, ...] = ()  # creatures started on other hosts, by whoever runs them there
 
 
 @dataclass(slots=True)
@@ -115,8 +119,9 @@ class Fleet:
 
     async def start_router(self) -> None:
         for _attempt in range(5):
-            port = free_port()
-            endpoint = f"tcp/127.0.0.1:{port}"
+            port = free_port(self.cfg.listen_host)
+            host = self.cfg.listen_host
+            endpoint = f"tcp/[{host}]:{port}" if ":" in host else f"tcp/{host}:{port}"
             args = ["router", "--listen", endpoint, "--run-id", self.cfg.run_id]
             if self.cfg.bus == "peer":
                 args.append("--gossip")
@@ -167,6 +172,13 @@ class Fleet:
         if self.cfg.realtime_hz:
             args += ["--realtime"]
         return await self._spawn(f"{name}.{inc}", "creature", args)
+
+    def remote_command(self, name: str) -> list[str]:
+        """The command that starts creature name on another host, for whoever starts it there."""
+        args = ["coop", "creature", *self._common(), "--name", name, "--inc", "1"]
+        if self.cfg.realtime_hz:
+            args += ["--realtime"]
+        return args
 
     async def start_recorder(self, path: str) -> Child:
         return await self._spawn("recorder", "recorder", ["record", *self._common(), "--out", path], stdout=True)
@@ -248,7 +260,15 @@ async def _run_fleet(fleet: Fleet, launch_time: float, interrupted: asyncio.Even
                 rec = await fleet.start_recorder(cfg.trace)
                 await asyncio.wait_for(rec.proc.readline(), ROUTER_READY_S)
             world = await fleet.start_world(launch_time)
-            await asyncio.gather(*(fleet.start_creature(c.name, 1) for c in cfg.scenario.creatures))
+            for name in cfg.remote:
+                # The launcher cannot start (or stop) a process on another host: it says how, and the
+                # world waits for its hello as for any other creature (the scenario's startup timeout).
+                command = fleet.remote_command(name)
+                fleet.log.info("remote_creature", creature=name, command=command)
+                sys.stderr.write(f"remote {name}: {shlex.join(command)}\n")
+                sys.stderr.flush()
+            local = [c.name for c in cfg.scenario.creatures if c.name not in cfg.remote]
+            await asyncio.gather(*(fleet.start_creature(name, 1) for name in local))
             world_done = tg.create_task(world.proc.wait())
             router = fleet.children[0]
             router_done = tg.create_task(router.proc.wait())

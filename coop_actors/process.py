@@ -90,7 +90,7 @@ class _Shell:
             batch = FaultDecisions(
                 run=p.run, sender=p.name, inc=p.inc, seq=tick, tick=tick, receiver=p.name, items=self._faults
             )
-            self.bus.put(self.keys.trace_faults(p.name), batch)
+            self.bus.put(self.keys.trace_faults(p.name), batch, express=False)
             self._faults = []
 
     async def run(self) -> None:
@@ -143,8 +143,10 @@ class _Shell:
                 self.bus.rejects.reject("tick", self.keys.tick, exc, 0)
                 continue
             out = self.loop.step(tick, obs, missing)
+            # RF may be batched (not express): nobody acts on it before the next tick, whose express
+            # put flushes it on the router's links; batched, it costs receivers a third of the CPU.
             for kind, data in out.rf:
-                self.bus.put_bytes(self.keys.rf(me, kind), data)
+                self.bus.put_bytes(self.keys.rf(me, kind), data, express=False)
             self.bus.put(self.keys.act(me), out.act)
             self.phases.mark("act", t)
             if out.faults is not None:

@@ -139,6 +139,7 @@ class World:
         )
         self.tasks = TaskBook()
         self.events: list[Event] = []
+        self._tick_events: dict[int, list[Event]] = {}  # by tick, until the tick's frame is made
         self.digest = hashlib.blake2b(digest_size=16)
         self.wake = Waker()
         self.proc_done: dict[tuple[str, str], ProcDone] = {}
@@ -331,6 +332,7 @@ class World:
 
     def _event(self, ev: Event) -> None:
         self.events.append(ev)
+        self._tick_events.setdefault(ev.tick, []).append(ev)
         self.tasks.on_event(ev)
 
     def _publish_tick(self, t: int, cmds: dict[str, list[Command]], targets: list[str]) -> None:
@@ -411,15 +413,17 @@ class World:
             self._event(ev)
         if len(self.violations) < 100:
             self.violations.extend(safety_violations(self.state))
-        frame = frame_of(
-            self.opts.run_id,
-            self.state,
-            [e for e in self.events if e.tick == t],
-            {n: a.plan for n, a in actions.items()},
-        )
+        frame = frame_of(self.opts.run_id, self.state, self._events_of(t), {n: a.plan for n, a in actions.items()})
         self._digest(t, actions, frame)
         if self.bus.has_subscribers(self.keys.trace_world):
             self.bus.put(self.keys.trace_world, msgspec.structs.replace(frame, digest=self.digest.hexdigest()))
+
+    def _events_of(self, t: int) -> list[Event]:
+        """Tick t's events for its frame; older ticks' leftovers go too (their frames are out)."""
+        events = self._tick_events.pop(t, [])
+        for old in [k for k in self._tick_events if k < t]:
+            del self._tick_events[old]
+        return events
 
     def _digest(self, t: int, actions: dict[str, Act], frame: WorldFrame) -> None:
         # Only what is deterministic goes in: no wall-clock, pids, ports or counters of the bus.

@@ -1,0 +1,110 @@
+"""A creature on another host joins a run over a real link and the run is the same as on one host.
+
+The two hosts are network namespaces joined by a veth pair: the launcher, its router, the
+world and the local creatures in one, the remote creature in the other, where the router is
+reachable only through the veth link.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import shlex
+import shutil
+import subprocess
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from fleet import COOP, coop, pid_alive
+
+pytestmark = pytest.mark.integration
+needs_netns = pytest.mark.skipif(
+    os.geteuid() != 0 or shutil.which("ip") is None, reason="network namespaces need root and iproute2"
+)
+
+HOST_A, HOST_B = "10.77.0.1", "10.77.0.2"
+
+
+def _ip(*args: str) -> None:
+    subprocess.run(["ip", *args], check=True, capture_output=True, timeout=30)
+
+
+@pytest.fixture
+def two_hosts() -> Iterator[tuple[str, str]]:
+    """Two network namespaces joined by a veth pair, deleted afterwards (which deletes the pair too)."""
+    tag = secrets.token_hex(3)
+    a, b = f"coop-a-{tag}", f"coop-b-{tag}"
+    _ip("netns", "add", a)
+    try:
+        _ip("netns", "add", b)
+        try:
+            _ip("link", "add", f"va{tag}", "netns", a, "type", "veth", "peer", "name", f"vb{tag}", "netns", b)
+            for ns, dev, addr in ((a, f"va{tag}", HOST_A), (b, f"vb{tag}", HOST_B)):
+                _ip("-n", ns, "addr", "add", f"{addr}/24", "dev", dev)
+                _ip("-n", ns, "link", "set", dev, "up")
+                _ip("-n", ns, "link", "set", "lo", "up")
+            yield a, b
+        finally:
+            _ip("netns", "del", b)
+    finally:
+        _ip("netns", "del", a)
+
+
+@needs_netns
+def test_a_creature_on_another_host_joins_the_run_and_the_digest_is_the_one_host_digest(
+    two_hosts: tuple[str, str], tmp_path: Path
+) -> None:
+    host_a, host_b = two_hosts
+    code, local, _ = coop("run", "paper", "--seed", "3", "--no-trace")
+    assert code == 0, local
+
+    launcher = subprocess.Popen(
+        ["ip", "netns", "exec", host_a, *COOP, "run", "paper", "--seed", "3", "--no-trace", "--json"]
+        + ["--listen", HOST_A, "--remote", "r2", "--workdir", str(tmp_path / "run")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    remote: subprocess.Popen[str] | None = None
+    try:
+        assert launcher.stderr is not None
+        line = ""
+        for line in launcher.stderr:  # the launcher says how to start the remote creature, then waits for it
+            if line.startswith("remote r2: "):
+                break
+        command = shlex.split(line.removeprefix("remote r2: "))
+        assert command[:2] == ["coop", "creature"]
+        assert f"tcp/{HOST_A}:" in line  # it connects to the router over the veth link, not loopback
+        remote = subprocess.Popen(
+            ["ip", "netns", "exec", host_b, *COOP, *command[1:]],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        out, err = launcher.communicate(timeout=240)
+        assert launcher.returncode == 0, err[-2000:]
+        remote_err = remote.communicate(timeout=60)[1]
+        assert remote.returncode == 0, remote_err[-2000:]
+    finally:
+        for p in (launcher, remote):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait()
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert summary["outcome"] == "done"
+    assert summary["trace_digest"] == local["trace_digest"]
+    assert {t["creature"]: t["status"] for t in summary["tasks"]} == {
+        t["creature"]: t["status"] for t in local["tasks"]
+    }
+    started = {p["name"] for p in summary["processes"]}
+    assert "r2.1" not in started and {"r1.1", "r3.1"} <= started  # r2 was not the launcher's to start
+    assert not [p["pid"] for p in summary["processes"] if pid_alive(p["pid"])]
+    assert "--remote r2" in summary["reproduce"]
+
+
+def test_remote_names_must_be_creatures_of_the_scenario() -> None:
+    code, _, err = coop("run", "paper", "--remote", "r9", check_json=False)
+    assert code == 2
+    assert "--remote 'r9': no creature named 'r9'" in err
