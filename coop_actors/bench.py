@@ -83,6 +83,7 @@ def round_trip(mode: str, count: int = 2000) -> dict[str, float]:
     import zenoh
 
     from coop_actors.bus import client_config, free_port, router_config
+    from coop_actors.floor import stop_processes
 
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
@@ -131,16 +132,7 @@ def round_trip(mode: str, count: int = 2000) -> dict[str, float]:
             "n": len(samples),
         }
     finally:
-        for p in reversed(procs):
-            if p.poll() is None:
-                p.terminate()
-            try:
-                p.wait(5)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
-            if p.stdout:
-                p.stdout.close()
+        stop_processes(procs)
 
 
 # ---------------------------------------------------------------- fleets

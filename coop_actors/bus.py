@@ -282,8 +282,8 @@ class Bus(AbstractContextManager["Bus"]):
         """Publish msg on key with congestion control BLOCK (never silently dropped); returns bytes sent.
 
         ``express=False`` lets Zenoh batch the message with others on the same link (a router
-        forwarding many senders' RF to one receiver sends them in one frame: about a third of the
-        receiver's CPU per message). Use it only for messages nobody waits on at once; order
+        forwarding many senders' RF to one receiver sends them in one frame, and the receiver spends
+        about a third as much CPU per message). Use it only for messages nobody waits on at once; order
         within one sender and priority is kept either way.
         """
         data = encode(msg)

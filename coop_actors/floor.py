@@ -27,7 +27,7 @@ import zenoh
 
 from coop_actors.bus import Bus, Waker, client_config, free_port
 
-__all__ = ["FloorMode", "floor_run"]
+__all__ = ["FloorMode", "floor_run", "stop_processes"]
 
 FloorMode = Literal["loop", "thread"]
 TICK_BYTES = 64
@@ -172,16 +172,21 @@ def floor_run(n: int, ticks: int, mode: FloorMode = "loop", warmup: int = 100) -
         out.update({"creatures": n, "mode": mode, "ticks": ticks, "pids": [p.pid for p in procs]})
         return out
     finally:
-        for p in reversed(procs):
-            if p.poll() is None:
-                p.terminate()
-            try:
-                p.wait(5)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
-            if p.stdout:
-                p.stdout.close()
+        stop_processes(procs)
+
+
+def stop_processes(procs: list[subprocess.Popen[Any]]) -> None:
+    """Stop each by its pid, last started first: SIGTERM, then SIGKILL after 5 s; close their pipes."""
+    for p in reversed(procs):
+        if p.poll() is None:
+            p.terminate()
+        try:
+            p.wait(5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+        if p.stdout:
+            p.stdout.close()
 
 
 def _main(argv: list[str]) -> int:

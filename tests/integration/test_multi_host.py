@@ -60,9 +60,9 @@ def test_a_creature_on_another_host_joins_the_run_and_the_digest_is_the_one_host
     code, local, _ = coop("run", "paper", "--seed", "3", "--no-trace")
     assert code == 0, local
 
+    run = ["run", "paper", "--seed", "3", "--no-trace", "--json", "--listen", HOST_A, "--remote", "r2"]
     launcher = subprocess.Popen(
-        ["ip", "netns", "exec", host_a, *COOP, "run", "paper", "--seed", "3", "--no-trace", "--json"]
-        + ["--listen", HOST_A, "--remote", "r2", "--workdir", str(tmp_path / "run")],
+        ["ip", "netns", "exec", host_a, *COOP, *run, "--workdir", str(tmp_path / "run")],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
