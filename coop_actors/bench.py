@@ -186,7 +186,11 @@ def _floor(n: int, ticks: int, repeat: int) -> dict[str, Any]:
     for mode in ("loop", "thread"):
         runs = [floor_run(n, ticks, mode) for _ in range(repeat)]
         tps = [r["ticks_per_s"] for r in runs]
-        out[mode] = {"ticks_per_s": round(statistics.median(tps), 1), "runs": tps}
+        out[mode] = {
+            "ticks_per_s": round(statistics.median(tps), 1),
+            "runs": tps,
+            "repeats": sum(r["repeats"] for r in runs),  # ticks re-sent after an answer went missing
+        }
     return out
 
 
@@ -236,7 +240,8 @@ def _bench(args: argparse.Namespace) -> int:
             print(
                 f"zero-work lockstep of {n:>3} processes via the router: {floor['loop']['ticks_per_s']:8.1f} ticks/s"
                 f" handing each sample to the asyncio loop (as every creature and the world do),"
-                f" {floor['thread']['ticks_per_s']:8.1f} ticks/s answering on Zenoh's callback thread",
+                f" {floor['thread']['ticks_per_s']:8.1f} ticks/s answering on Zenoh's callback thread"
+                f" (ticks re-sent for a missing answer: {floor['loop']['repeats'] + floor['thread']['repeats']})",
                 flush=True,
             )
         runs = [fleet_run(n, ticks, bus, chirp_every=args.chirp_every) for _ in range(args.repeat)]

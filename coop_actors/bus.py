@@ -194,6 +194,21 @@ class Handoff:
             key, data = pending.popleft()
             self._target(key, data)
 
+    def expect(self, remaining: Callable[[], int]) -> int:
+        """On the loop: flush, then wake the loop only with the last of `remaining()` samples still to come.
+
+        Returns that count (0: nothing more awaited; any sample then wakes the loop). A sample that
+        came in after the flush but before ``wake_at`` was lowered would not schedule a drain, so
+        the two are repeated until no sample is pending once ``wake_at`` is set: from then on, the
+        sample that completes the count finds ``len(pending) >= wake_at`` and schedules one.
+        """
+        while True:
+            self.flush()
+            left = remaining()
+            self.wake_at = max(1, left)
+            if not self._pending:
+                return left
+
     def __call__(self, sample: zenoh.Sample) -> None:
         # Zenoh thread: copy out the bytes and hand off; never block, never call Zenoh.
         pending = self._pending

@@ -41,7 +41,7 @@ def _answer(tick: bytes, name: bytes) -> bytes:
 
 
 def _thread_creature(endpoint: str, name: str, prefix: str) -> None:
-    stop = threading.Event()
+    stop, ticked = threading.Event(), threading.Event()
     me = name.encode()
     with zenoh.open(client_config([endpoint])) as s:
         pub = s.declare_publisher(
@@ -53,11 +53,13 @@ def _thread_creature(endpoint: str, name: str, prefix: str) -> None:
             if data == b"stop":
                 stop.set()
             else:
+                ticked.set()
                 pub.put(_answer(data, me))
 
         sub = s.declare_subscriber(f"{prefix}/tick", on_tick)
-        while not stop.wait(0.05):
+        while not ticked.wait(0.05):
             pub.put(b"hello")  # until the driver's first tick; then answers say we are here
+        stop.wait()
         sub.undeclare()  # type: ignore[no-untyped-call]
 
 
@@ -103,10 +105,8 @@ async def _drive(endpoint: str, prefix: str, names: list[str], ticks: int, warmu
                 hello.add(who)
             elif data[:4] == current[0]:
                 answered.add(who)
-            if len(answered) >= n or len(hello) >= n:
-                waker.set()
+            waker.set()  # the waiting loop checks what it waits for
 
-        # Like the world: the hand-off wakes the loop once all answers may be in, not per answer.
         answers = bus.subscribe_raw(f"{prefix}/ans/*", on_answer)
         deadline = time.monotonic() + READY_S
         while len(hello) < n:
@@ -123,20 +123,16 @@ async def _drive(endpoint: str, prefix: str, names: list[str], ticks: int, warmu
                 t0 = time.perf_counter()
             answered.clear()
             current[0] = t.to_bytes(4, "little")
-            answers.wake_at = n
+            answers.wake_at = n  # like the world: one wake-up once every answer may be in
             start = time.perf_counter()
             bus.put_bytes(tick_key, current[0].ljust(TICK_BYTES, b"."))
-            while len(answered) < n:
-                answers.flush()
-                if len(answered) >= n:
-                    break
+            while answers.expect(lambda: n - len(answered)):
                 before = len(answered)
                 await waker.wait(ANSWER_WAIT_S)
                 answers.flush()
                 if len(answered) == before:
                     repeats += 1  # a lost answer would be a bus fault: count it and ask again
                     bus.put_bytes(tick_key, current[0].ljust(TICK_BYTES, b"."))
-                answers.wake_at = n - len(answered)
             if t >= warmup:
                 periods.append(time.perf_counter() - start)
         elapsed = time.perf_counter() - t0

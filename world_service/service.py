@@ -228,14 +228,9 @@ class World:
 
     def _all_acted(self) -> bool:
         """Whether every live creature has acted; until then acts wake the loop only once they may all be here."""
-        if self.act_in is not None:
-            self.act_in.flush()
-        waiting = sum(1 for n in self.roster() if n not in self.acts)
-        if self.act_in is not None:
-            # Raised only after the flush: an act that came in between is counted in the pending
-            # backlog towards this threshold, so the last of them still wakes the loop.
-            self.act_in.wake_at = max(1, waiting)
-        return waiting == 0
+        if self.act_in is None:
+            return all(n in self.acts for n in self.roster())
+        return self.act_in.expect(lambda: sum(1 for n in self.roster() if n not in self.acts)) == 0
 
     def roster(self) -> list[str]:
         return sorted(n for n, m in self.members.items() if m.alive and m.joined)

@@ -100,3 +100,35 @@ async def test_a_waker_returns_at_its_timeout_when_nobody_sets_it() -> None:
     await waker.wait(0.05)
     assert time.monotonic() - t0 >= 0.04
     waker.set()  # nobody waits: forgotten, and harmless
+
+
+async def test_expect_takes_what_came_and_lets_only_the_last_awaited_sample_wake_the_loop() -> None:
+    side, handoff, waker = _handoff()
+    handoff.wake_at = 5
+    _from_zenoh_thread(handoff, b"a", b"b")
+    assert handoff.expect(lambda: 4 - len(side.got)) == 2
+    assert handoff.wake_at == 2
+    _from_zenoh_thread(handoff, b"c")
+    await waker.wait(0.05)  # one of the two still to come: no drain, so only the timeout ends this
+    assert len(side.got) == 2
+    _from_zenoh_thread(handoff, b"d")
+    t0 = time.monotonic()
+    await waker.wait(5.0)
+    assert time.monotonic() - t0 < 4.0
+    assert [d for _, d in side.got] == [b"a", b"b", b"c", b"d"]
+
+
+async def test_expect_does_not_lose_the_last_sample_arriving_before_the_threshold_is_lowered() -> None:
+    side, handoff, _ = _handoff()
+    handoff.wake_at = 3
+    late = [b"c"]
+
+    def remaining() -> int:
+        # The last awaited sample comes in now, while wake_at is still 3: it schedules no drain.
+        if late:
+            handoff(_Sample("k/late", _Payload(late.pop())))  # type: ignore[arg-type]
+        return 3 - len(side.got)
+
+    _from_zenoh_thread(handoff, b"a", b"b")
+    assert handoff.expect(remaining) == 0
+    assert [d for _, d in side.got] == [b"a", b"b", b"c"]
