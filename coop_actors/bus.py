@@ -33,7 +33,7 @@ HANDOFF_LIMIT = 100_000  # samples a subscription may hold for the loop before i
 
 def free_port(host: str = "127.0.0.1") -> int:
     """A TCP port on host that was free a moment ago (the router retries if it is taken)."""
-    with socket.socket() as s:
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as s:
         s.bind((host, 0))
         return int(s.getsockname()[1])
 
