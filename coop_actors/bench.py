@@ -19,6 +19,8 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
+from protocol.scenario import CHIRP_EVERY
+
 if TYPE_CHECKING:
     from coop_actors.launcher import BusProfile
     from coop_actors.spawners import SpawnMode
@@ -26,7 +28,7 @@ if TYPE_CHECKING:
 __all__ = ["add_bench_parser", "swarm_scenario"]
 
 
-def swarm_scenario(n: int, max_ticks: int, radius: float = 0.0, chirp_every: int = 10) -> dict[str, Any]:
+def swarm_scenario(n: int, max_ticks: int, radius: float = 0.0, chirp_every: int = CHIRP_EVERY) -> dict[str, Any]:
     """A work area with n wanderers on a ring, big enough that they rarely touch, each chirping every few ticks."""
     import math
 
@@ -83,19 +85,14 @@ def round_trip(mode: str, count: int = 2000) -> dict[str, float]:
     import zenoh
 
     from coop_actors.bus import client_config, free_port, router_config
-    from coop_actors.floor import stop_processes
+    from coop_actors.floor import start_router, stop_processes
 
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
-    procs: list[subprocess.Popen[str]] = []
+    procs: list[subprocess.Popen[Any]] = []
     try:
         if mode == "router":
-            router = subprocess.Popen(
-                [sys.executable, "-m", "coop_actors", "router", "--listen", endpoint], stdout=subprocess.PIPE, text=True
-            )
-            procs.append(router)
-            assert router.stdout is not None
-            router.stdout.readline()
+            start_router(endpoint, procs)
         echo = subprocess.Popen(
             [sys.executable, "-m", "coop_actors", "bench", "--echo", mode, endpoint], stdout=subprocess.PIPE, text=True
         )
@@ -138,7 +135,9 @@ def round_trip(mode: str, count: int = 2000) -> dict[str, float]:
 # ---------------------------------------------------------------- fleets
 
 
-def fleet_run(n: int, ticks: int, bus: str = "router", spawn: str = "fork", chirp_every: int = 10) -> dict[str, Any]:
+def fleet_run(
+    n: int, ticks: int, bus: str = "router", spawn: str = "fork", chirp_every: int = CHIRP_EVERY
+) -> dict[str, Any]:
     """Run a swarm of n wanderer processes for `ticks` lockstep ticks and return its summary."""
     from coop_actors.launcher import RunConfig, launch, new_run_id
     from protocol.scenario import parse_scenario
@@ -297,7 +296,10 @@ def add_bench_parser(sub: Any) -> None:
     p.add_argument("--rt-count", type=int, default=2000)
     p.add_argument("--bus", default="router,peer", help="bus profiles to measure fleets on")
     p.add_argument(
-        "--chirp-every", type=int, default=10, help="each wanderer's ticks between RF chirps (0: the lockstep alone)"
+        "--chirp-every",
+        type=int,
+        default=CHIRP_EVERY,
+        help="each wanderer's ticks between RF chirps (0: the lockstep alone)",
     )
     p.add_argument("--no-phases", dest="phases", action="store_false", help="skip the run that shows where a tick goes")
     p.add_argument(

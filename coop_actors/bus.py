@@ -172,9 +172,9 @@ class Handoff:
 
     On Zenoh's thread it only copies the bytes out and, when ``len(pending) >= wake_at``,
     schedules a drain with ``call_soon_threadsafe``. The loop can raise ``wake_at`` while it
-    does not need the samples yet (a creature holding no tick, a world waiting for N acts)
-    and ``flush()`` them itself: under the GIL, a sample appended before the loop lowered
-    ``wake_at`` is seen by the loop's next flush, and one appended after it schedules a drain.
+    does not need the samples yet (a creature holding no tick, a world waiting for N acts),
+    ``flush()`` them itself, and lower ``wake_at`` again through ``expect``, which makes sure
+    no sample that came in meanwhile is left without a drain.
     """
 
     def __init__(self, bus: Bus, target: Callable[[str, bytes], None], limit: int) -> None:

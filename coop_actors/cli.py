@@ -49,7 +49,8 @@ def _process_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--peer", action="store_true", help="a peer session (the peer bus profile), not a client")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(children_only: bool = False) -> argparse.ArgumentParser:
+    """The whole command line; with children_only, just the roles the launcher starts (they start often)."""
     parser = argparse.ArgumentParser(
         prog="coop", description="Creature Co-op: a robot co-op as real processes over a Zenoh RF bus."
     )
@@ -124,15 +125,18 @@ def build_parser() -> argparse.ArgumentParser:
     fork.add_argument("--parent", type=int, required=True, help="the launcher's pid: the server dies with it")
     fork.add_argument("--label", default="", help="what the server serves (for ps)")
 
+    from coop_actors.trace_cli import add_trace_parsers
+
+    add_trace_parsers(sub)  # `record` is a child role too
+    if children_only:
+        return parser
     from coop_actors.bench import add_bench_parser
     from coop_actors.campaign.cli import add_faults_parsers
     from coop_actors.operator import add_operator_parsers
-    from coop_actors.trace_cli import add_trace_parsers
 
     add_operator_parsers(sub)
     add_bench_parser(sub)
     add_faults_parsers(sub)
-    add_trace_parsers(sub)
     return parser
 
 
@@ -289,8 +293,6 @@ def _load_resolved(path: str) -> Any:
 
 
 def _cmd_creature(args: argparse.Namespace) -> int:
-    import os
-
     from coop_actors.process import CreatureOptions, run_creature
 
     sc = _load_resolved(args.scenario)
@@ -331,7 +333,6 @@ def _cmd_world(args: argparse.Namespace) -> int:
         args.realtime,
         peer=args.peer,
     )
-    import os
 
     if os.environ.get("COOP_PROFILE"):
         import cProfile
@@ -374,21 +375,25 @@ def _cmd_router(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # A fleet starts dozens of children: they skip building the operator, bench and campaign parsers.
+    parser = build_parser(children_only=bool(argv) and argv[0] in CHILD_ROLES)
     args = parser.parse_args(argv)
     child = args.command in CHILD_ROLES
     configure_logging(json_lines=child, level=logging.INFO if child else logging.WARNING)
     handlers = {"run": _cmd_run, "creature": _cmd_creature, "world-service": _cmd_world, "router": _cmd_router}
     handlers["fork-server"] = _cmd_fork_server
-    from coop_actors.bench import BENCH_COMMANDS
-    from coop_actors.campaign.cli import FAULTS_COMMANDS
-    from coop_actors.operator import OPERATOR_COMMANDS
     from coop_actors.trace_cli import TRACE_COMMANDS
 
-    handlers.update(OPERATOR_COMMANDS)
-    handlers.update(BENCH_COMMANDS)
-    handlers.update(FAULTS_COMMANDS)
     handlers.update(TRACE_COMMANDS)
+    if not child:
+        from coop_actors.bench import BENCH_COMMANDS
+        from coop_actors.campaign.cli import FAULTS_COMMANDS
+        from coop_actors.operator import OPERATOR_COMMANDS
+
+        handlers.update(OPERATOR_COMMANDS)
+        handlers.update(BENCH_COMMANDS)
+        handlers.update(FAULTS_COMMANDS)
     try:
         return handlers[args.command](args)
     except ScenarioError as exc:

@@ -27,7 +27,7 @@ import zenoh
 
 from coop_actors.bus import Bus, Waker, client_config, free_port
 
-__all__ = ["FloorMode", "floor_run", "stop_processes"]
+__all__ = ["FloorMode", "floor_run", "start_router", "stop_processes"]
 
 FloorMode = Literal["loop", "thread"]
 TICK_BYTES = 64
@@ -152,13 +152,7 @@ def floor_run(n: int, ticks: int, mode: FloorMode = "loop", warmup: int = 100) -
     names = [f"c{i + 1}" for i in range(n)]
     procs: list[subprocess.Popen[Any]] = []
     try:
-        router = subprocess.Popen(
-            [sys.executable, "-m", "coop_actors", "router", "--listen", endpoint], stdout=subprocess.PIPE, text=True
-        )
-        procs.append(router)
-        assert router.stdout is not None
-        if not router.stdout.readline().startswith("ready"):
-            raise RuntimeError(f"floor: router on {endpoint} did not start")
+        start_router(endpoint, procs)
         for name in names:
             procs.append(subprocess.Popen([sys.executable, "-m", "coop_actors.floor", endpoint, name, mode, prefix]))
         out = asyncio.run(_drive(endpoint, prefix, names, ticks, warmup))
@@ -169,6 +163,17 @@ def floor_run(n: int, ticks: int, mode: FloorMode = "loop", warmup: int = 100) -
         return out
     finally:
         stop_processes(procs)
+
+
+def start_router(endpoint: str, procs: list[subprocess.Popen[Any]]) -> None:
+    """Start a `coop router` on endpoint, add it to procs (to be stopped by pid) and wait until it listens."""
+    router = subprocess.Popen(
+        [sys.executable, "-m", "coop_actors", "router", "--listen", endpoint], stdout=subprocess.PIPE, text=True
+    )
+    procs.append(router)
+    assert router.stdout is not None
+    if not router.stdout.readline().startswith("ready"):
+        raise RuntimeError(f"router on {endpoint} did not start")
 
 
 def stop_processes(procs: list[subprocess.Popen[Any]]) -> None:

@@ -7,6 +7,7 @@ message the tick's manifest names, then runs the loop and publishes RF and its a
 from __future__ import annotations
 
 import asyncio
+import functools
 import os
 import resource
 import signal
@@ -120,19 +121,17 @@ class _Shell:
             # Lockstep acts on the oldest tick it holds; realtime skips to the newest.
             t = max(self.ticks) if self.opts.realtime else min(self.ticks)
             tick = self.ticks[t]
-            rf_in.flush()
-            missing = self.loop.missing(tick)
+            # Take the RF that came; if the manifest names more, only the last of it wakes the loop.
+            unheard = functools.partial(self.loop.missing, tick)
+            missing = rf_in.expect(unheard)
             if missing:
-                rf_in.wake_at = 1
-                rf_in.flush()  # what came between the flush above and wake_at = 1
-                missing = self.loop.missing(tick)
                 deadline = time.monotonic() + self.opts.rf_wait_s
                 while missing and time.monotonic() < deadline and not self.ended:
                     await self.waker.wait(deadline - time.monotonic())
-                    missing = self.loop.missing(tick)
-                rf_in.wake_at = RF_IDLE_WAKE_AT
+                    missing = rf_in.expect(unheard)
                 if missing:
                     self.log.warning("rf_missing", tick=t, missing=missing)
+            rf_in.wake_at = RF_IDLE_WAKE_AT
             for old in [k for k in self.ticks if k <= t]:
                 del self.ticks[old]
             self.loop.c.rejected = self.bus.rejects.total

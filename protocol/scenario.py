@@ -14,6 +14,7 @@ from protocol.faults import FaultPlan
 from protocol.wire import Name
 
 __all__ = [
+    "CHIRP_EVERY",
     "Budget",
     "CreatureSpec",
     "ObjectSpec",
@@ -26,6 +27,9 @@ __all__ = [
 
 Coord = Annotated[float, Meta(ge=-30000, le=30000)]
 Positive = Annotated[float, Meta(gt=0, le=10000)]
+
+
+CHIRP_EVERY = 10  # ticks between a wanderer's chirps, unless its scenario says otherwise
 
 
 class Budget(Struct, frozen=True, forbid_unknown_fields=True):
@@ -63,7 +67,7 @@ class CreatureSpec(Struct, frozen=True, forbid_unknown_fields=True):
     arm_length: Annotated[float, Meta(ge=0, le=1000)] = 8.0
     vision_range: Annotated[float, Meta(ge=0, le=100000)] = 0.0
     budget: Budget = Budget()
-    chirp_every: Annotated[int, Meta(ge=0, le=100000)] = 10  # a wanderer's ticks between chirps; 0: silent
+    chirp_every: Annotated[int, Meta(ge=0, le=100000)] = CHIRP_EVERY  # a wanderer's ticks between chirps; 0: silent
 
 
 class ScheduledCommand(Struct, frozen=True, forbid_unknown_fields=True):

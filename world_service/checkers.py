@@ -13,20 +13,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from protocol.faults import FaultPlan, decide
-from protocol.messages import MsgId
+from protocol.messages import MsgId, Verdict
 from world_service.geometry import cc_radius, circle_inside_area, circle_overlaps_object, circles_overlap, pair_indices
 from world_service.state import WorldState
 
 __all__ = ["RfLedger", "Violation", "safety_violations"]
 
 
-@dataclass(frozen=True, slots=True)
-class Violation:
-    """One failed check: which checker, at which tick, and what was wrong."""
-
-    checker: str
-    tick: int
-    detail: str
+# One failed check (checker, tick, detail): the very struct the world publishes in its Verdicts.
+Violation = Verdict
 
 
 @dataclass(slots=True)

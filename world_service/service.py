@@ -46,7 +46,6 @@ from protocol.messages import (
     SentCount,
     Sleep,
     Tick,
-    Verdict,
     Verdicts,
     Wakeup,
     WorldFrame,
@@ -232,6 +231,11 @@ class World:
             return all(n in self.acts for n in self.roster())
         return self.act_in.expect(lambda: sum(1 for n in self.roster() if n not in self.acts)) == 0
 
+    @property
+    def finished(self) -> bool:
+        """Every task has ended and no command is still to come."""
+        return self.tasks.all_ended and not self.scheduled and not self.pending_cmds
+
     def roster(self) -> list[str]:
         return sorted(n for n, m in self.members.items() if m.alive and m.joined)
 
@@ -383,7 +387,7 @@ class World:
                     self.act_in.wake_at = 1  # hellos, byes and late acts wake the loop again
             self.phases.mark("acted", t)
             self._step(t)
-            if self.tasks.all_ended and not self.scheduled and not self.pending_cmds:
+            if self.finished:
                 outcome = "done"
                 break
         if self.stopping:
@@ -432,7 +436,7 @@ class World:
     async def finish(self, outcome: str) -> None:
         self.audit = self.ledger.audit(self.state.tick)
         checked, rf_violations = self.audit
-        failed = [Verdict(v.checker, v.tick, v.detail) for v in [*self.violations, *rf_violations][:200]]
+        failed = [*self.violations, *rf_violations][:200]
         verdicts = Verdicts(
             **self._envelope(),
             outcome=outcome,
@@ -451,6 +455,10 @@ class World:
         self.phases.dump()
 
     def write_summary(self, outcome: str) -> None:
+        Path(self.opts.summary_path).write_text(json.dumps(self.summary(outcome), indent=1))
+
+    def summary(self, outcome: str) -> dict[str, Any]:
+        """The run's summary as `coop run --json` prints it (without the launcher's processes)."""
         end = time.monotonic()
         ticks = self.state.tick
         run_s = end - self.first_tick_at if self.first_tick_at else 0.0
@@ -493,7 +501,7 @@ class World:
             },
             "peak_rss_kb": self.peak_rss_kb,
         }
-        Path(self.opts.summary_path).write_text(json.dumps(summary, indent=1))
+        return summary
 
 
 def _v(v: Violation) -> dict[str, Any]:

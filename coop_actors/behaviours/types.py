@@ -25,7 +25,7 @@ from protocol.messages import (
     RfMsg,
     SenseRequest,
 )
-from protocol.scenario import CreatureSpec
+from protocol.scenario import CHIRP_EVERY, CreatureSpec
 
 __all__ = [
     "Answer",
@@ -53,7 +53,6 @@ STUCK_DISTANCE = 3.0  # "3 distance units" of progress expected ...
 STUCK_TIME = 10  # ... over "ten clock ticks"
 OBSTACLE_MEMORY = 12  # obstacle-memory is cleared after every 12 sensings
 WANDER_EVERY = 25  # ticks between new wander target-directions
-CHIRP_EVERY = 10  # ticks between a wanderer's chirps, unless its scenario says otherwise
 
 RELOCATE_EVERY = 40  # ticks between re-locates of a target that may be moving
 LOCATE_RETRY_EVERY = 30  # ticks between locate attempts after a definite failure

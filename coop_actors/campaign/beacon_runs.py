@@ -21,12 +21,12 @@ from coop_actors.campaign.beacons import (
     outcome_of,
     run_layout,
     scenario_data,
-    scenario_for,
     summarise_beacons,
     to_toml,
 )
 from coop_actors.campaign.report import CampaignProgress
 from coop_actors.campaign.runner import run_fleet, run_timeout_for
+from protocol.scenario import parse_scenario
 
 __all__ = ["render_beacons", "run_beacons", "write_beacons"]
 
@@ -77,12 +77,13 @@ async def _fleets(
     async def one(i: int, p: Placement) -> None:
         layout = make_layout(ns.seed, i)
         path = layouts / f"L{i}-{p.placement}{p.beacons}.toml"
-        path.write_text(to_toml(scenario_data(layout, p, ns.vision_range, ns.max_ticks)))
+        data = scenario_data(layout, p, ns.vision_range, ns.max_ticks)
+        path.write_text(to_toml(data))
         async with sem:
             argv = [str(path.resolve()), "--seed", str(ns.seed + i), "--no-trace"]
             res = await run_fleet(argv, run_timeout_for(ns.max_ticks))
         summary = res.summary or {"outcome": "error", "tasks": [], "events": []}
-        results.append(outcome_of(summary, scenario_for(layout, p, ns.vision_range, ns.max_ticks), i, p))
+        results.append(outcome_of(summary, parse_scenario(data), i, p))
         prog.record(results[-1])
 
     await asyncio.gather(*(one(i, p) for i, p in jobs))

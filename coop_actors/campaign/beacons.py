@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import random
+from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,10 +58,6 @@ class Placement:
 
     placement: str
     beacons: int
-
-    @property
-    def label(self) -> str:
-        return f"{self.beacons} {self.placement}"
 
 
 PLACEMENTS = (
@@ -148,9 +145,7 @@ def make_layout(seed: int, index: int) -> Layout:
 
 def beacon_sites(layout: Layout, p: Placement) -> list[tuple[float, float]]:
     """Where the beacons of placement p stand in this layout."""
-    if p.placement == "diagonal":
-        return rim_sites(2)
-    if p.placement == "rim":
+    if p.placement in ("diagonal", "rim"):  # two diagonal beacons are the rim's two, opposite each other
         return rim_sites(p.beacons)
     return layout.random_sites[: p.beacons]
 
@@ -244,10 +239,7 @@ def summarise_beacons(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
             continue
         ok = sum(1 for r in rs if r["ok"])
         lo, hi = wilson(ok, len(rs))
-        causes: dict[str, int] = {}
-        for r in rs:
-            if not r["ok"]:
-                causes[r["cause"]] = causes.get(r["cause"], 0) + 1
+        causes = dict(Counter(r["cause"] for r in rs if not r["ok"]))
         out.append(
             {
                 "beacons": p.beacons,

@@ -16,7 +16,7 @@ from coop_actors.campaign.context import context_of
 from coop_actors.campaign.plots import plot_beacons, plot_campaign
 from coop_actors.campaign.records import find_record, load_records, make_record, results_path
 from coop_actors.campaign.report import CampaignProgress, render_table
-from coop_actors.campaign.runner import default_workers, run_campaign, run_fleet, run_timeout_for
+from coop_actors.campaign.runner import default_workers, error_summary, run_campaign, run_fleet, run_timeout_for
 from coop_actors.campaign.settings import (
     RunSpec,
     Setting,
@@ -130,8 +130,9 @@ def _rerun(rec: dict[str, Any], sc: Scenario, s: Setting) -> dict[str, Any]:
     max_ticks = rec.get("max_ticks")
     argv = coop_run_argv(rec["scenario"], s, int(rec["seed"]), max_ticks, base=sc.faults)
     res = asyncio.run(run_fleet(argv, run_timeout_for(max_ticks or sc.max_ticks)))
-    summary = res.summary or {"outcome": "error", "tasks": [], "events": [], "counters": {}, "trace_digest": ""}
-    spec = RunSpec(s, int(rec["seed"]), run_key("", s, int(rec["seed"]), max_ticks), 0)
+    # A shrunk setting is another run than the recorded one, so it gets a key of its own.
+    spec = RunSpec(s, int(rec["seed"]), run_key(rec["scenario"], s, int(rec["seed"]), max_ticks), 0)
+    summary = res.summary or error_summary(res, spec)
     ctx = context_of(sc, fault_plan(sc.faults, s), max_ticks)
     return make_record(spec, rec["scenario"], max_ticks, summary, ctx, 0, res.exit_code, res.wall_s, res.stderr[-500:])
 

@@ -9,19 +9,16 @@ Process faults need the launcher, so a plan with kills is refused.
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 import time
 from typing import Any, cast
 
 from coop_actors.behaviours import persona_from_spec
 from coop_actors.bus import RejectCounter
 from coop_actors.loop import CreatureLoop
-from protocol.codec import obs_codec, rf_codec
+from protocol.codec import observation_in, rf_codec
 from protocol.errors import CoopError
 from protocol.keys import Keys
-from protocol.messages import Hello, Observation, RfMsg, Tick
+from protocol.messages import Hello, RfMsg, Tick
 from protocol.scenario import Scenario
 from world_service.service import World, WorldOptions
 
@@ -44,56 +41,41 @@ class _NoBus:
         return False
 
 
-def _observation(tick: Tick, name: str) -> Observation:
-    raw: Any = tick.obs[name]
-    if isinstance(raw, Observation):
-        return raw
-    # Ticks carry each observation still encoded, so that a creature decodes only its own.
-    obs: Observation = obs_codec.decode(bytes(raw), tick.run)
-    return obs
-
-
-def run_inproc(sc: Scenario, seed: int, run_id: str = "inproc") -> dict[str, Any]:
+def run_inproc(sc: Scenario, seed: int) -> dict[str, Any]:
     """Run scenario sc with seed to its end in this process; returns the world's summary."""
     if sc.faults.kills:
         raise CoopError("an in-process run cannot kill processes: use a fleet (coop run) for kills")
-    fd, path = tempfile.mkstemp(prefix="coop-inproc-", suffix=".json")
-    os.close(fd)
-    try:
-        bus = _NoBus()
-        world = World(WorldOptions(run_id, seed, [], path), sc, cast(Any, bus))
-        keys = Keys(run_id)
-        loops = {
-            c.name: CreatureLoop(persona_from_spec(c, run_id, 1, seed), c.budget, sc.faults, seed) for c in sc.creatures
-        }
-        for c in sc.creatures:
-            world.on_act(keys.act(c.name), Hello(run=run_id, sender=c.name, inc=1, seq=0, tick=0, kind=c.kind, pid=0))
-        world.first_tick_at = time.monotonic()
-        outcome = "max_ticks"
-        while world.tick < sc.max_ticks:
-            t = world.tick = world.state.tick + 1
-            cmds = world._commands_for(t)
-            world.acts = {}
-            world._publish_tick(t, cmds, world.roster())
-            tick = bus.tick
-            assert tick is not None and tick.tick == t
-            heard: list[RfMsg] = []
-            for name in tick.roster:
-                out = loops[name].step(tick, _observation(tick, name), 0)
-                heard.extend(rf_codec.decode(data, run_id) for _, data in out.rf)
-                world.on_act(keys.act(name), out.act)
-            for msg in heard:
-                for loop in loops.values():
-                    loop.receive(msg)
-            world._step(t)
-            if world.tasks.all_ended and not world.scheduled and not world.pending_cmds:
-                outcome = "done"
-                break
-        world.write_summary(outcome)
-        with open(path) as f:
-            summary: dict[str, Any] = json.load(f)
-    finally:
-        os.unlink(path)
+    run_id = "inproc"
+    bus = _NoBus()
+    world = World(WorldOptions(run_id, seed, [], ""), sc, cast(Any, bus))
+    keys = Keys(run_id)
+    loops = {
+        c.name: CreatureLoop(persona_from_spec(c, run_id, 1, seed), c.budget, sc.faults, seed) for c in sc.creatures
+    }
+    for c in sc.creatures:
+        world.on_act(keys.act(c.name), Hello(run=run_id, sender=c.name, inc=1, seq=0, tick=0, kind=c.kind, pid=0))
+    world.first_tick_at = time.monotonic()
+    outcome = "max_ticks"
+    while world.tick < sc.max_ticks:
+        t = world.tick = world.state.tick + 1
+        cmds = world._commands_for(t)
+        world.acts = {}
+        world._publish_tick(t, cmds, world.roster())
+        tick = bus.tick
+        assert tick is not None and tick.tick == t
+        heard: list[RfMsg] = []
+        for name in tick.roster:
+            out = loops[name].step(tick, observation_in(tick, name), 0)
+            heard.extend(rf_codec.decode(data, run_id) for _, data in out.rf)
+            world.on_act(keys.act(name), out.act)
+        for msg in heard:
+            for loop in loops.values():
+                loop.receive(msg)
+        world._step(t)
+        if world.finished:
+            outcome = "done"
+            break
+    summary = world.summary(outcome)
     summary["processes"] = []
     summary["engine"] = "inproc"
     return summary

@@ -28,7 +28,15 @@ from coop_actors.spawners import SpawnMode
 from protocol.errors import ScenarioError
 from protocol.scenario import Scenario
 
-__all__ = ["CampaignResult", "RunResult", "default_workers", "run_campaign", "run_fleet", "run_timeout_for"]
+__all__ = [
+    "CampaignResult",
+    "RunResult",
+    "default_workers",
+    "error_summary",
+    "run_campaign",
+    "run_fleet",
+    "run_timeout_for",
+]
 
 STOP_WAIT_S = 15.0  # how long an interrupted run may take to stop its fleet before it is SIGKILLed
 
@@ -141,7 +149,8 @@ class CampaignResult:
 Progress = Callable[[dict[str, Any]], None]
 
 
-def _error_summary(res: RunResult, spec: RunSpec) -> dict[str, Any]:
+def error_summary(res: RunResult, spec: RunSpec) -> dict[str, Any]:
+    """The summary recorded for a run that gave none (it crashed or timed out)."""
     return {
         "seed": spec.seed,
         "outcome": "harness_timeout" if res.timed_out else "error",
@@ -167,11 +176,74 @@ async def run_campaign(
 ) -> CampaignResult:
     """Run every run of the plan not yet in out_dir/results.jsonl, `workers` fleets at a time."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    lock = _lock(out_dir)
-    try:
-        return await _run_locked(plan, sc, out_dir, workers, resume, trace, run_timeout_s, on_start, on_record, spawn)
-    finally:
-        lock.close()
+    with _lock(out_dir):
+        path = results_path(out_dir)
+        repair_tail(path)
+        existing = load_records(path)
+        if existing and not resume:
+            raise ScenarioError(
+                f"--out {out_dir}: results.jsonl already has {len(existing)} runs; add --resume or pick a new --out"
+            )
+        (out_dir / "campaign.json").write_text(json.dumps(_describe(plan), indent=1) + "\n")
+        done = {r["key"] for r in existing}
+        todo = [r for r in plan.runs if r.key not in done]
+        result = CampaignResult(planned=len(plan.runs), skipped=len(plan.runs) - len(todo))
+        if on_start is not None:
+            on_start(len(plan.runs), result.skipped)
+        contexts: dict[Setting, RunContext] = {
+            s: context_of(sc, fault_plan(sc.faults, s), plan.max_ticks) for s in plan.settings
+        }
+        timeout = run_timeout_s or run_timeout_for(plan.max_ticks or sc.max_ticks)
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, stop.set)
+        queue = list(reversed(todo))
+        lines = len(existing)
+        traces = out_dir / "traces"
+
+        async def worker() -> None:
+            nonlocal lines
+            while queue and not stop.is_set():
+                spec = queue.pop()
+                mcap = None
+                if trace:
+                    traces.mkdir(exist_ok=True)
+                    mcap = str(traces / f"{spec.key}.mcap")
+                argv = coop_run_argv(plan.scenario, spec.setting, spec.seed, plan.max_ticks, mcap, sc.faults)
+                res = await run_fleet(argv, timeout, stop, spawn)
+                if res.interrupted:
+                    continue  # not finished: a resumption runs it again
+                summary = res.summary or error_summary(res, spec)
+                error = "" if res.summary else (res.stderr or f"coop run exited {res.exit_code} without a summary")
+                rec = make_record(
+                    spec,
+                    plan.scenario,
+                    plan.max_ticks,
+                    summary,
+                    contexts[spec.setting],
+                    lines,
+                    res.exit_code,
+                    res.wall_s,
+                    error,
+                )
+                append_record(path, rec)
+                lines += 1
+                result.ran += 1
+                result.failed += int(not rec["ok"])
+                if on_record is not None:
+                    on_record(rec)
+
+        try:
+            await asyncio.gather(*(worker() for _ in range(max(1, min(workers, len(todo) or 1)))))
+        finally:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                loop.remove_signal_handler(sig)
+        result.interrupted = stop.is_set() and bool(queue or result.ran + result.skipped < result.planned)
+        keys = {r.key: r.index for r in plan.runs}
+        mine = [r for r in load_records(path) if r["key"] in keys]
+        result.records = sorted({r["key"]: r for r in mine}.values(), key=lambda r: keys[r["key"]])
+        return result
 
 
 def _lock(out_dir: Path) -> IO[bytes]:
@@ -183,87 +255,6 @@ def _lock(out_dir: Path) -> IO[bytes]:
         f.close()
         raise ScenarioError(f"--out {out_dir}: another campaign is running there") from None
     return f
-
-
-async def _run_locked(
-    plan: Plan,
-    sc: Scenario,
-    out_dir: Path,
-    workers: int,
-    resume: bool,
-    trace: bool,
-    run_timeout_s: float | None,
-    on_start: Callable[[int, int], None] | None,
-    on_record: Progress | None,
-    spawn: SpawnMode,
-) -> CampaignResult:
-    path = results_path(out_dir)
-    repair_tail(path)
-    existing = load_records(path)
-    if existing and not resume:
-        raise ScenarioError(
-            f"--out {out_dir}: results.jsonl already has {len(existing)} runs; add --resume or pick a new --out"
-        )
-    (out_dir / "campaign.json").write_text(json.dumps(_describe(plan), indent=1) + "\n")
-    done = {r["key"] for r in existing}
-    todo = [r for r in plan.runs if r.key not in done]
-    result = CampaignResult(planned=len(plan.runs), skipped=len(plan.runs) - len(todo))
-    if on_start is not None:
-        on_start(len(plan.runs), result.skipped)
-    contexts: dict[Setting, RunContext] = {
-        s: context_of(sc, fault_plan(sc.faults, s), plan.max_ticks) for s in plan.settings
-    }
-    timeout = run_timeout_s or run_timeout_for(plan.max_ticks or sc.max_ticks)
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(sig, stop.set)
-    queue = list(reversed(todo))
-    lines = len(existing)
-    traces = out_dir / "traces"
-
-    async def worker() -> None:
-        nonlocal lines
-        while queue and not stop.is_set():
-            spec = queue.pop()
-            mcap = None
-            if trace:
-                traces.mkdir(exist_ok=True)
-                mcap = str(traces / f"{spec.key}.mcap")
-            argv = coop_run_argv(plan.scenario, spec.setting, spec.seed, plan.max_ticks, mcap, sc.faults)
-            res = await run_fleet(argv, timeout, stop, spawn)
-            if res.interrupted:
-                continue  # not finished: a resumption runs it again
-            summary = res.summary or _error_summary(res, spec)
-            error = "" if res.summary else (res.stderr or f"coop run exited {res.exit_code} without a summary")
-            rec = make_record(
-                spec,
-                plan.scenario,
-                plan.max_ticks,
-                summary,
-                contexts[spec.setting],
-                lines,
-                res.exit_code,
-                res.wall_s,
-                error,
-            )
-            append_record(path, rec)
-            lines += 1
-            result.ran += 1
-            result.failed += int(not rec["ok"])
-            if on_record is not None:
-                on_record(rec)
-
-    try:
-        await asyncio.gather(*(worker() for _ in range(max(1, min(workers, len(todo) or 1)))))
-    finally:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            loop.remove_signal_handler(sig)
-    result.interrupted = stop.is_set() and bool(queue or result.ran + result.skipped < result.planned)
-    keys = {r.key: r.index for r in plan.runs}
-    mine = [r for r in load_records(path) if r["key"] in keys]
-    result.records = sorted({r["key"]: r for r in mine}.values(), key=lambda r: keys[r["key"]])
-    return result
 
 
 def _describe(plan: Plan) -> dict[str, Any]:

@@ -33,7 +33,6 @@ __all__ = [
     "coop_run_argv",
     "fault_plan",
     "parse_float_list",
-    "parse_latency",
     "parse_latency_list",
     "parse_seeds",
     "python_coop",
@@ -150,14 +149,9 @@ def parse_float_list(text: str, what: str) -> list[float]:
     return list(dict.fromkeys(parse_probability(part, what) for part in text.split(",")))
 
 
-def parse_latency(text: str) -> tuple[int, int]:
-    """``3`` or ``1..3`` as an inclusive (lo, hi) range of ticks >= 1."""
-    return parse_range(text, "--latency")
-
-
 def parse_latency_list(text: str) -> list[tuple[int, int]]:
     """``1,1..3,2..8`` as a list of latency ranges."""
-    return list(dict.fromkeys(parse_latency(p.strip()) for p in text.split(",")))
+    return list(dict.fromkeys(parse_range(p.strip(), "--latency") for p in text.split(",")))
 
 
 def scenario_ref(name_or_path: str) -> str:

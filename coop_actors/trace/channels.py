@@ -7,7 +7,8 @@ from typing import Any
 
 import msgspec
 
-from protocol.codec import act_codec, obs_codec, proc_codec, rf_codec, tick_codec, trace_codec
+from protocol.codec import act_codec, obs_codec, observation_in, proc_codec, rf_codec, tick_codec, trace_codec
+from protocol.errors import DecodeError
 from protocol.keys import Keys
 from protocol.messages import (
     Act,
@@ -78,17 +79,14 @@ class TraceTick(Msg, frozen=True, tag="tick"):
     obs: dict[str, Observation] = {}
 
 
-_obs_decoder = msgspec.msgpack.Decoder(Observation)
-
-
 def trace_tick(tick: Tick) -> tuple[TraceTick, int]:
     """The trace form of a wire Tick, and how many of its observations could not be decoded (left out)."""
     obs: dict[str, Observation] = {}
     bad = 0
-    for name, raw in tick.obs.items():
+    for name in tick.obs:
         try:
-            obs[name] = _obs_decoder.decode(raw)
-        except msgspec.DecodeError:
+            obs[name] = observation_in(tick, name)
+        except DecodeError:
             bad += 1
     return TraceTick(
         run=tick.run,

@@ -43,7 +43,7 @@ from protocol.messages import (
     Tick,
     WorldFrame,
 )
-from protocol.scenario import CreatureSpec, ObjectSpec, Scenario
+from protocol.scenario import CHIRP_EVERY, CreatureSpec, ObjectSpec, Scenario
 
 __all__ = ["SynthOptions", "key_of", "synthetic_messages", "synthetic_scenario", "synthetic_traffic"]
 
@@ -63,7 +63,7 @@ class SynthOptions:
     objects: int = 6
     radius: int = 400
     faults: FaultPlan = field(default_factory=FaultPlan)
-    chirp_every: int = 10
+    chirp_every: int = CHIRP_EVERY
     locate_every: int = 40
     help_every: int = 150
     observations: bool = True

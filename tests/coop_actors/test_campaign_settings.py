@@ -143,17 +143,17 @@ def test_a_line_torn_by_a_kill_is_skipped_and_cut_before_the_next_append(tmp_pat
     assert [json.loads(line)["key"] for line in path.read_text().splitlines()] == ["aa", "cc"]
 
 
-def test_resume_runs_only_what_results_jsonl_does_not_have(tmp_path: Path) -> None:
+def test_a_second_invocation_plans_the_same_keys_so_resume_finds_the_recorded_runs(tmp_path: Path) -> None:
+    # What --resume skips is decided by these keys (the skipping itself: the interrupted-campaign fleet test).
     sc = resolve_scenario("paper")
     plan = campaign_plan("paper", sc, [1, 2, 3], [0.0, 0.3])
     path = tmp_path / "results.jsonl"
     for r in plan.runs[:4]:
         append_record(path, {"key": r.key})
-    done = {r["key"] for r in load_records(path)}
-    todo = [r for r in plan.runs if r.key not in done]
-    assert [r.index for r in todo] == [4, 5]
     again = campaign_plan("paper", sc, [1, 2, 3], [0.0, 0.3])
-    assert [r.key for r in again.runs] == [r.key for r in plan.runs], "keys are stable across invocations"
+    assert [r.key for r in again.runs] == [r.key for r in plan.runs]
+    assert len({r.key for r in again.runs}) == len(again.runs)
+    assert [r["key"] for r in load_records(path)] == [r.key for r in again.runs[:4]]
 
 
 def test_a_second_campaign_in_the_same_folder_is_refused_while_the_first_runs(tmp_path: Path) -> None:

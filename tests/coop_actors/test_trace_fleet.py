@@ -15,7 +15,7 @@ import pytest
 
 from coop_actors.trace.explain import why
 from coop_actors.trace.query import info, lost
-from coop_actors.trace.reader import TraceReader
+from coop_actors.trace.reader import TraceError, TraceReader
 
 pytestmark = pytest.mark.integration
 
@@ -117,6 +117,17 @@ def _cmdline(pid: int) -> str:
         return ""
 
 
+def _frames_readable(path: Path) -> int:
+    """World frames a reader finds in the trace being written now (0 before the first chunk is out)."""
+    if not path.exists() or path.stat().st_size == 0:
+        return 0
+    try:
+        with TraceReader(str(path)) as r:
+            return int(info(r)["frames"])
+    except TraceError:
+        return 0
+
+
 def test_a_recorder_killed_mid_run_leaves_a_trace_that_coop_trace_still_reads(tmp_path: Path) -> None:
     _require_record_command()
     work = tmp_path / "run"
@@ -134,9 +145,9 @@ def test_a_recorder_killed_mid_run_leaves_a_trace_that_coop_trace_still_reads(tm
             recorder = next((c for c in _descendants(launcher.pid) if " record " in _cmdline(c)), None)
             time.sleep(0.1)
         assert recorder is not None, "no recorder child found"
-        while time.monotonic() < deadline and (not path.exists() or path.stat().st_size < 100_000):
+        # Kill it once a complete chunk of frames can be read back, however far the writer has got.
+        while time.monotonic() < deadline and _frames_readable(path) == 0:
             time.sleep(0.2)
-        time.sleep(1.5)  # past the writer's flush interval
         os.kill(recorder, signal.SIGKILL)
         out, err = launcher.communicate(timeout=240)
     finally:

@@ -171,15 +171,13 @@ def test_ctrl_c_leaves_no_child_process_and_no_listening_port(tmp_path: Path) ->
 def test_a_launcher_killed_by_sigkill_leaves_no_process_behind(tmp_path: Path) -> None:
     with background_run("swarm", "--max-ticks", "200000", "--no-trace", workdir=tmp_path) as proc:
         info = wait_for(lambda: registered_run(proc.pid), 20, "the run to register")
-        # fork server, router, world and 5 creatures: 8 besides the launcher
-        fleet = wait_for(
-            lambda: (
-                [p for p in descendants_of_run(info["run_id"]) if p != proc.pid][7:]
-                and [p for p in descendants_of_run(info["run_id"]) if p != proc.pid]
-            ),
-            20,
-            "the fork server, router, world and 5 creatures",
-        )
+
+        def whole_fleet() -> list[int]:
+            # fork server, router, world and 5 creatures: 8 besides the launcher
+            pids = [p for p in descendants_of_run(info["run_id"]) if p != proc.pid]
+            return pids if len(pids) >= 8 else []
+
+        fleet = wait_for(whole_fleet, 20, "the fork server, router, world and 5 creatures")
         proc.kill()  # no handler runs: only the kernel's parent-death signals can clean up
         proc.wait(30)
         wait_for(lambda: not any(pid_alive(p) for p in fleet), 10, "every process of the fleet to die")

@@ -349,21 +349,7 @@ def test_an_unknown_creature_is_a_key_error() -> None:
 
 
 def test_identify_at_skips_the_object_the_asker_says_is_not_it() -> None:
-    from protocol.scenario import parse_scenario
-    from world_service.sensing import identify_at
-    from world_service.state import initial_state
-
-    sc = parse_scenario(
-        {
-            "name": "x",
-            "radius": 300,
-            "creatures": [{"name": "b1", "kind": "beacon", "x": 0, "y": 200, "radius": 6, "vision_range": 500}],
-            "objects": [
-                {"name": "Tow1", "shape": "cylinder", "size": 10, "x": 0, "y": 0},
-                {"name": "Block2", "shape": "block", "size": 10, "x": 40, "y": 0},
-            ],
-        }
-    )
-    state = initial_state(sc)
+    objects = [Obj("Tow1", "cylinder", 10.0, 0.0, 0.0), Obj("Block2", "block", 10.0, 40.0, 0.0)]
+    state = world([beacon("b1", 0, 200, radius=6.0, vision_range=500.0)], objects, radius=300.0)
     assert identify_at(state, "b1", 5, 0).object == "Tow1"
     assert identify_at(state, "b1", 5, 0, exclude="Tow1").object == "Block2"
