@@ -1,4 +1,4 @@
-"""Record or check the trace digests of a fixed set of runs: every built-in scenario, seeds 1-3, with and without faults.
+"""Record or check the trace digests of a fixed set of runs: every built-in scenario, seeds 1-3, faults or not.
 
 ``python benchmarks/digests.py record FILE`` runs each as a real fleet (``coop run --json``) and writes
 the digests; ``check FILE`` runs them again and prints every run whose digest changed (exit 1 if any).

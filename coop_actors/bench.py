@@ -57,7 +57,7 @@ def _echo(mode: str, endpoint: str) -> int:
     """Child side of the round-trip probe: answer every ping on bench/pong."""
     import zenoh
 
-    from coop_actors.bus import client_config, router_config
+    from protocol.transport import client_config, router_config
 
     conf = router_config([endpoint]) if mode == "peer" else client_config([endpoint])
     if mode == "peer":
@@ -84,8 +84,8 @@ def round_trip(mode: str, count: int = 2000) -> dict[str, float]:
     """Median and p99 round trip in microseconds between this process and a child, peer-to-peer or via a router."""
     import zenoh
 
-    from coop_actors.bus import client_config, free_port, router_config
     from coop_actors.floor import start_router, stop_processes
+    from protocol.transport import client_config, free_port, router_config
 
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
@@ -156,7 +156,7 @@ def fleet_run(
 
 def _phases(n: int, ticks: int = 2000) -> dict[str, float]:
     """One fleet run with every process marking its tick phases, reduced to medians."""
-    from coop_actors.phases import PHASES_ENV, tick_breakdown
+    from protocol.transport import PHASES_ENV, tick_breakdown
 
     with tempfile.TemporaryDirectory(prefix="coop-phases-") as d:
         os.environ[PHASES_ENV] = d

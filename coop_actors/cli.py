@@ -357,7 +357,7 @@ def _cmd_router(args: argparse.Namespace) -> int:
 
     import zenoh
 
-    from coop_actors.bus import router_config
+    from protocol.transport import router_config
 
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

@@ -25,7 +25,7 @@ from typing import Any, Literal
 
 import zenoh
 
-from coop_actors.bus import Bus, Waker, client_config, free_port
+from protocol.transport import Bus, Waker, client_config, free_port
 
 __all__ = ["FloorMode", "floor_run", "start_router", "stop_processes"]
 

@@ -25,13 +25,13 @@ from typing import Any, Literal
 import msgspec
 import structlog
 
-from coop_actors.bus import Bus, client_config, free_port
 from coop_actors.operator import register_run, unregister_run
 from coop_actors.spawners import ChildProcess, Spawner, SpawnMode, open_spawner
 from protocol.codec import proc_codec
 from protocol.keys import Keys
 from protocol.messages import ProcDone, ProcRequest
 from protocol.scenario import Scenario
+from protocol.transport import Bus, client_config, free_port
 
 __all__ = ["Child", "RunConfig", "launch", "new_run_id", "reproduce_command"]
 

@@ -93,10 +93,10 @@ def send_command(run: str, endpoint: str, cmd: Any, timeout_s: float = 5.0) -> A
     import msgspec
     import zenoh
 
-    from coop_actors.bus import client_config
     from protocol.codec import encode
     from protocol.keys import Keys
     from protocol.messages import CmdReply
+    from protocol.transport import client_config
 
     try:
         session = zenoh.open(client_config([endpoint]))

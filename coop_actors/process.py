@@ -17,14 +17,13 @@ from dataclasses import dataclass
 import structlog
 
 from coop_actors.behaviours import persona_from_spec
-from coop_actors.bus import Bus, Waker, client_config
 from coop_actors.loop import CreatureLoop
-from coop_actors.phases import PhaseMarks
 from protocol.codec import observation_in, rf_codec, tick_codec
 from protocol.errors import DecodeError
 from protocol.keys import Keys
 from protocol.messages import Bye, FaultDecisions, FaultItem, Hello, RfMsg, RunEnd, Tick
 from protocol.scenario import Scenario
+from protocol.transport import Bus, PhaseMarks, Waker, client_config
 
 __all__ = ["CreatureOptions", "run_creature"]
 

@@ -21,8 +21,6 @@ import msgspec
 import structlog
 import zenoh
 
-from coop_actors.bus import Bus, Handoff, Waker, client_config
-from coop_actors.phases import PhaseMarks
 from protocol.codec import act_codec, cmd_codec, encode, proc_codec
 from protocol.errors import DecodeError
 from protocol.keys import Keys
@@ -51,6 +49,7 @@ from protocol.messages import (
     WorldFrame,
 )
 from protocol.scenario import Scenario, ScheduledCommand
+from protocol.transport import Bus, Handoff, PhaseMarks, Waker, client_config
 from world_service.checkers import RfLedger, Violation, safety_violations
 from world_service.frames import frame_of, nearest_object
 from world_service.interventions import InterventionError, apply_intervention, check_command_target

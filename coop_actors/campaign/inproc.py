@@ -13,13 +13,13 @@ import time
 from typing import Any, cast
 
 from coop_actors.behaviours import persona_from_spec
-from coop_actors.bus import RejectCounter
 from coop_actors.loop import CreatureLoop
 from protocol.codec import observation_in, rf_codec
 from protocol.errors import CoopError
 from protocol.keys import Keys
 from protocol.messages import Hello, RfMsg, Tick
 from protocol.scenario import Scenario
+from protocol.transport import RejectCounter
 from world_service.service import World, WorldOptions
 
 __all__ = ["run_inproc"]

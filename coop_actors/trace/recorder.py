@@ -13,13 +13,13 @@ from typing import Any
 import msgspec
 import structlog
 
-from coop_actors.bus import Bus, client_config
 from coop_actors.trace.channels import decode_key
 from coop_actors.trace.foxglove import SceneBuilder
 from coop_actors.trace.writer import TraceWriter
 from protocol.errors import DecodeError
 from protocol.keys import Keys
 from protocol.messages import RunEnd
+from protocol.transport import Bus, client_config
 
 __all__ = ["RecorderOptions", "run_recorder"]
 

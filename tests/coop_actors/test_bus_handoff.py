@@ -7,7 +7,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from coop_actors.bus import Handoff, Waker
+from protocol.transport import Handoff, Waker
 
 
 @dataclass

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from coop_actors.phases import PHASES_ENV, PhaseMarks, tick_breakdown
+from protocol.transport import PHASES_ENV, PhaseMarks, tick_breakdown
 
 
 def test_marks_are_not_kept_without_the_environment_variable(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -13,7 +13,6 @@ from mcap.reader import make_reader
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
 
-from coop_actors.bus import RejectCounter
 from coop_actors.trace.channels import SCENE_TOPIC, decode_key, group_of, tick_of_time
 from coop_actors.trace.foxglove import SCENE_SCHEMA_NAME, SCENE_UPDATE_SCHEMA, SceneBuilder
 from coop_actors.trace.reader import TraceError, TraceReader
@@ -25,6 +24,7 @@ from protocol.errors import DecodeError
 from protocol.faults import FaultPlan
 from protocol.keys import Keys
 from protocol.messages import WorldFrame
+from protocol.transport import RejectCounter
 
 OPTS = SynthOptions(ticks=60, faults=FaultPlan(loss=0.3), locate_every=9, help_every=25)
 

@@ -14,7 +14,6 @@ from pathlib import Path
 import msgspec
 import pytest
 
-from coop_actors.bus import Bus, client_config, free_port
 from coop_actors.trace.channels import topic_of
 from coop_actors.trace.query import info, lost
 from coop_actors.trace.reader import TraceReader
@@ -22,6 +21,7 @@ from coop_actors.trace.synthetic import SynthOptions, key_of, synthetic_scenario
 from protocol.codec import encode
 from protocol.faults import FaultPlan
 from protocol.keys import Keys
+from protocol.transport import Bus, client_config, free_port
 
 pytestmark = pytest.mark.integration
 

@@ -16,10 +16,10 @@ from fleet import background_run, descendants_of_run, pid_alive, registered_run,
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from coop_actors.bus import client_config
 from protocol.codec import tick_codec
 from protocol.keys import Keys
 from protocol.messages import Tick
+from protocol.transport import client_config
 
 pytestmark = pytest.mark.integration
 

@@ -93,10 +93,10 @@ def test_a_scheduled_kill_and_restart_do_not_hang_the_barrier(tmp_path: Path) ->
 def test_a_creature_killed_from_outside_is_dropped_from_the_barrier_within_a_second(tmp_path: Path) -> None:
     import zenoh
 
-    from coop_actors.bus import client_config
     from protocol.codec import tick_codec
     from protocol.keys import Keys
     from protocol.messages import Tick
+    from protocol.transport import client_config
 
     with background_run("swarm", "--max-ticks", "200000", "--no-trace", workdir=tmp_path) as proc:
         info = wait_for(lambda: registered_run(proc.pid), 20, "the run to register")

@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 from fleet import pid_alive, wait_for
 
-from coop_actors.bus import free_port
 from coop_actors.forkserver import ForkServer
 from protocol.errors import StoppedError
+from protocol.transport import free_port
 
 pytestmark = pytest.mark.integration
 
