@@ -42,7 +42,7 @@ def inproc_digest(scenario: str, seed: int, faults: str) -> str:
         plan = msgspec.structs.replace(sc.faults, loss=0.2, latency=(1, 3), dup=0.1)
         sc = msgspec.structs.replace(sc, faults=plan)
     summary = run_inproc(sc, seed)
-    return str(summary["trace_digest"] if isinstance(summary, dict) else summary.trace_digest)
+    return summary.trace_digest
 
 
 def main() -> int:

@@ -11,7 +11,6 @@ import functools
 import os
 import resource
 import signal
-import time
 from dataclasses import dataclass
 
 import structlog
@@ -23,7 +22,7 @@ from protocol.errors import DecodeError
 from protocol.keys import Keys
 from protocol.messages import Bye, FaultDecisions, FaultItem, Hello, RfMsg, RunEnd, Tick
 from protocol.scenario import Scenario
-from protocol.transport import Bus, PhaseMarks, Waker, client_config
+from protocol.transport import Bus, Clock, MonotonicClock, PhaseMarks, Waker, client_config
 
 __all__ = ["CreatureOptions", "run_creature"]
 
@@ -51,8 +50,9 @@ class CreatureOptions:
 
 
 class _Shell:
-    def __init__(self, opts: CreatureOptions, scenario: Scenario, bus: Bus) -> None:
+    def __init__(self, opts: CreatureOptions, scenario: Scenario, bus: Bus, clock: Clock) -> None:
         self.opts = opts
+        self.clock = clock
         self.keys = Keys(opts.run_id)
         spec = scenario.creature(opts.name)
         self.persona = persona_from_spec(spec, opts.run_id, opts.inc, opts.seed)
@@ -67,7 +67,7 @@ class _Shell:
         self.log = log.bind(run=opts.run_id, creature=opts.name)
 
     def on_tick(self, _key: str, msg: Tick | RunEnd) -> None:
-        self.last_heard = time.monotonic()
+        self.last_heard = self.clock.now()
         if isinstance(msg, RunEnd):
             self.ended = True
         elif self.opts.name not in msg.obs:
@@ -95,7 +95,7 @@ class _Shell:
 
     async def run(self) -> None:
         me = self.opts.name
-        self.last_heard = time.monotonic()
+        self.last_heard = self.clock.now()
         self.bus.subscribe(self.keys.tick, tick_codec, self.on_tick)
         rf_in = self.bus.subscribe(self.keys.rf_all, rf_codec, self.on_rf, sender_from_key=self.keys.sender_in_rf)
         # RF alone never wakes this loop: it is taken when a tick is, and waited for only when a
@@ -107,7 +107,7 @@ class _Shell:
         )
         next_hello = 0.0
         while not self.ended:
-            now = time.monotonic()
+            now = self.clock.now()
             if not self.started and now >= next_hello:
                 self.bus.put(self.keys.act(me), hello)
                 next_hello = now + HELLO_EVERY_S
@@ -115,7 +115,7 @@ class _Shell:
                 self.log.error("world_silent", seconds=WORLD_SILENCE_S)
                 break
             if not self.ticks:
-                await self.waker.wait(HELLO_EVERY_S if not self.started else 1.0)
+                await self.clock.wait(self.waker, HELLO_EVERY_S if not self.started else 1.0)
                 continue
             # Lockstep acts on the oldest tick it holds; realtime skips to the newest.
             t = max(self.ticks) if self.opts.realtime else min(self.ticks)
@@ -124,9 +124,9 @@ class _Shell:
             unheard = functools.partial(self.loop.missing, tick)
             missing = rf_in.expect(unheard)
             if missing:
-                deadline = time.monotonic() + self.opts.rf_wait_s
-                while missing and time.monotonic() < deadline and not self.ended:
-                    await self.waker.wait(deadline - time.monotonic())
+                deadline = self.clock.now() + self.opts.rf_wait_s
+                while missing and self.clock.now() < deadline and not self.ended:
+                    await self.clock.wait(self.waker, deadline - self.clock.now())
                     missing = rf_in.expect(unheard)
                 if missing:
                     self.log.warning("rf_missing", tick=t, missing=missing)
@@ -171,7 +171,7 @@ async def run_creature(opts: CreatureOptions, scenario: Scenario) -> None:
     """Run one creature until the world ends the run or the process is told to stop."""
     loop = asyncio.get_running_loop()
     with Bus(client_config(opts.connect, opts.config_file, peer=opts.peer), opts.run_id, loop) as bus:
-        shell = _Shell(opts, scenario, bus)
+        shell = _Shell(opts, scenario, bus, MonotonicClock())
 
         def stop() -> None:
             shell.ended = True

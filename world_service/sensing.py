@@ -11,7 +11,7 @@ import numpy.typing as npt
 import shapely
 from shapely import STRtree
 
-from protocol.messages import Ping, SenseRequest, VisionResult
+from protocol.messages import Command, Observation, Ping, SenseRequest, VisionResult
 from protocol.wire import to_degrees, to_int16
 from world_service.geometry import cc_radius, distance_to_object, vertices
 from world_service.state import Body, Obj, WorldState, body, find_obj
@@ -316,19 +316,33 @@ def _answer(state: WorldState, name: str, req: SenseRequest) -> VisionResult:
     return VisionResult(request=req.request, found=False, reason="unknown_request")
 
 
-def observe(state: WorldState, name: str, sense: Sequence[SenseRequest] = ()) -> dict[str, object]:
-    """The Observation fields for one creature (odometry, arm, ring, vision answers) in wire types."""
+def observe(
+    state: WorldState,
+    name: str,
+    sense: Sequence[SenseRequest] = (),
+    *,
+    run: str = "",
+    tick: int = 0,
+    commands: Sequence[Command] = (),
+) -> Observation:
+    """One creature's observation of tick `tick`: odometry, arm, ring, the answers to its vision requests."""
     me = body(state, name)
     ring = proximity(state, name) if me.range_factor > 0.0 and me.kind != "beacon" else None
-    return {
-        "x": to_int16(me.x),
-        "y": to_int16(me.y),
-        "heading": to_degrees(me.heading),
-        "speed": to_int16(me.speed),
-        "moved": me.moved,
-        "arm_extended": me.arm_extended,
-        "arm_direction": to_degrees(me.arm_direction),
-        "holding": me.holding,
-        "proximity": ring,
-        "vision": [_answer(state, name, req) for req in sense],
-    }
+    return Observation(
+        run=run,
+        sender="world",
+        inc=0,
+        seq=tick,
+        tick=tick,
+        x=to_int16(me.x),
+        y=to_int16(me.y),
+        heading=to_degrees(me.heading),
+        speed=to_int16(me.speed),
+        moved=me.moved,
+        arm_extended=me.arm_extended,
+        arm_direction=to_degrees(me.arm_direction),
+        holding=me.holding,
+        proximity=ring,
+        vision=[_answer(state, name, req) for req in sense],
+        commands=list(commands),
+    )

@@ -23,6 +23,8 @@ from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
+import msgspec
+
 from coop_actors.campaign.classify import failures
 from coop_actors.campaign.context import context_of
 from coop_actors.campaign.stats import percentile, wilson
@@ -227,7 +229,7 @@ def run_layout(seed: int, index: int, p: Placement, vision_range: float, max_tic
     from coop_actors.campaign.inproc import run_inproc
 
     sc = scenario_for(make_layout(seed, index), p, vision_range, max_ticks)
-    return outcome_of(run_inproc(sc, seed + index), sc, index, p)
+    return outcome_of(msgspec.to_builtins(run_inproc(sc, seed + index)), sc, index, p)
 
 
 def summarise_beacons(results: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -131,7 +131,7 @@ def test_the_in_process_engine_gives_a_fleets_digest(tmp_path: Path) -> None:
         sc = msgspec.structs.replace(
             resolve_scenario(scenario), faults=FaultPlan(loss=0.2, latency=(1, 3)), max_ticks=400
         )
-        assert run_inproc(sc, seed)["trace_digest"] == doc["trace_digest"], scenario
+        assert run_inproc(sc, seed).trace_digest == doc["trace_digest"], scenario
 
 
 def test_the_beacon_experiment_prints_one_object_per_placement_and_plots_it(tmp_path: Path) -> None:

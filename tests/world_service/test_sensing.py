@@ -297,25 +297,17 @@ def test_identify_respects_the_vision_range_and_motion() -> None:
 
 def test_an_observation_carries_odometry_and_arm_state_in_wire_types() -> None:
     s = world([mk_body("r1", 10.6, -3.4, heading=359.7, speed=4.6, moved=True, arm_extended=True, arm_direction=90.2)])
-    fields = observe(s, "r1")
-    assert fields == {
-        "x": 11,
-        "y": -3,
-        "heading": 0,
-        "speed": 5,
-        "moved": True,
-        "arm_extended": True,
-        "arm_direction": 90,
-        "holding": None,
-        "proximity": None,
-        "vision": [],
-    }
+    o = observe(s, "r1")
+    assert (o.x, o.y, o.heading, o.speed) == (11, -3, 0, 5)
+    assert (o.moved, o.arm_extended, o.arm_direction, o.holding) == (True, True, 90, None)
+    assert o.proximity is None
+    assert o.vision == []
 
 
 def test_an_observation_includes_the_ring_for_retrievers_but_not_beacons() -> None:
     s = world([mk_body("r1", 0, 0), beacon("b1", 25, 0)])
-    assert observe(s, "r1")["proximity"] == Ping(angle=0, distance=15)
-    assert observe(s, "b1")["proximity"] is None
+    assert observe(s, "r1").proximity == Ping(angle=0, distance=15)
+    assert observe(s, "b1").proximity is None
 
 
 def test_an_observation_answers_vision_requests_in_order() -> None:
@@ -326,8 +318,7 @@ def test_an_observation_answers_vision_requests_in_order() -> None:
         SenseRequest(request="locate"),
         SenseRequest(request="smell"),
     ]
-    vision = observe(s, "b1", sense)["vision"]
-    assert isinstance(vision, list)
+    vision = observe(s, "b1", sense).vision
     assert [(v.request, v.found, v.reason) for v in vision] == [
         ("identify", True, ""),
         ("locate", True, ""),
@@ -339,7 +330,7 @@ def test_an_observation_answers_vision_requests_in_order() -> None:
 def test_an_observation_survives_a_validating_round_trip() -> None:
     s = world([mk_body("r1", 0, 0), beacon("b1", 0, 25)], [Obj("A", "cylinder", 5.0, 100.0, 0.0)])
     for name in ("r1", "b1"):
-        obs = Observation(**ENV, **observe(s, name, [SenseRequest(request="locate", object="A")]))  # type: ignore[arg-type]
+        obs = observe(s, name, [SenseRequest(request="locate", object="A")], run=ENV["run"], tick=ENV["tick"])
         assert msgspec.json.decode(msgspec.json.encode(obs), type=Observation) == obs
 
 

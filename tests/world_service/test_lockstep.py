@@ -1,0 +1,205 @@
+"""The world's tick loop on a fake clock: barrier, deadline, resend, process faults and pacing, without sleeping."""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from collections.abc import Callable
+from typing import Any, Literal
+
+import msgspec
+
+from coop_actors.behaviours import persona_from_spec
+from coop_actors.loop import CreatureLoop
+from protocol.codec import observation_in, rf_codec
+from protocol.messages import Hello, RfMsg, Tick, WorldFrame
+from protocol.scenario import Scenario, parse_scenario
+from protocol.transport.clock import Waker
+from world_service.driver import RESEND_S, Pacing, Stop, run_lockstep
+from world_service.lockstep import WorldCore
+
+RUN = "lockstep-test"
+DEADLINE_S = 5.0
+
+
+class FakeClock:
+    """A clock whose waits jump straight to the next timer or the timeout, whichever is first (trio's autojump)."""
+
+    def __init__(self) -> None:
+        self.t = 0.0
+        self._timers: list[tuple[float, int, Callable[[], object]]] = []
+        self._order = itertools.count()
+        self.waited: list[float] = []
+
+    def now(self) -> float:
+        return self.t
+
+    def call_at(self, when: float, fn: Callable[[], object]) -> None:
+        heapq.heappush(self._timers, (when, next(self._order), fn))
+
+    async def wait(self, waker: Waker, timeout: float) -> None:
+        self.waited.append(timeout)
+        end = self.t + timeout
+        if self._timers and self._timers[0][0] <= end:
+            when, _, fn = heapq.heappop(self._timers)
+            self.t = max(self.t, when)
+            fn()
+            return
+        self.t = end
+
+
+def scenario(n: int = 2, max_ticks: int = 5, **faults: Any) -> Scenario:
+    creatures = [{"name": f"w{i}", "kind": "wanderer", "x": -100 + 60 * i, "y": 0} for i in range(1, n + 1)]
+    return parse_scenario(
+        {"name": "t", "radius": 300, "max_ticks": max_ticks, "creatures": creatures, "faults": faults}
+    )
+
+
+class Port:
+    """Runs each creature loop a tick names, like the in-process engine; some acts can be held back."""
+
+    def __init__(self, core: WorldCore, clock: FakeClock, seed: int = 1) -> None:
+        self.core = core
+        self.clock = clock
+        sc = core.sc
+        self.loops = {
+            c.name: CreatureLoop(persona_from_spec(c, RUN, 1, seed), c.budget, sc.faults, seed) for c in sc.creatures
+        }
+        self.silent: set[str] = set()  # never answer
+        self.lose_first: set[str] = set()  # the first copy of each tick is lost on the way to them
+        self.publishes: list[tuple[int, list[str], float]] = []
+        self.procs: list[tuple[str, str, int]] = []
+        self.frames: list[WorldFrame] = []
+        self.hello_after_s: float | None = 0.5  # a restarted creature says hello this long after its restart
+        self.act_order: Callable[[list[str]], list[str]] = lambda names: names
+
+    def publish_tick(self, tick: Tick) -> None:
+        targets = sorted(tick.obs)
+        self.publishes.append((tick.tick, targets, self.clock.now()))
+        heard: list[RfMsg] = []
+        for name in self.act_order(targets):
+            if name in self.silent:
+                continue
+            if name in self.lose_first and sum(1 for t, ns, _ in self.publishes if t == tick.tick and name in ns) == 1:
+                continue
+            out = self.loops[name].step(tick, observation_in(tick, name), 0)
+            heard.extend(rf_codec.decode(data, RUN) for _, data in out.rf)
+            self.core.on_act(out.act)
+        for msg in heard:
+            for loop in self.loops.values():
+                loop.receive(msg)
+
+    def publish_frame(self, frame: WorldFrame) -> None:
+        self.frames.append(frame)
+
+    async def proc(self, action: Literal["kill", "restart"], creature: str, inc: int) -> None:
+        self.procs.append((action, creature, inc))
+        if action == "restart" and self.hello_after_s is not None:
+            c = self.core.sc.creature(creature)
+            self.loops[creature] = CreatureLoop(persona_from_spec(c, RUN, inc, 1), c.budget, self.core.sc.faults, 1)
+            hello = Hello(run=RUN, sender=creature, inc=inc, seq=0, tick=0, kind=c.kind, pid=0)
+            self.clock.call_at(self.clock.now() + self.hello_after_s, lambda: self.core.on_hello(hello))
+
+    def expect_acts(self, remaining: Callable[[], int]) -> int:
+        return remaining()
+
+    def acts_settled(self) -> None:
+        pass
+
+
+def start(sc: Scenario, realtime_hz: float = 0.0) -> tuple[WorldCore, Port, FakeClock, Pacing]:
+    core = WorldCore(sc, 1, RUN)
+    clock = FakeClock()
+    for c in sc.creatures:
+        core.on_hello(Hello(run=RUN, sender=c.name, inc=1, seq=0, tick=0, kind=c.kind, pid=0))
+    return core, Port(core, clock), clock, Pacing(DEADLINE_S, 30.0, realtime_hz)
+
+
+async def test_a_tick_whose_creatures_all_act_at_once_waits_for_nothing() -> None:
+    core, port, clock, pacing = start(scenario())
+    outcome, _ = await run_lockstep(core, port, clock, pacing, Stop())
+    assert outcome == "max_ticks"
+    assert core.state.tick == 5
+    assert clock.waited == [] and clock.now() == 0.0
+    assert [t for t, _, _ in port.publishes] == [1, 2, 3, 4, 5]
+    assert [f.tick for f in port.frames] == [1, 2, 3, 4, 5]
+
+
+async def test_a_silent_creature_costs_the_deadline_each_tick_and_is_counted_as_missing_it() -> None:
+    core, port, clock, pacing = start(scenario(max_ticks=3))
+    port.silent = {"w2"}
+    await run_lockstep(core, port, clock, pacing, Stop())
+    assert core.members["w2"].missed == 3
+    assert core.members["w1"].missed == 0
+    assert clock.now() == DEADLINE_S * 3
+    # Within each tick the silent creature, and only it, is sent the tick again every RESEND_S.
+    first = [at for t, names, at in port.publishes if t == 1]
+    assert [names for t, names, _ in port.publishes if t == 1][1:] == [["w2"]] * (len(first) - 1)
+    gaps = [b - a for a, b in itertools.pairwise(first)]
+    assert all(abs(g - RESEND_S) < 1e-9 for g in gaps[:-1]) and 0 < gaps[-1] <= RESEND_S + 1e-9
+    assert len(first) >= DEADLINE_S / RESEND_S
+
+
+async def test_a_creature_that_lost_its_tick_gets_it_again_after_the_resend_interval_and_misses_nothing() -> None:
+    core, port, clock, pacing = start(scenario(max_ticks=2))
+    port.lose_first = {"w1"}
+    await run_lockstep(core, port, clock, pacing, Stop())
+    assert core.members["w1"].missed == 0
+    assert [(t, names) for t, names, _ in port.publishes] == [
+        (1, ["w1", "w2"]),
+        (1, ["w1"]),
+        (2, ["w1", "w2"]),
+        (2, ["w1"]),
+    ]
+    assert [at for _, _, at in port.publishes] == [0.0, RESEND_S, RESEND_S, 2 * RESEND_S]
+
+
+async def test_a_scheduled_kill_and_restart_go_through_the_port_and_wait_for_the_new_incarnation() -> None:
+    sc = scenario(max_ticks=6, kills=[{"creature": "w2", "tick": 2, "restart": 4}])
+    core, port, clock, pacing = start(sc)
+    await run_lockstep(core, port, clock, pacing, Stop())
+    assert port.procs == [("kill", "w2", 0), ("restart", "w2", 2)]
+    assert [(e.tick, e.kind, e.creature) for e in core.events if e.kind in ("killed", "restarted")] == [
+        (2, "killed", "w2"),
+        (4, "restarted", "w2"),
+    ]
+    assert core.members["w2"].inc == 2 and core.members["w2"].missed == 0
+    assert clock.now() == 0.5  # the restart waited exactly until the new incarnation's hello
+    ticks_without_w2 = [t for t, names, _ in port.publishes if "w2" not in names]
+    assert ticks_without_w2 == [2, 3]
+
+
+async def test_a_restart_whose_creature_never_says_hello_gives_up_after_the_startup_timeout() -> None:
+    sc = scenario(max_ticks=4, kills=[{"creature": "w2", "tick": 1, "restart": 2}])
+    core, port, clock, pacing = start(sc)
+    port.hello_after_s = None
+    await run_lockstep(core, port, clock, pacing, Stop())
+    assert clock.now() == pacing.startup_timeout_s
+    assert "w2" not in core.roster()
+
+
+async def test_realtime_ticks_follow_a_fixed_schedule_whatever_the_step_costs() -> None:
+    core, port, clock, pacing = start(scenario(max_ticks=4), realtime_hz=10.0)
+    await run_lockstep(core, port, clock, pacing, Stop())
+    assert [round(at, 6) for _, _, at in port.publishes] == [0.0, 0.1, 0.2, 0.3]
+
+
+async def test_a_stop_during_the_barrier_ends_the_run_as_interrupted_at_once() -> None:
+    core, port, clock, pacing = start(scenario(max_ticks=100))
+    port.silent = {"w1"}
+    stop = Stop()
+    clock.call_at(1.0, stop.set)
+    outcome, _ = await run_lockstep(core, port, clock, pacing, stop)
+    assert outcome == "interrupted"
+    assert core.state.tick == 1
+    assert clock.now() == 1.0
+
+
+async def test_the_order_in_which_acts_arrive_changes_nothing() -> None:
+    digests = []
+    for order in (lambda ns: ns, lambda ns: list(reversed(ns))):
+        core, port, clock, pacing = start(scenario(n=4, max_ticks=40, loss=0.2, dup=0.1, latency=[1, 3]))
+        port.act_order = order
+        await run_lockstep(core, port, clock, pacing, Stop())
+        digests.append((core.digest.hexdigest(), msgspec.json.encode(core.events)))
+    assert digests[0] == digests[1]

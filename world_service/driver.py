@@ -1,0 +1,159 @@
+"""The world's tick loop, once for both engines: faults and commands, the tick out, the barrier, the step.
+
+It drives a ``WorldCore`` through a ``LockstepPort`` (how ticks leave and process faults are
+carried out) on an injected ``Clock`` (how long the barrier waits). The fleet's world service
+gives it the bus and the machine's clock; the in-process engine a port that runs every creature
+loop the moment a tick is published; tests a fake clock that jumps instead of sleeping.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal, Protocol
+
+import structlog
+
+from protocol.messages import Command, Tick, WorldFrame
+from protocol.summary import Outcome
+from protocol.transport.clock import Clock, Waker
+from world_service.lockstep import WORLD, WorldCore
+
+__all__ = ["RESEND_S", "LockstepPort", "Pacing", "Stop", "run_lockstep", "until"]
+
+log = structlog.get_logger("coop.world")
+
+RESEND_S = 0.1  # repeat a tick to creatures that have not acted after this long
+
+
+class LockstepPort(Protocol):
+    """What the tick loop needs of the world around it."""
+
+    def publish_tick(self, tick: Tick) -> None:
+        """Send tick to the creatures it names (a resend names only those still waited for)."""
+
+    def publish_frame(self, frame: WorldFrame) -> None:
+        """Hand the tick's frame to whoever records the run."""
+
+    async def proc(self, action: Literal["kill", "restart"], creature: str, inc: int) -> None:
+        """Carry out a process fault and return once it is done (or could not be confirmed)."""
+
+    def expect_acts(self, remaining: Callable[[], int]) -> int:
+        """Take the acts that came; returns how many are still awaited (and wakes the loop only for the last)."""
+
+    def acts_settled(self) -> None:
+        """The barrier is over: anything that arrives now wakes the loop again."""
+
+
+@dataclass(slots=True)
+class Stop:
+    """Set from outside (a signal) to end the run after the current wait; wakes the loop."""
+
+    wake: Waker = field(default_factory=Waker)
+    requested: bool = False
+
+    def set(self) -> None:
+        self.requested = True
+        self.wake.set()
+
+
+@dataclass(frozen=True, slots=True)
+class Pacing:
+    """How ticks follow each other: lockstep with a deadline, or a fixed wall-clock rate."""
+
+    deadline_s: float
+    startup_timeout_s: float
+    realtime_hz: float = 0.0
+
+
+async def until(done: Callable[[], bool], timeout: float, clock: Clock, stop: Stop) -> bool:
+    """Wait on stop's waker until done() or timeout seconds of clock have passed; returns done()."""
+    deadline = clock.now() + timeout
+    while not done():
+        left = deadline - clock.now()
+        if left <= 0 or stop.requested:
+            return done()
+        await clock.wait(stop.wake, left)
+    return True
+
+
+async def run_lockstep(
+    core: WorldCore,
+    port: LockstepPort,
+    clock: Clock,
+    pacing: Pacing,
+    stop: Stop,
+    on_phase: Callable[[str, int], None] | None = None,
+) -> tuple[Outcome, float]:
+    """Run ticks until every task ended, max_ticks, or stop; returns the outcome and the first tick's time."""
+    first_tick_at = 0.0
+    mark = on_phase or (lambda _phase, _tick: None)
+    period = 1.0 / pacing.realtime_hz if pacing.realtime_hz > 0 else 0.0
+    outcome: Outcome = "max_ticks"
+    while core.tick < core.sc.max_ticks and not stop.requested:
+        t = core.open_tick()
+        mark("start", t)
+        await _process_faults(core, port, clock, pacing, stop, t)
+        cmds, refused = core.take_commands(t)
+        for exc in refused:
+            log.warning("intervention_refused", run=core.run_id, creature=WORLD, error=str(exc), tick=t)
+        port.publish_tick(core.tick_message(t, cmds, core.roster()))
+        mark("published", t)
+        if t == 1:
+            first_tick_at = clock.now()
+        if period:
+            # A fixed schedule, not a fixed sleep: step time does not stretch the period.
+            await until(lambda: False, max(0.0, first_tick_at + t * period - clock.now()), clock, stop)
+        else:
+            await _barrier(core, port, clock, pacing, stop, t, cmds)
+        mark("acted", t)
+        port.publish_frame(core.close_tick(t))
+        if core.finished:
+            outcome = "done"
+            break
+    if stop.requested:
+        outcome = "interrupted"
+    return outcome, first_tick_at
+
+
+async def _barrier(
+    core: WorldCore,
+    port: LockstepPort,
+    clock: Clock,
+    pacing: Pacing,
+    stop: Stop,
+    t: int,
+    cmds: dict[str, list[Command]],
+) -> None:
+    """Wait until every live creature acted on t, resending the tick to the silent ones, up to the deadline."""
+
+    def all_acted() -> bool:
+        return port.expect_acts(lambda: len(core.waiting())) == 0
+
+    tick_start = clock.now()
+    while not all_acted():
+        waiting = core.waiting()
+        left = pacing.deadline_s - (clock.now() - tick_start)
+        if left <= 0:
+            core.missed(waiting)
+            log.warning("tick_missed", run=core.run_id, creature=WORLD, tick=t, waiting=waiting)
+            break
+        if await until(all_acted, min(RESEND_S, left), clock, stop) or stop.requested:
+            break
+        port.publish_tick(core.tick_message(t, cmds, core.waiting()))
+    port.acts_settled()
+
+
+async def _process_faults(
+    core: WorldCore, port: LockstepPort, clock: Clock, pacing: Pacing, stop: Stop, t: int
+) -> None:
+    for k in core.sc.faults.kills:
+        if core.kill_due(k, t):
+            core.killing(k.creature)
+            await port.proc("kill", k.creature, 0)
+            core.killed(k.creature, t)
+        if core.restart_due(k, t):
+            inc = core.restarting(k.creature)
+            await port.proc("restart", k.creature, inc)
+            await until(lambda k=k: core.joined(k.creature), pacing.startup_timeout_s, clock, stop)  # type: ignore[misc]
+            core.restarted(k.creature, t)

@@ -1,0 +1,388 @@
+"""The world's half of the lockstep, with no clock, bus or log: membership, commands, ticks, step, digest.
+
+Both engines drive this one core: the fleet's world service (``world_service.service``) feeds it
+what arrives over the bus, and the in-process engine feeds it the creature loops' acts directly.
+``world_service.driver`` is the tick loop around it. Everything here is deterministic given the
+scenario, the seed and the order of ticks; what arrives between two ticks may come in any order.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgspec
+
+from protocol.codec import encode
+from protocol.faults import Kill
+from protocol.messages import (
+    Act,
+    AddObstacle,
+    Bye,
+    Command,
+    Counters,
+    Event,
+    Hello,
+    MoveObject,
+    MoveTo,
+    RemoveObject,
+    Retrieve,
+    RunEnd,
+    SentCount,
+    Sleep,
+    Tick,
+    Verdicts,
+    Wakeup,
+    WorldFrame,
+)
+from protocol.scenario import Scenario, ScheduledCommand
+from protocol.summary import (
+    CheckResult,
+    Checks,
+    CreatureTally,
+    Finding,
+    Outcome,
+    RunSummary,
+    Timing,
+    WorldTally,
+)
+from world_service.checkers import RfLedger, Violation, safety_violations
+from world_service.frames import frame_of, nearest_object
+from world_service.interventions import InterventionError, apply_intervention, check_command_target
+from world_service.physics import step
+from world_service.sensing import observe
+from world_service.state import WorldState, initial_state, set_alive
+from world_service.tasks import TaskBook
+
+__all__ = ["WORLD", "Member", "WorldCore", "scheduled_to_command"]
+
+WORLD = "world"
+
+
+def scheduled_to_command(run: str, sc: ScheduledCommand, seq: int) -> Command:
+    """Turn a scenario's scheduled command into the wire command the operator CLI would send."""
+    env: dict[str, Any] = {"run": run, "sender": "operator", "inc": 0, "seq": seq, "tick": sc.tick}
+    x, y = round(sc.x), round(sc.y)
+    match sc.cmd:
+        case "retrieve":
+            return Retrieve(**env, creature=sc.creature or "", object=sc.object or "")
+        case "move":
+            return MoveTo(**env, creature=sc.creature or "", x=x, y=y)
+        case "sleep":
+            return Sleep(**env, creature=sc.creature or "")
+        case "wakeup":
+            return Wakeup(**env, creature=sc.creature or "")
+        case "move-object":
+            return MoveObject(**env, name=sc.object or "", x=x, y=y)
+        case "add-obstacle":
+            return AddObstacle(**env, name=sc.object or "", shape=sc.shape, size=round(sc.size), x=x, y=y)
+        case "remove":
+            return RemoveObject(**env, name=sc.object or "")
+    raise AssertionError(sc.cmd)
+
+
+@dataclass(slots=True)
+class Member:
+    """What the world knows of one creature: its incarnation, whether it is here, its counters."""
+
+    name: str
+    kind: str
+    inc: int
+    alive: bool = True
+    joined: bool = False
+    pid: int = 0
+    counters: Counters = field(default_factory=Counters)
+    missed: int = 0
+    rf_count: int = 0
+    asleep: bool = False
+    killing: bool = False
+
+
+class WorldCore:
+    """The world's state between ticks and the operations that move it from one tick to the next."""
+
+    def __init__(self, scenario: Scenario, seed: int, run_id: str) -> None:
+        self.sc = scenario
+        self.seed = seed
+        self.run_id = run_id
+        self.state: WorldState = initial_state(scenario)
+        self.members = {c.name: Member(c.name, c.kind, 1) for c in scenario.creatures}
+        self.acts: dict[str, Act] = {}
+        self.sense: dict[str, list[Any]] = {}
+        self.pending_cmds: list[Command] = []
+        self.scheduled = sorted(
+            ((c.tick, i, scheduled_to_command(run_id, c, i)) for i, c in enumerate(scenario.commands)),
+            key=lambda x: (x[0], x[1]),
+        )
+        self.tasks = TaskBook()
+        self.events: list[Event] = []
+        self._tick_events: dict[int, list[Event]] = {}  # by tick, until the tick's frame is made
+        self.digest = hashlib.blake2b(digest_size=16)
+        self.late_acts = 0
+        self.tick = 0
+        self.ledger = RfLedger(scenario.faults, seed)
+        self.violations: list[Violation] = []
+        self.peak_rss_kb: dict[str, int] = {}
+        self.audit: tuple[int, list[Violation]] = (0, [])
+        self.ended = False  # RunEnd sent: creatures now leave, and leaving is not dying
+
+    # ------------------------------------------------------------------ what arrives between ticks
+
+    def on_hello(self, msg: Hello) -> bool:
+        """A creature is ready; True when this is news (it had not joined in this incarnation)."""
+        m = self.members[msg.sender]
+        if msg.inc != m.inc or m.joined:
+            return False
+        m.joined, m.pid, m.kind = True, msg.pid, msg.kind
+        return True
+
+    def on_act(self, msg: Act) -> None:
+        """A creature's act; one for an older tick is only counted, one of an older incarnation ignored."""
+        m = self.members[msg.sender]
+        if msg.inc != m.inc:
+            return  # an older incarnation, still flushing
+        first = msg.rf_count - len(msg.rf_kinds)
+        for i, kind in enumerate(msg.rf_kinds):
+            self.ledger.on_sent(msg.sender, msg.inc, first + i, kind, msg.tick)
+        m.rf_count = max(m.rf_count, msg.rf_count)
+        m.counters = msg.counters
+        if msg.tick == self.tick:
+            self.acts[msg.sender] = msg
+        else:
+            self.late_acts += 1
+
+    def on_bye(self, msg: Bye) -> None:
+        m = self.members[msg.sender]
+        if msg.inc != m.inc:
+            return
+        m.counters = msg.counters
+        m.joined = False
+        if msg.peak_rss_kb:
+            self.peak_rss_kb[f"{msg.sender}.{msg.inc}"] = msg.peak_rss_kb
+
+    def on_gone(self, name: str) -> bool:
+        """A creature's presence went; True when it had joined (and so is now dropped from the roster)."""
+        m = self.members.get(name)
+        if m is None or not m.joined:
+            return False
+        m.joined = False
+        if not m.killing and not self.ended:
+            # Not a scheduled kill: a crash, an outside SIGKILL, or a hung process whose lease ran out.
+            # After RunEnd a creature leaves; its token may go before its Bye arrives (two keys, no order).
+            self._event(Event(tick=self.tick, kind="died", creature=name))
+            self.tasks.on_killed(name, self.tick)
+        return True
+
+    def validate(self, cmd: Command) -> None:
+        """Raise InterventionError when an operator command names nothing that exists."""
+        check_command_target(self.state, cmd)
+
+    def accept(self, cmd: Command) -> None:
+        """Queue a validated operator command for the next tick."""
+        self.pending_cmds.append(cmd)
+
+    # ------------------------------------------------------------------ one tick
+
+    def roster(self) -> list[str]:
+        return sorted(n for n, m in self.members.items() if m.alive and m.joined)
+
+    def joined(self, name: str) -> bool:
+        return self.members[name].joined
+
+    def all_joined(self) -> bool:
+        return all(m.joined for m in self.members.values())
+
+    def anyone_joined(self) -> bool:
+        return any(m.joined for m in self.members.values())
+
+    def waiting(self) -> list[str]:
+        """The creatures on the roster that have not acted on this tick."""
+        return [n for n in self.roster() if n not in self.acts]
+
+    @property
+    def finished(self) -> bool:
+        """Every task has ended and no command is still to come."""
+        return self.tasks.all_ended and not self.scheduled and not self.pending_cmds
+
+    def open_tick(self) -> int:
+        """Start the next tick; returns its number."""
+        self.tick = self.state.tick + 1
+        return self.tick
+
+    def kill_due(self, k: Kill, t: int) -> bool:
+        return k.tick == t and self.members[k.creature].alive
+
+    def restart_due(self, k: Kill, t: int) -> bool:
+        return k.restart == t and not self.members[k.creature].alive
+
+    def killing(self, name: str) -> None:
+        """A scheduled kill is under way: its liveliness going is no death."""
+        self.members[name].killing = True
+
+    def killed(self, name: str, t: int) -> None:
+        m = self.members[name]
+        m.alive, m.joined = False, False
+        self.state = set_alive(self.state, name, False)
+        self.tasks.on_killed(name, t)
+        self._event(Event(tick=t, kind="killed", creature=name))
+
+    def restarting(self, name: str) -> int:
+        """A new incarnation of name is starting; returns its number."""
+        m = self.members[name]
+        m.inc += 1
+        m.alive, m.joined, m.asleep, m.killing = True, False, False, False
+        return m.inc
+
+    def restarted(self, name: str, t: int) -> None:
+        self.state = set_alive(self.state, name, True)
+        self._event(Event(tick=t, kind="restarted", creature=name))
+
+    def take_commands(self, t: int) -> tuple[dict[str, list[Command]], list[InterventionError]]:
+        """Carry out the commands due at t; returns each creature's commands and the refused interventions."""
+        due: list[Command] = []
+        while self.scheduled and self.scheduled[0][0] <= t:
+            due.append(self.scheduled.pop(0)[2])
+        due.extend(self.pending_cmds)
+        self.pending_cmds = []
+        per: dict[str, list[Command]] = {}
+        refused: list[InterventionError] = []
+        for cmd in due:
+            if isinstance(cmd, MoveObject | AddObstacle | RemoveObject):
+                try:
+                    self.state = apply_intervention(self.state, cmd)
+                    tag = str(type(cmd).__struct_config__.tag)
+                    self._event(Event(tick=t, kind="intervention", creature="operator", object=cmd.name, reason=tag))
+                except InterventionError as exc:
+                    refused.append(exc)
+                continue
+            m = self.members.get(cmd.creature)
+            if m is None or not m.alive:
+                continue
+            if isinstance(cmd, Retrieve) and not m.asleep:
+                self.tasks.add(cmd.creature, "retrieve", cmd.object, t)
+            elif isinstance(cmd, MoveTo) and not m.asleep:
+                self.tasks.add(cmd.creature, "move", f"{cmd.x},{cmd.y}", t)
+            elif isinstance(cmd, Sleep):
+                m.asleep = True
+                self._event(Event(tick=t, kind="slept", creature=cmd.creature))
+            elif isinstance(cmd, Wakeup):
+                m.asleep = False
+                self._event(Event(tick=t, kind="woke", creature=cmd.creature))
+            per.setdefault(cmd.creature, []).append(cmd)
+        self.acts = {}
+        return per, refused
+
+    def tick_message(self, t: int, cmds: dict[str, list[Command]], targets: Sequence[str]) -> Tick:
+        """Tick t as the targets receive it: the RF manifest, the roster and each target's observation."""
+        sent = [SentCount(n, m.inc, m.rf_count) for n, m in sorted(self.members.items()) if m.rf_count]
+        obs = {
+            name: msgspec.Raw(
+                encode(
+                    observe(
+                        self.state, name, self.sense.get(name, ()), run=self.run_id, tick=t, commands=cmds.get(name, ())
+                    )
+                )
+            )
+            for name in targets
+        }
+        return Tick(run=self.run_id, sender=WORLD, inc=0, seq=t, tick=t, sent=sent, roster=self.roster(), obs=obs)
+
+    def missed(self, names: Sequence[str]) -> None:
+        for n in names:
+            self.members[n].missed += 1
+
+    def close_tick(self, t: int) -> WorldFrame:
+        """Apply every act of tick t at once with the pure step; returns the tick's frame (digest in hand)."""
+        actions = {n: a for n, a in self.acts.items() if self.members[n].alive}
+        for name, act in sorted(actions.items()):
+            m = self.members[name]
+            self.ledger.on_act(name, act.inc, t, act.delivered)
+            for ev in act.events:
+                if ev.kind == "stuck" and ev.object is None and ev.x is not None and ev.y is not None:
+                    # Observer's annotation: the creature only knows UNKNOWN; the trace names the object.
+                    ev = msgspec.structs.replace(ev, object=nearest_object(self.state, ev.x, ev.y))
+                if m.asleep and ev.kind == "task_started":
+                    self.violations.append(Violation("asleep_acting", t, f"{name} started a task while asleep"))
+                self._event(ev)
+        self.sense = {n: list(a.sense) for n, a in actions.items() if a.sense}
+        self.state, world_events = step(self.state, actions)
+        for ev in world_events:
+            self._event(ev)
+        if len(self.violations) < 100:
+            self.violations.extend(safety_violations(self.state))
+        frame = frame_of(self.run_id, self.state, self._events_of(t), {n: a.plan for n, a in actions.items()})
+        self._digest(t, actions, frame)
+        return msgspec.structs.replace(frame, digest=self.digest.hexdigest())
+
+    def _event(self, ev: Event) -> None:
+        self.events.append(ev)
+        self._tick_events.setdefault(ev.tick, []).append(ev)
+        self.tasks.on_event(ev)
+
+    def _events_of(self, t: int) -> list[Event]:
+        """Tick t's events for its frame; older ticks' leftovers go too (their frames are out)."""
+        events = self._tick_events.pop(t, [])
+        for old in [k for k in self._tick_events if k < t]:
+            del self._tick_events[old]
+        return events
+
+    def _digest(self, t: int, actions: dict[str, Act], frame: WorldFrame) -> None:
+        # Only what is deterministic goes in: no wall-clock, pids, ports or counters of the bus.
+        self.digest.update(t.to_bytes(4, "little"))
+        for name, a in sorted(actions.items()):
+            self.digest.update(
+                encode((name, a.inc, a.heading, a.speed, a.arm, a.sense, a.rf_count, a.delivered, a.events, a.plan))
+            )
+        self.digest.update(encode((frame.bodies, frame.objects, frame.events)))
+
+    # ------------------------------------------------------------------ the end
+
+    def envelope(self) -> dict[str, Any]:
+        """The envelope of a message the world sends now."""
+        return {"run": self.run_id, "sender": WORLD, "inc": 0, "seq": self.tick, "tick": self.tick}
+
+    def end(self, outcome: Outcome) -> tuple[Verdicts, RunEnd]:
+        """Close the run: audit the RF ledger; returns the checkers' verdicts and the RunEnd to send."""
+        self.audit = self.ledger.audit(self.state.tick)
+        checked, rf_violations = self.audit
+        verdicts = Verdicts(
+            **self.envelope(),
+            outcome=outcome,
+            checked={"rf_delivery": checked, "safety": self.state.tick},
+            failed=[*self.violations, *rf_violations][:200],
+        )
+        self.ended = True
+        return verdicts, RunEnd(**self.envelope(), outcome=outcome)
+
+    def summary(self, outcome: Outcome, timing: Timing, rejected: int) -> RunSummary:
+        """The run's summary as `coop run --json` prints it (without the launcher's processes)."""
+        ticks = self.state.tick
+        results = self.tasks.results(ticks)
+        if outcome in ("done", "max_ticks") and any(r.status != "done" for r in results):
+            outcome = "failed"
+        checked, rf_violations = self.audit
+        return RunSummary(
+            run_id=self.run_id,
+            seed=self.seed,
+            scenario=self.sc.name,
+            max_ticks=self.sc.max_ticks,
+            faults=self.sc.faults,
+            ticks=ticks,
+            outcome=outcome,
+            tasks=results,
+            counters={
+                n: CreatureTally(**msgspec.structs.asdict(m.counters), missed_ticks=m.missed, inc=m.inc)
+                for n, m in sorted(self.members.items())
+            },
+            world=WorldTally(rejected=rejected, late_acts=self.late_acts),
+            events=self.events,
+            timing=timing,
+            trace_digest=self.digest.hexdigest(),
+            checks=Checks(
+                rf_delivery=CheckResult([Finding.of(v) for v in rf_violations[:100]], len(rf_violations), checked),
+                safety=CheckResult([Finding.of(v) for v in self.violations[:100]], len(self.violations)),
+            ),
+            peak_rss_kb=self.peak_rss_kb,
+        )
