@@ -11,6 +11,7 @@ from msgspec import Meta, Struct, field
 
 from protocol.errors import ScenarioError
 from protocol.faults import FaultPlan
+from protocol.kinds import CreatureKind
 from protocol.wire import Name
 
 __all__ = [
@@ -56,7 +57,7 @@ class CreatureSpec(Struct, frozen=True, forbid_unknown_fields=True):
     """A creature and its sensors: beacons see far, retrievers have a ring and an arm."""
 
     name: Name
-    kind: Literal["retriever", "beacon", "wanderer"]
+    kind: CreatureKind
     x: Coord
     y: Coord
     heading: float = 0.0

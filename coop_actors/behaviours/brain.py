@@ -4,19 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from coop_actors.behaviours import help, locate, retrieval
+import coop_actors.behaviours.help as help
+import coop_actors.behaviours.locate as locate
+import coop_actors.behaviours.retrieval as retrieval
+from coop_actors.behaviours.context import Ctx, Output, msg_id
+from coop_actors.behaviours.memory import Memory
 from coop_actors.behaviours.motion import record_obstacle, runaway, sense, wander
-from coop_actors.behaviours.types import (
-    BEHAVIOUR_RESERVE,
-    COST_MESSAGE,
-    MAX_DEFERRED,
-    MAX_SEEN,
-    Ctx,
-    Memory,
-    Output,
-    Persona,
-    msg_id,
-)
+from coop_actors.behaviours.persona import Persona
+from coop_actors.behaviours.tunables import BEHAVIOUR_RESERVE, COST_MESSAGE, MAX_DEFERRED, MAX_SEEN
 from protocol.messages import (
     Chirp,
     Event,

@@ -6,8 +6,10 @@ from typing import Any
 
 import msgspec
 
-from coop_actors.behaviours import locate
-from coop_actors.behaviours.types import (
+import coop_actors.behaviours.locate as locate
+from coop_actors.behaviours.context import Ctx, msg_id
+from coop_actors.behaviours.memory import Claim, Rescue, Task
+from coop_actors.behaviours.tunables import (
     CLAIM_RESEND_EVERY,
     CLAIM_RESENDS,
     CLAIM_WAIT,
@@ -16,14 +18,10 @@ from coop_actors.behaviours.types import (
     PROGRESS_EVERY,
     PROGRESS_TIMEOUT,
     REQUEST_RESENDS,
-    Claim,
-    Ctx,
-    Rescue,
-    Task,
-    msg_id,
 )
 from protocol.messages import (
     ArmCommand,
+    EventKind,
     HelpCancel,
     HelpClaim,
     HelpConfirm,
@@ -63,7 +61,7 @@ def task_fields(task: Task) -> dict[str, Any]:
     return {"object": task.object}
 
 
-def end_task(ctx: Ctx, kind: str | None, notify: bool = True, **fields: Any) -> None:
+def end_task(ctx: Ctx, kind: EventKind | None, notify: bool = True, **fields: Any) -> None:
     """Clear all retrieval data: withdraw help, forget locates, open the arm, emit the closing event."""
     task = ctx.mem.task
     if task is None:

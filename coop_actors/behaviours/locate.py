@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import msgspec
 
-from coop_actors.behaviours.types import (
+from coop_actors.behaviours.context import Ctx, Outcome, msg_id
+from coop_actors.behaviours.memory import Answer, Relay
+from coop_actors.behaviours.tunables import (
     ANSWER_TTL,
     COST_PRECONDITION,
     COST_VISION,
@@ -15,11 +17,6 @@ from coop_actors.behaviours.types import (
     MAX_RELAYS,
     RELAY_TTL,
     SENSE_TRIES,
-    Answer,
-    Ctx,
-    Outcome,
-    Relay,
-    msg_id,
 )
 from protocol.messages import LocateReply, LocateRequest, MsgId, SenseRequest, VisionResult
 

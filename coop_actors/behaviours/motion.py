@@ -5,14 +5,10 @@ from __future__ import annotations
 import hashlib
 import math
 
-from coop_actors.behaviours.types import (
-    COST_PING,
-    OBSTACLE_MEMORY,
-    WANDER_EVERY,
-    Ctx,
-    Note,
-    Persona,
-)
+from coop_actors.behaviours.context import Ctx
+from coop_actors.behaviours.memory import Note
+from coop_actors.behaviours.persona import Persona
+from coop_actors.behaviours.tunables import COST_PING, OBSTACLE_MEMORY, WANDER_EVERY
 from protocol.messages import Ping
 from protocol.wire import to_degrees, to_int16
 

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from coop_actors.behaviours import help, locate
+import coop_actors.behaviours.help as help
+import coop_actors.behaviours.locate as locate
+from coop_actors.behaviours.context import Ctx
+from coop_actors.behaviours.memory import Mark, Task
 from coop_actors.behaviours.motion import (
     bearing,
     distance,
@@ -14,7 +17,7 @@ from coop_actors.behaviours.motion import (
     runaway,
     sense,
 )
-from coop_actors.behaviours.types import (
+from coop_actors.behaviours.tunables import (
     COST_COMMAND,
     COST_PRECONDITION,
     HELP_REFUSALS,
@@ -26,9 +29,6 @@ from coop_actors.behaviours.types import (
     STUCK_DISTANCE,
     STUCK_TIME,
     USURP_TICKS,
-    Ctx,
-    Mark,
-    Task,
 )
 from protocol.messages import ArmCommand, MoveTo, Ping, Retrieve, Sleep, Wakeup
 

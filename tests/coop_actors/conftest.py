@@ -11,6 +11,8 @@ import pytest
 from coop_actors.behaviours import Memory, Output, Persona, decide, initial_memory
 from protocol.messages import (
     Command,
+    CreatureKind,
+    EventKind,
     MoveTo,
     Observation,
     Ping,
@@ -28,7 +30,7 @@ Vision = Callable[[str, SenseRequest], VisionResult]
 Drop = Callable[[RfMsg, str], bool]
 
 
-def persona(name: str = "R1", kind: str = "retriever", **kw: Any) -> Persona:
+def persona(name: str = "R1", kind: CreatureKind = "retriever", **kw: Any) -> Persona:
     """A persona with test-friendly defaults (an arm long enough to reach past the body)."""
     fields: dict[str, Any] = {"inc": 0, "seed": 7, "radius": 10.0, "arm_length": 20.0, "has_vision": kind == "beacon"}
     fields.update(kw)
@@ -146,7 +148,7 @@ class Net:
         for _ in range(ticks):
             self.step()
 
-    def events(self, kind: str, creature: str | None = None) -> list[Any]:
+    def events(self, kind: EventKind, creature: str | None = None) -> list[Any]:
         return [
             e
             for c in self.creatures.values()

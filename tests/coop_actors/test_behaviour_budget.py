@@ -6,9 +6,18 @@ import msgspec
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from coop_actors.behaviours import Memory, Persona, decide, initial_memory, persona_from_spec, trim_memory
+from coop_actors.behaviours import (
+    Memory,
+    Note,
+    Persona,
+    Rescue,
+    Task,
+    decide,
+    initial_memory,
+    persona_from_spec,
+    trim_memory,
+)
 from coop_actors.behaviours import brain as brain_module
-from coop_actors.behaviours.types import MsgId, Note, Rescue, Task
 from protocol.codec import act_codec, encode, rf_codec
 from protocol.messages import (
     Act,
@@ -21,6 +30,7 @@ from protocol.messages import (
     HelpRequest,
     LocateReply,
     LocateRequest,
+    MsgId,
     Observation,
     Ping,
     Retrieve,

@@ -1,0 +1,151 @@
+"""One tick of the brain at work: the context it rewrites, the output it builds, and what a locate hands its task."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, TypeVar
+
+import msgspec
+from msgspec import Struct
+
+from coop_actors.behaviours.memory import Memory
+from coop_actors.behaviours.persona import Persona
+from coop_actors.behaviours.tunables import COST_RF_BASE
+from protocol.messages import (
+    ArmCommand,
+    Chirp,
+    Event,
+    EventKind,
+    HelpCancel,
+    HelpClaim,
+    HelpConfirm,
+    HelpDone,
+    HelpProgress,
+    HelpRequest,
+    LocateReply,
+    LocateRequest,
+    MsgId,
+    Observation,
+    RfMsg,
+    SenseRequest,
+)
+
+__all__ = ["Ctx", "Outcome", "Output", "msg_id"]
+
+
+class Output(Struct, frozen=True):
+    """What the brain decided for one tick."""
+
+    heading: int | None
+    speed: int
+    arm: ArmCommand | None
+    sense: list[SenseRequest]
+    rf: list[RfMsg]
+    events: list[Event]
+    plan: str
+    ops: int
+    deferred: int
+
+
+class Outcome(Struct, frozen=True):
+    """The end of one of this creature's own locate requests, handed to its task within the tick."""
+
+    key: int
+    found: bool
+    object: str | None = None
+    x: int = 0
+    y: int = 0
+    by: str | None = None
+    hops: int = 0
+    reason: str = ""
+
+
+def msg_id(msg: RfMsg) -> MsgId:
+    """The id naming one RF message."""
+    return MsgId(msg.sender, msg.inc, msg.seq)
+
+
+M = TypeVar(
+    "M", Chirp, LocateRequest, LocateReply, HelpRequest, HelpClaim, HelpConfirm, HelpProgress, HelpDone, HelpCancel
+)
+
+_encoder = msgspec.msgpack.Encoder()
+
+
+class Ctx:
+    """One tick's working state: the memory being rewritten and the output being built."""
+
+    __slots__ = (
+        "arm",
+        "budget",
+        "events",
+        "heading",
+        "mem",
+        "obs",
+        "ops",
+        "outcomes",
+        "p",
+        "plan",
+        "rf",
+        "roster",
+        "sense",
+        "speed",
+    )
+
+    def __init__(self, obs: Observation, roster: Sequence[str], memory: Memory, persona: Persona, budget: int) -> None:
+        self.obs = obs
+        self.roster = sorted(set(roster) | {persona.name})
+        self.mem = memory
+        self.p = persona
+        self.budget = budget
+        self.ops = 0
+        self.heading: int | None = None
+        self.speed = 0
+        self.arm: ArmCommand | None = None
+        self.sense: list[SenseRequest] = []
+        self.rf: list[RfMsg] = []
+        self.events: list[Event] = []
+        self.plan = "idle"
+        self.outcomes: list[Outcome] = []
+
+    @property
+    def me(self) -> str:
+        """This creature's name."""
+        return self.p.name
+
+    @property
+    def now(self) -> int:
+        """The tick being decided."""
+        return self.obs.tick
+
+    @property
+    def xy(self) -> tuple[int, int]:
+        """Where odometry says the creature is."""
+        return (self.obs.x, self.obs.y)
+
+    def charge(self, ops: int) -> None:
+        """Spend ops from the tick's budget."""
+        self.ops += ops
+
+    def update(self, **changes: Any) -> None:
+        """Replace fields of the memory being written."""
+        self.mem = msgspec.structs.replace(self.mem, **changes)
+
+    def set_task(self, **changes: Any) -> None:
+        """Replace fields of the current task (no-op without one)."""
+        if self.mem.task is not None:
+            self.update(task=msgspec.structs.replace(self.mem.task, **changes))
+
+    def send(self, cls: type[M], **fields: Any) -> M:
+        """Build one RF message with this creature's envelope and the next seq, and queue it."""
+        msg = cls(
+            run=self.p.run, sender=self.p.name, inc=self.p.inc, seq=self.mem.next_seq, tick=self.obs.tick, **fields
+        )
+        self.update(next_seq=self.mem.next_seq + 1)
+        self.charge(COST_RF_BASE + len(_encoder.encode(msg)) // 8)
+        self.rf.append(msg)
+        return msg
+
+    def event(self, kind: EventKind, **fields: Any) -> None:
+        """Record one event of this tick."""
+        self.events.append(Event(tick=self.obs.tick, kind=kind, creature=self.p.name, **fields))

@@ -1,0 +1,119 @@
+"""Creature to world: hello, the act of each tick with its events, bye; and how a task ended."""
+
+from __future__ import annotations
+
+from msgspec import Struct
+
+from protocol.envelope import Msg, MsgId
+from protocol.kinds import CreatureKind, EventKind
+from protocol.wire import Degrees, Int16, Name, UInt16, UInt32
+
+__all__ = [
+    "Act",
+    "ActMsg",
+    "ArmCommand",
+    "Bye",
+    "Counters",
+    "Event",
+    "Hello",
+    "SenseRequest",
+    "TaskResult",
+]
+
+
+class ArmCommand(Struct, frozen=True):
+    """Arm actuation for one tick."""
+
+    extend: bool = False
+    direction: Degrees | None = None
+    grasp: Name | None = None
+    release: bool = False
+
+
+class SenseRequest(Struct, frozen=True):
+    """A vision request, answered in the next observation."""
+
+    request: str
+    object: Name | None = None
+    x: Int16 = 0
+    y: Int16 = 0
+    exclude: Name | None = None
+
+
+class Counters(Struct, frozen=True):
+    """A creature's cumulative counters, reported with every act."""
+
+    rf_sent: UInt32 = 0
+    rf_bytes: UInt32 = 0
+    rf_delivered: UInt32 = 0
+    rf_dropped: UInt32 = 0
+    rf_duplicated: UInt32 = 0
+    rf_deferred: UInt32 = 0
+    rf_late: UInt32 = 0
+    ops_overruns: UInt32 = 0
+    state_overruns: UInt32 = 0
+    rf_overruns: UInt32 = 0
+    rejected: UInt32 = 0
+    queue_overflow: UInt32 = 0
+    rf_missing: UInt32 = 0
+
+
+class Event(Struct, frozen=True, omit_defaults=True):
+    """One thing that happened, for the run summary and the trace."""
+
+    tick: UInt32
+    kind: EventKind
+    creature: Name
+    object: Name | None = None
+    helper: Name | None = None
+    by: Name | None = None
+    hops: UInt16 | None = None
+    reason: str | None = None
+    other: Name | None = None
+    x: Int16 | None = None
+    y: Int16 | None = None
+
+
+class Hello(Msg, frozen=True, tag="hello"):
+    """A creature ready for ticks (its subscribers are declared)."""
+
+    kind: CreatureKind
+    pid: UInt32 = 0
+
+
+class Act(Msg, frozen=True, tag="act"):
+    """A creature's actions for its tick, and the end-of-tick marker of its RF."""
+
+    heading: Degrees | None = None
+    speed: Int16 = 0
+    arm: ArmCommand | None = None
+    sense: list[SenseRequest] = []
+    rf_count: UInt32 = 0
+    delivered: list[MsgId] = []
+    events: list[Event] = []
+    counters: Counters = Counters()
+    ops: UInt32 = 0
+    state_bytes: UInt32 = 0
+    plan: str = ""
+    rf_kinds: list[str] = []
+
+
+class TaskResult(Struct, frozen=True):
+    """How one task ended."""
+
+    creature: Name
+    kind: str
+    target: str
+    status: str
+    ticks: UInt32 = 0
+    reason: str = ""
+
+
+class Bye(Msg, frozen=True, tag="bye"):
+    """A creature leaving; its final counters."""
+
+    counters: Counters = Counters()
+    peak_rss_kb: UInt32 = 0
+
+
+ActMsg = Hello | Act | Bye

@@ -1,0 +1,50 @@
+"""The fixed vocabularies of the wire: what a creature can be, and what can happen in a run."""
+
+from __future__ import annotations
+
+from typing import Literal, get_args
+
+__all__ = ["CREATURE_KINDS", "EVENT_KINDS", "CreatureKind", "EventKind"]
+
+# The paper's three creatures: a beacon sees far and stays put, a retriever has a ring and an arm,
+# a wanderer is the minimal round creature that only chirps.
+CreatureKind = Literal["beacon", "retriever", "wanderer"]
+
+EventKind = Literal[
+    # a creature's task, from its own brain
+    "task_started",
+    "task_done",
+    "task_failed",
+    "command_ignored",
+    "located",
+    "locate_failed",
+    "arrived",
+    "stuck",
+    "brain_error",
+    # :help-with obstacle, both sides
+    "help_requested",
+    "help_claimed",
+    "help_received",
+    "help_withdrawn",
+    "help_timeout",
+    "help_done",
+    # the world's physics
+    "grasped",
+    "grasp_refused",
+    "released",
+    "encounter",
+    # the world's lifecycle of creatures and objects
+    "died",
+    "killed",
+    "restarted",
+    "slept",
+    "woke",
+    "intervention",
+    # only the synthetic traces that load-test the trace tools tell these
+    "help_confirmed",
+    "unstuck",
+]
+
+# The same sets as values, read off the Literals so that each is written once.
+CREATURE_KINDS: tuple[CreatureKind, ...] = get_args(CreatureKind)
+EVENT_KINDS: tuple[EventKind, ...] = get_args(EventKind)

@@ -1,0 +1,109 @@
+"""RF messages, creature to creature: the chirp, the locate chain and `:help-with obstacle`."""
+
+from __future__ import annotations
+
+from protocol.envelope import Msg, MsgId
+from protocol.wire import Int16, Name, UInt16
+
+__all__ = [
+    "Chirp",
+    "HelpCancel",
+    "HelpClaim",
+    "HelpConfirm",
+    "HelpDone",
+    "HelpProgress",
+    "HelpRequest",
+    "LocateReply",
+    "LocateRequest",
+    "RfMsg",
+]
+
+
+class Chirp(Msg, frozen=True, tag="chirp"):
+    """A wanderer announcing where it is; the minimal creature's only traffic."""
+
+    x: Int16
+    y: Int16
+
+
+class LocateRequest(Msg, frozen=True, tag="locate_req"):
+    """One hop of the paper's single request thread: `to` locates or passes it on."""
+
+    to: Name
+    origin: Name
+    object: Name | None = None
+    at_x: Int16 | None = None
+    at_y: Int16 | None = None
+    visited: list[Name] = []
+    hops: UInt16 = 1
+    cause: MsgId | None = None
+    exclude: Name | None = None  # an object that is not the answer (the helped creature's own tow)
+
+
+class LocateReply(Msg, frozen=True, tag="locate_reply"):
+    """The answer to a LocateRequest, sent back one hop along the chain."""
+
+    to: Name
+    cause: MsgId
+    found: bool
+    object: Name | None = None
+    x: Int16 = 0
+    y: Int16 = 0
+    by: Name | None = None
+    hops: UInt16 = 0
+    reason: str = ""
+
+
+class HelpRequest(Msg, frozen=True, tag="help_req"):
+    """`:help-with obstacle`: an obstacle near (x, y) blocks the sender."""
+
+    episode: UInt16
+    x: Int16
+    y: Int16
+    tow: Name | None = None  # what the sender holds: never the obstacle to pull away
+
+
+class HelpClaim(Msg, frozen=True, tag="help_claim"):
+    """A free retriever offering to take a help request."""
+
+    to: Name
+    episode: UInt16
+    cause: MsgId
+
+
+class HelpConfirm(Msg, frozen=True, tag="help_confirm"):
+    """The helped creature naming the one helper it accepts for an episode."""
+
+    helper: Name
+    episode: UInt16
+    cause: MsgId
+
+
+class HelpProgress(Msg, frozen=True, tag="help_progress"):
+    """The helper's heartbeat while it works, so silence can be noticed."""
+
+    to: Name
+    episode: UInt16
+    phase: str = ""
+
+
+class HelpDone(Msg, frozen=True, tag="help_done"):
+    """Tell the helped creature to clear blocking-obstacles and help-is-on-the-way."""
+
+    to: Name
+    episode: UInt16
+    success: bool = True
+    object: Name | None = None
+    cause: MsgId | None = None
+
+
+class HelpCancel(Msg, frozen=True, tag="help_cancel"):
+    """The helped creature withdrawing an episode (it got free or gave up)."""
+
+    episode: UInt16
+    helper: Name | None = None
+
+
+RfMsg = (
+    Chirp | LocateRequest | LocateReply | HelpRequest | HelpClaim | HelpConfirm | HelpProgress | HelpDone | HelpCancel
+)

@@ -1,0 +1,94 @@
+"""Trace-only messages: fault decisions, world frames and the checkers' verdicts."""
+
+from __future__ import annotations
+
+from msgspec import Struct
+
+from protocol.acts import Event
+from protocol.envelope import Msg, MsgId
+from protocol.ticks import RunEnd
+from protocol.wire import Degrees, Int16, Name, UInt16, UInt32
+
+__all__ = [
+    "BodyPose",
+    "FaultDecisions",
+    "FaultItem",
+    "ObjectPose",
+    "TraceMsg",
+    "Verdict",
+    "Verdicts",
+    "WorldFrame",
+]
+
+
+class FaultItem(Struct, frozen=True, array_like=True):
+    """One injector decision: a message, when it was sent, and the ticks it is due (none: dropped)."""
+
+    msg: MsgId
+    kind: str
+    sent_tick: UInt32
+    due: list[UInt32]
+    cause: str
+
+
+class FaultDecisions(Msg, frozen=True, tag="faults"):
+    """A receiver's injector decisions made during one tick (trace only)."""
+
+    receiver: Name
+    items: list[FaultItem] = []
+
+
+class BodyPose(Struct, frozen=True, array_like=True):
+    """A creature's pose in a world frame."""
+
+    name: Name
+    x: Int16
+    y: Int16
+    heading: Degrees
+    radius: UInt16
+    arm_extended: bool
+    arm_direction: Degrees
+    holding: Name | None
+    alive: bool
+
+
+class ObjectPose(Struct, frozen=True, array_like=True):
+    """An object's pose in a world frame."""
+
+    name: Name
+    shape: str
+    size: UInt16
+    x: Int16
+    y: Int16
+    heading: Degrees
+    held_by: Name | None
+
+
+class WorldFrame(Msg, frozen=True, tag="frame"):
+    """The world after a step: poses, grasps, events, and the running digest."""
+
+    radius: UInt16
+    bodies: list[BodyPose] = []
+    objects: list[ObjectPose] = []
+    events: list[Event] = []
+    digest: str = ""
+    plans: dict[str, str] = {}
+
+
+class Verdict(Struct, frozen=True, array_like=True):
+    """One failed check: which checker, at which tick, what was wrong."""
+
+    checker: str
+    tick: UInt32
+    detail: str
+
+
+class Verdicts(Msg, frozen=True, tag="verdicts"):
+    """The world's checkers at the end of a run (an empty list: every check passed)."""
+
+    outcome: str
+    checked: dict[str, UInt32] = {}
+    failed: list[Verdict] = []
+
+
+TraceMsg = FaultDecisions | WorldFrame | RunEnd | Verdicts
