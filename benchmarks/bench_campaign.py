@@ -23,7 +23,7 @@ from typing import Any, cast
 
 from coop_actors.campaign.runner import run_campaign
 from coop_actors.campaign.settings import campaign_plan
-from coop_actors.cli import configure_logging
+from coop_actors.logs import configure_logging
 from coop_actors.scenarios import resolve_scenario
 from coop_actors.spawners import SpawnMode
 

@@ -20,11 +20,15 @@ import msgspec
 
 from coop_actors.trace.explain import why
 from coop_actors.trace.foxglove import SceneBuilder
-from coop_actors.trace.query import info, lost
+from coop_actors.trace.lost import lost
+from coop_actors.trace.query import info
 from coop_actors.trace.reader import TraceReader
-from coop_actors.trace.synthetic import SynthOptions, synthetic_messages, synthetic_scenario
 from coop_actors.trace.writer import TraceWriter
 from protocol.faults import FaultPlan
+
+# The synthetic run is a test fixture: it lives with the tests, which pytest puts on its path and this script does here.
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+from helpers.synthetic import SynthOptions, synthetic_messages, synthetic_scenario
 
 
 def write_trace(path: str, ticks: int, creatures: int, loss: float) -> dict[str, float]:

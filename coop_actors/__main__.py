@@ -2,12 +2,14 @@
 
 import sys
 
-# The same list as cli.CHILD_ROLES, spelled out: importing cli first would import structlog, then rich.
-if len(sys.argv) > 1 and sys.argv[1] in ("creature", "world-service", "router", "record", "fork-server"):
+from coop_actors import CHILD_ROLES
+
+if len(sys.argv) > 1 and sys.argv[1] in CHILD_ROLES:
     # Child processes write JSON logs and never draw on a terminal; without this, importing structlog
     # imports rich for its console renderer: ~90 ms more start-up for every process of a fleet.
     sys.modules["rich"] = None  # type: ignore[assignment]
 
+# Only now: the CLI imports structlog, and structlog imports rich unless the line above ran first.
 from coop_actors.cli import main
 
 raise SystemExit(main())

@@ -1,52 +1,32 @@
-"""The ``coop`` command line: run fleets, start single processes, talk to a live run."""
+"""The ``coop`` command line: which sub-command runs, with which logging; each sub-command lives in its own module."""
 
 from __future__ import annotations
 
 import argparse
-import asyncio
-import json
 import logging
-import os
 import sys
 from collections.abc import Sequence
-from typing import Any, TypeVar
+from typing import Any
 
-import structlog
+from coop_actors import CHILD_ROLES
+from coop_actors.exits import Handler, run_handler
+from coop_actors.logs import configure_logging
+from coop_actors.roles import ROLE_COMMANDS, add_record_parser, add_role_parsers, preload
 
-from coop_actors.faultspec import parse_probability, parse_range
-from protocol.errors import CoopError, ScenarioError
-
-__all__ = ["main"]
-
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
-# Roles the launcher starts: they log JSON lines to stderr and never draw on a terminal.
-CHILD_ROLES = ("creature", "world-service", "router", "record", "fork-server")
-T = TypeVar("T")
+__all__ = ["build_parser", "main"]
 
 
-def configure_logging(json_lines: bool, level: int = logging.INFO) -> None:
-    """The only place that decides where and how logs are written (stderr)."""
-    processors: list[Any] = [
-        structlog.contextvars.merge_contextvars,
-        structlog.processors.add_log_level,
-        structlog.processors.TimeStamper(fmt="iso", utc=True),
-    ]
-    renderer: Any = structlog.processors.JSONRenderer() if json_lines else structlog.dev.ConsoleRenderer(colors=False)
-    structlog.configure(
-        processors=[*processors, renderer],
-        wrapper_class=structlog.make_filtering_bound_logger(level),
-        logger_factory=structlog.PrintLoggerFactory(file=sys.stderr),
-        cache_logger_on_first_use=True,
-    )
+def _add_fork_server_parser(sub: Any) -> None:
+    fork = sub.add_parser("fork-server", help="fork a fleet's processes from one pre-imported process (launcher's)")
+    fork.add_argument("--parent", type=int, required=True, help="the launcher's pid: the server dies with it")
+    fork.add_argument("--label", default="", help="what the server serves (for ps)")
 
 
-def _process_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--run-id", required=True)
-    p.add_argument("--scenario", required=True, help="resolved scenario JSON written by the launcher")
-    p.add_argument("--seed", type=int, required=True)
-    p.add_argument("--connect", action="append", required=True)
-    p.add_argument("--zenoh-config", default=None)
-    p.add_argument("--peer", action="store_true", help="a peer session (the peer bus profile), not a client")
+def _cmd_fork_server(args: argparse.Namespace) -> int:
+    from coop_actors.forkserver import serve
+
+    # A forked child runs `coop ARGV` as an exec'd one would: this main, handed over so the server needs no CLI.
+    return serve(args.parent, main, preload)
 
 
 def build_parser(children_only: bool = False) -> argparse.ArgumentParser:
@@ -55,352 +35,43 @@ def build_parser(children_only: bool = False) -> argparse.ArgumentParser:
         prog="coop", description="Creature Co-op: a robot co-op as real processes over a Zenoh RF bus."
     )
     sub = parser.add_subparsers(dest="command", required=True)
+    if not children_only:
+        from coop_actors.run_cli import add_run_parser
 
-    run = sub.add_parser("run", help="run a scenario as a fleet of processes")
-    run.add_argument("scenario", nargs="?", default="paper", help="built-in name or path to a TOML file")
-    run.add_argument("--seed", type=int, default=1)
-    run.add_argument("--max-ticks", type=int, default=None)
-    run.add_argument("--loss", default=None, help="RF loss probability on every link")
-    run.add_argument("--latency", default=None, help="RF latency in ticks: N or A..B")
-    run.add_argument("--dup", default=None, help="RF duplication probability")
-    run.add_argument(
-        "--partition", action="append", default=None, metavar="SPEC", help="START..END:G1/G2[:oneway] (repeatable)"
-    )
-    run.add_argument(
-        "--kill", action="append", default=None, metavar="SPEC", help="CREATURE@TICK[+RESTART] (repeatable)"
-    )
-    run.add_argument(
-        "--realtime", type=float, default=0.0, metavar="HZ", help="tick on a wall clock instead of lockstep"
-    )
-    run.add_argument("--zenoh-config", default=None, help="Zenoh config file for the sessions (see deploy/zenoh)")
-    run.add_argument("--trace", default=None, metavar="PATH", help="record an MCAP trace here")
-    run.add_argument("--no-trace", action="store_true", help="do not record a trace")
-    run.add_argument("--json", action="store_true", help="print one JSON document on stdout")
-    run.add_argument("--workdir", default=None, help="keep process logs and the summary in this folder")
-    run.add_argument(
-        "--bus",
-        choices=("router", "peer"),
-        default="router",
-        help="every session a client of the run's router (default), or peers that send to each other directly",
-    )
-    run.add_argument(
-        "--listen",
-        default="127.0.0.1",
-        metavar="HOST",
-        help="address the run's router listens on (another host's creatures connect to it)",
-    )
-    run.add_argument(
-        "--remote",
-        action="append",
-        default=None,
-        metavar="CREATURE",
-        help="a creature started on another host: the launcher prints its command and waits for it (repeatable)",
-    )
-    run.add_argument(
-        "--spawn",
-        choices=("fork", "exec"),
-        default="fork",
-        help="start children from a pre-imported fork server (default) or with one exec each",
-    )
-
-    creature = sub.add_parser("creature", help="one creature process (started by the launcher)")
-    _process_args(creature)
-    creature.add_argument("--name", required=True)
-    creature.add_argument("--inc", type=int, default=1)
-    creature.add_argument("--realtime", action="store_true")
-
-    world = sub.add_parser("world-service", help="the world service process (started by the launcher)")
-    _process_args(world)
-    world.add_argument("--summary", required=True)
-    world.add_argument("--launch-time", type=float, default=0.0)
-    world.add_argument("--realtime", type=float, default=0.0)
-
-    router = sub.add_parser("router", help="a Zenoh router for one run (started by the launcher)")
-    router.add_argument("--listen", action="append", required=True)
-    router.add_argument("--run-id", default=None, help="the run this router serves (for ps and logs)")
-    router.add_argument("--zenoh-config", default=None)
-    router.add_argument("--gossip", action="store_true", help="tell peers about each other (the peer bus profile)")
-
-    fork = sub.add_parser("fork-server", help="fork a fleet's processes from one pre-imported process (launcher's)")
-    fork.add_argument("--parent", type=int, required=True, help="the launcher's pid: the server dies with it")
-    fork.add_argument("--label", default="", help="what the server serves (for ps)")
-
-    from coop_actors.trace_cli import add_trace_parsers
-
-    add_trace_parsers(sub)  # `record` is a child role too
+        add_run_parser(sub)
+    add_role_parsers(sub)
+    _add_fork_server_parser(sub)
+    add_record_parser(sub)
     if children_only:
         return parser
-    from coop_actors.bench import add_bench_parser
     from coop_actors.campaign.cli import add_faults_parsers
     from coop_actors.operator import add_operator_parsers
+    from coop_actors.trace.cli import add_trace_parser
 
+    add_trace_parser(sub)
     add_operator_parsers(sub)
-    add_bench_parser(sub)
     add_faults_parsers(sub)
     return parser
 
 
-def _resolve_run(args: argparse.Namespace) -> Any:
-    import msgspec
+def _handlers(children_only: bool) -> dict[str, Handler]:
+    handlers: dict[str, Handler] = {**ROLE_COMMANDS, "fork-server": _cmd_fork_server}
+    if children_only:
+        return handlers
+    from coop_actors.campaign.cli import FAULTS_COMMANDS
+    from coop_actors.operator import OPERATOR_COMMANDS
+    from coop_actors.run_cli import RUN_COMMANDS
+    from coop_actors.trace.cli import TRACE_COMMANDS
 
-    from coop_actors.launcher import RunConfig, new_run_id
-    from coop_actors.scenarios import resolve_scenario
-    from protocol.faults import FaultPlan
-    from protocol.scenario import parse_scenario
-
-    sc = resolve_scenario(args.scenario)
-    argv = [args.scenario, "--seed", str(args.seed)]
-    faults: FaultPlan = sc.faults
-    changes: dict[str, Any] = {}
-    if args.loss is not None:
-        changes["loss"] = parse_probability(args.loss, "--loss")
-        argv += ["--loss", args.loss]
-    if args.latency is not None:
-        changes["latency"] = parse_range(args.latency, "--latency")
-        argv += ["--latency", args.latency]
-    if args.dup is not None:
-        changes["dup"] = parse_probability(args.dup, "--dup")
-        argv += ["--dup", args.dup]
-    if args.partition or args.kill:
-        from coop_actors.faultspec import check_names, parse_kill, parse_partition
-
-        partitions = [parse_partition(s) for s in args.partition or []]
-        kills = [parse_kill(s) for s in args.kill or []]
-        check_names(partitions, kills, (c.name for c in sc.creatures))
-        changes["partitions"] = [*faults.partitions, *partitions]
-        changes["kills"] = [*faults.kills, *kills]
-        for opt, specs in (("--partition", args.partition), ("--kill", args.kill)):
-            for spec in specs or []:
-                argv += [opt, spec]
-    if changes:
-        faults = msgspec.structs.replace(faults, **changes)
-    data = msgspec.to_builtins(sc)
-    data["faults"] = msgspec.to_builtins(faults)
-    if args.max_ticks is not None:
-        if args.max_ticks < 1:
-            raise ScenarioError(f"--max-ticks: {args.max_ticks} must be >= 1")
-        data["max_ticks"] = args.max_ticks
-        argv += ["--max-ticks", str(args.max_ticks)]
-    if args.realtime < 0:
-        raise ScenarioError(f"--realtime: {args.realtime} must be > 0 Hz")
-    if args.realtime:
-        argv += ["--realtime", str(args.realtime)]
-    sc = parse_scenario(data)
-    remote = _check_hosts(args, sc)
-    if args.listen != "127.0.0.1":
-        argv += ["--listen", args.listen]
-    for name in remote:
-        argv += ["--remote", name]
-    # Every run is recorded unless told not to, as rosbag2 users expect of a robot run.
-    run_id = new_run_id(sc.name, args.seed)
-    trace = None if args.no_trace else (args.trace or os.path.join("traces", f"{run_id}.mcap"))
-    if trace:
-        os.makedirs(os.path.dirname(os.path.abspath(trace)), exist_ok=True)
-    return RunConfig(
-        scenario=sc,
-        seed=args.seed,
-        run_id=run_id,
-        argv=argv,
-        realtime_hz=args.realtime,
-        config_file=args.zenoh_config,
-        trace=trace,
-        workdir=args.workdir,
-        keep_workdir=args.workdir is not None,
-        spawn=args.spawn,
-        bus=args.bus,
-        listen_host=args.listen,
-        remote=remote,
-    )
-
-
-def _check_hosts(args: argparse.Namespace, sc: Any) -> tuple[str, ...]:
-    """Validate --listen and --remote against the scenario; the remote creatures' names."""
-    import ipaddress
-
-    try:
-        ipaddress.ip_address(args.listen)
-    except ValueError:
-        raise ScenarioError(f"--listen {args.listen!r}: not an IP address") from None
-    remote = tuple(dict.fromkeys(args.remote or []))
-    names = {c.name for c in sc.creatures}
-    for name in remote:
-        if name not in names:
-            raise ScenarioError(f"--remote {name!r}: no creature named {name!r}")
-        for k in sc.faults.kills:
-            if k.creature == name:
-                raise ScenarioError(
-                    f"--remote {name!r}: the scenario kills {name} at tick {k.tick}, and the launcher"
-                    " cannot kill a process on another host"
-                )
-    if args.bus == "peer" and (remote or args.listen != "127.0.0.1"):
-        raise ScenarioError("--bus peer: peers listen on 127.0.0.1 only; --listen and --remote need --bus router")
-    return remote
-
-
-def _print_summary(summary: dict[str, Any]) -> None:
-    out = sys.stdout
-    timing = summary.get("timing", {})
-    out.write(f"run {summary['run_id']}  scenario {summary.get('scenario')}  seed {summary['seed']}\n")
-    out.write(
-        f"outcome {summary['outcome']} after {summary['ticks']} ticks "
-        f"({timing.get('ticks_per_s')} ticks/s, first tick {timing.get('startup_s')} s after launch)\n"
-    )
-    for t in summary.get("tasks", []):
-        reason = f" ({t['reason']})" if t.get("reason") else ""
-        out.write(
-            f"  task {t['creature']:>4} {t['kind']:<8} {t['target']:<12} {t['status']}{reason} in {t['ticks']} ticks\n"
-        )
-    for name, c in summary.get("counters", {}).items():
-        out.write(
-            f"  {name:>4}: rf sent {c['rf_sent']} delivered {c['rf_delivered']} dropped {c['rf_dropped']} "
-            f"duplicated {c['rf_duplicated']} overruns {c['ops_overruns'] + c['state_overruns'] + c['rf_overruns']} "
-            f"missed ticks {c['missed_ticks']} rejected {c['rejected']}\n"
-        )
-    notable = [e for e in summary.get("events", []) if e["kind"] not in ("encounter",)]
-    if notable:
-        out.write(f"  {len(summary['events'])} events; first ones:\n")
-        for e in notable[:12]:
-            extra = " ".join(f"{k}={v}" for k, v in e.items() if k not in ("tick", "kind", "creature"))
-            out.write(f"    t={e['tick']:<5} {e['creature']:>8} {e['kind']} {extra}\n")
-    out.write(f"trace digest {summary['trace_digest']}\n")
-    if summary.get("trace"):
-        out.write(f"trace file {summary['trace']}\n")
-    out.write(f"reproduce: {summary['reproduce']}\n")
-
-
-def _cmd_run(args: argparse.Namespace) -> int:
-    from coop_actors.launcher import launch
-
-    cfg = _resolve_run(args)
-    summary = asyncio.run(launch(cfg))
-    if args.json:
-        sys.stdout.write(json.dumps(summary) + "\n")
-    else:
-        _print_summary(summary)
-    statuses = [t["status"] for t in summary.get("tasks", [])]
-    if summary["outcome"] in ("error", "interrupted", "startup_failed"):
-        return EXIT_FAILED
-    return EXIT_OK if all(s == "done" for s in statuses) else EXIT_FAILED
-
-
-def _load_resolved(path: str) -> Any:
-    import msgspec
-
-    from protocol.scenario import Scenario
-
-    with open(path, "rb") as f:
-        return msgspec.json.decode(f.read(), type=Scenario)
-
-
-def _cmd_creature(args: argparse.Namespace) -> int:
-    from coop_actors.process import CreatureOptions, run_creature
-
-    sc = _load_resolved(args.scenario)
-    opts = CreatureOptions(
-        args.run_id,
-        args.name,
-        args.inc,
-        args.seed,
-        args.connect,
-        args.zenoh_config,
-        realtime=args.realtime,
-        peer=args.peer,
-    )
-    structlog.contextvars.bind_contextvars(run=args.run_id, creature=args.name)
-
-    if os.environ.get("COOP_PROFILE"):
-        import cProfile
-
-        prof = cProfile.Profile()
-        prof.runcall(asyncio.run, run_creature(opts, sc))
-        prof.dump_stats(os.environ["COOP_PROFILE"] + "." + args.name)
-    else:
-        asyncio.run(run_creature(opts, sc))
-    return EXIT_OK
-
-
-def _cmd_world(args: argparse.Namespace) -> int:
-    from world_service.service import WorldOptions, run_world
-
-    sc = _load_resolved(args.scenario)
-    opts = WorldOptions(
-        args.run_id,
-        args.seed,
-        args.connect,
-        args.summary,
-        args.zenoh_config,
-        args.launch_time,
-        args.realtime,
-        peer=args.peer,
-    )
-
-    if os.environ.get("COOP_PROFILE"):
-        import cProfile
-
-        prof = cProfile.Profile()
-        outcome = prof.runcall(asyncio.run, run_world(opts, sc))
-        prof.dump_stats(os.environ["COOP_PROFILE"])
-    else:
-        outcome = asyncio.run(run_world(opts, sc))
-    return EXIT_OK if outcome != "startup_failed" else EXIT_FAILED
-
-
-def _cmd_fork_server(args: argparse.Namespace) -> int:
-    from coop_actors.forkserver import serve
-
-    return serve(args.parent)
-
-
-def _cmd_router(args: argparse.Namespace) -> int:
-    import signal
-    import threading
-
-    import zenoh
-
-    from protocol.transport import router_config
-
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    try:
-        session = zenoh.open(router_config(args.listen, args.zenoh_config, gossip=args.gossip))
-    except zenoh.ZError as exc:
-        sys.stderr.write(f"router: cannot listen on {args.listen}: {exc}\n")
-        return EXIT_FAILED
-    with session:
-        sys.stdout.write(f"ready {' '.join(args.listen)}\n")
-        sys.stdout.flush()
-        stop.wait()
-    return EXIT_OK
+    return {**handlers, **RUN_COMMANDS, **TRACE_COMMANDS, **OPERATOR_COMMANDS, **FAULTS_COMMANDS}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one ``coop`` command; its exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    # A fleet starts dozens of children: they skip building the operator, bench and campaign parsers.
-    parser = build_parser(children_only=bool(argv) and argv[0] in CHILD_ROLES)
-    args = parser.parse_args(argv)
-    child = args.command in CHILD_ROLES
+    # A fleet starts dozens of children: they skip building the run, trace, operator and campaign parsers.
+    child = bool(argv) and argv[0] in CHILD_ROLES
+    args = build_parser(children_only=child).parse_args(argv)
+    # Children log JSON lines to stderr and never draw on a terminal.
     configure_logging(json_lines=child, level=logging.INFO if child else logging.WARNING)
-    handlers = {"run": _cmd_run, "creature": _cmd_creature, "world-service": _cmd_world, "router": _cmd_router}
-    handlers["fork-server"] = _cmd_fork_server
-    from coop_actors.trace_cli import TRACE_COMMANDS
-
-    handlers.update(TRACE_COMMANDS)
-    if not child:
-        from coop_actors.bench import BENCH_COMMANDS
-        from coop_actors.campaign.cli import FAULTS_COMMANDS
-        from coop_actors.operator import OPERATOR_COMMANDS
-
-        handlers.update(OPERATOR_COMMANDS)
-        handlers.update(BENCH_COMMANDS)
-        handlers.update(FAULTS_COMMANDS)
-    try:
-        return handlers[args.command](args)
-    except ScenarioError as exc:
-        sys.stderr.write(f"coop {args.command}: {exc}\n")
-        return EXIT_USAGE
-    except CoopError as exc:
-        sys.stderr.write(f"coop {args.command}: {exc}\n")
-        return EXIT_FAILED
-    except KeyboardInterrupt:
-        return EXIT_FAILED
+    return run_handler(_handlers(children_only=child)[args.command], args)

@@ -8,12 +8,13 @@ session, stdio and signal dispositions, and is SIGKILLed by the kernel if the se
 dies. The server reaps its children and reports their exit codes, relays the lines
 they print, and signals only pids it has not reaped yet, so a recycled pid is never hit.
 
-The launcher talks to it over the server's stdin and stdout, one JSON message a line.
+The launcher talks to it over the server's stdin and stdout, one JSON message a line
+(``forkwire``); its side is ``forkclient``. The server is handed the ``coop`` main a
+child runs, so it imports no command line of its own.
 """
 
 from __future__ import annotations
 
-import asyncio
 import atexit
 import contextlib
 import os
@@ -21,17 +22,16 @@ import selectors
 import signal
 import sys
 import traceback
-from collections.abc import AsyncIterator
-from typing import Any
+from collections.abc import Callable
 
 import msgspec
 
-from protocol.errors import CoopError, StoppedError
+from coop_actors.forkwire import Exited, Output, Ready, Report, Spawn, SpawnFailed, Started, encoder, requests
 
-__all__ = ["ForkServer", "Forked", "die_with_parent", "serve"]
+__all__ = ["Main", "die_with_parent", "serve"]
 
 _PR_SET_PDEATHSIG = 1
-READY_TIMEOUT_S = 10.0
+Main = Callable[[list[str]], int]
 
 
 def die_with_parent(sig: int = signal.SIGKILL) -> None:
@@ -44,68 +44,7 @@ def die_with_parent(sig: int = signal.SIGKILL) -> None:
         pass
 
 
-# ---------------------------------------------------------------- the wire between launcher and server
-
-
-class Spawn(msgspec.Struct, frozen=True, tag=True):
-    """Fork a child that runs ``coop ARGV`` with stderr appended to a file."""
-
-    id: int
-    argv: list[str]
-    stderr: str
-    capture_stdout: bool = False
-    env: dict[str, str] = {}
-
-
-class Kill(msgspec.Struct, frozen=True, tag=True):
-    """Send sig to pid if it is a live child of the server."""
-
-    pid: int
-    sig: int
-
-
-class Ready(msgspec.Struct, frozen=True, tag=True):
-    pid: int
-
-
-class Started(msgspec.Struct, frozen=True, tag=True):
-    id: int
-    pid: int
-
-
-class SpawnFailed(msgspec.Struct, frozen=True, tag=True):
-    id: int
-    error: str
-
-
-class Output(msgspec.Struct, frozen=True, tag=True):
-    pid: int
-    line: str
-
-
-class Exited(msgspec.Struct, frozen=True, tag=True):
-    pid: int
-    code: int  # as subprocess gives it: negative for a signal
-
-
-Request = Spawn | Kill
-Report = Ready | Started | SpawnFailed | Output | Exited
-_requests = msgspec.json.Decoder(Request)
-_reports = msgspec.json.Decoder(Report)
-_encoder = msgspec.json.Encoder()
-
-
-# ---------------------------------------------------------------- server side (synchronous, one thread)
-
-
-def _preload() -> None:
-    # What every creature, router and recorder imports; the world adds numpy and shapely after the
-    # fork, so creatures do not carry their pages in their RSS.
-    import coop_actors.cli
-    import coop_actors.process  # noqa: F401
-
-
-def _run_child(req: Spawn, stdout_fd: int | None) -> None:
+def _run_child(req: Spawn, stdout_fd: int | None, main: Main) -> None:
     """In the forked child: become `coop ARGV` and never return."""
     code = 1
     try:
@@ -127,8 +66,6 @@ def _run_child(req: Spawn, stdout_fd: int | None) -> None:
 
         # Read as if it had been exec'd, so ps and pgrep -f find "coop_actors creature" as before.
         setproctitle.setproctitle(" ".join([sys.executable, "-m", "coop_actors", *req.argv]))
-        from coop_actors.cli import main
-
         code = main(req.argv)
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else 1
@@ -146,7 +83,8 @@ def _run_child(req: Spawn, stdout_fd: int | None) -> None:
 
 
 class _Server:
-    def __init__(self) -> None:
+    def __init__(self, main: Main) -> None:
+        self.main = main
         self.sel = selectors.DefaultSelector()
         self.live: set[int] = set()
         self.pipes: dict[int, tuple[int, bytearray]] = {}  # read fd -> (pid, partial line)
@@ -155,7 +93,7 @@ class _Server:
 
     def report(self, msg: Report) -> None:
         # Straight to fd 1, never through sys.stdout: a buffer here would be copied into every fork.
-        data = _encoder.encode(msg) + b"\n"
+        data = encoder.encode(msg) + b"\n"
         while data:
             data = data[os.write(1, data) :]
 
@@ -172,7 +110,7 @@ class _Server:
             self.report(SpawnFailed(id=req.id, error=f"fork failed: {exc}"))
             return
         if pid == 0:
-            _run_child(req, wfd)
+            _run_child(req, wfd, self.main)
         self.live.add(pid)
         if rfd is not None and wfd is not None:
             os.close(wfd)
@@ -219,7 +157,7 @@ class _Server:
 
     def handle(self, line: bytes) -> None:
         try:
-            req = _requests.decode(line)
+            req = requests.decode(line)
         except msgspec.DecodeError as exc:
             sys.stderr.write(f"fork-server: bad request {line[:200]!r}: {exc}\n")
             return
@@ -281,180 +219,10 @@ class _Server:
         return 0
 
 
-def serve(parent_pid: int) -> int:
-    """The fork server's main: serve spawn and kill requests until stdin closes."""
+def serve(parent_pid: int, main: Main, preload: Callable[[], None]) -> int:
+    """The fork server's main: preload what children share, then fork main(argv) per request until stdin closes."""
     die_with_parent(signal.SIGKILL)
     if os.getppid() != parent_pid:  # the launcher died before the line above took effect
         return 1
-    _preload()
-    return _Server().run()
-
-
-# ---------------------------------------------------------------- launcher side (asyncio)
-
-
-class Forked:
-    """A child of the fork server, with the part of asyncio.subprocess.Process the launcher uses."""
-
-    def __init__(self, server: ForkServer, pid: int) -> None:
-        self._server = server
-        self.pid = pid
-        self.returncode: int | None = None
-        self._exited: asyncio.Future[int] = asyncio.get_running_loop().create_future()
-        self._lines: asyncio.Queue[bytes] = asyncio.Queue()
-
-    def send_signal(self, sig: int) -> None:
-        if self.returncode is None:
-            self._server.send(Kill(pid=self.pid, sig=int(sig)))
-
-    async def wait(self) -> int:
-        return await asyncio.shield(self._exited)
-
-    async def readline(self) -> bytes:
-        """The next line the child printed (with its newline), or b"" once it has exited and printed all."""
-        if self.returncode is not None and self._lines.empty():
-            return b""
-        return await self._lines.get()
-
-    def _line(self, text: str) -> None:
-        self._lines.put_nowait(text.encode() + b"\n")
-
-    def _exit(self, code: int) -> None:
-        self.returncode = code
-        if not self._exited.done():
-            self._exited.set_result(code)
-        self._lines.put_nowait(b"")
-
-
-class ForkServer:
-    """The launcher's handle on its fork server; use ``async with ForkServer.open(label) as fs``."""
-
-    def __init__(self, proc: asyncio.subprocess.Process) -> None:
-        self._proc = proc
-        self._next_id = 0
-        self._pending: dict[int, asyncio.Future[Forked]] = {}
-        self._children: dict[int, Forked] = {}
-        self.closed = False
-
-    @property
-    def pid(self) -> int:
-        return self._proc.pid
-
-    @classmethod
-    @contextlib.asynccontextmanager
-    async def open(
-        cls, label: str, stderr_path: str | None = None, env: dict[str, str] | None = None
-    ) -> AsyncIterator[ForkServer]:
-        """Start a fork server (label names it in ps, env adds to ours); on exit stop it and its children."""
-        err: Any = open(stderr_path, "ab") if stderr_path else asyncio.subprocess.DEVNULL  # noqa: SIM115
-        try:
-            proc = await asyncio.create_subprocess_exec(
-                sys.executable,
-                "-m",
-                "coop_actors",
-                "fork-server",
-                "--parent",
-                str(os.getpid()),
-                "--label",
-                label,
-                stdin=asyncio.subprocess.PIPE,
-                stdout=asyncio.subprocess.PIPE,
-                stderr=err,
-                env={**os.environ, **(env or {})},
-                start_new_session=True,  # a Ctrl-C reaches the launcher only
-            )
-        finally:
-            if stderr_path:
-                err.close()
-        server = cls(proc)
-        try:
-            await server._await_ready()
-            async with asyncio.TaskGroup() as tg:
-                reader = tg.create_task(server._read_reports())
-                try:
-                    yield server
-                finally:
-                    await server._close()
-                    await reader
-        finally:
-            if proc.returncode is None:
-                with contextlib.suppress(ProcessLookupError):
-                    proc.kill()
-                await proc.wait()
-
-    async def _await_ready(self) -> None:
-        assert self._proc.stdout is not None
-        try:
-            line = await asyncio.wait_for(self._proc.stdout.readline(), READY_TIMEOUT_S)
-        except TimeoutError:
-            line = b""
-        try:
-            msg = _reports.decode(line)
-        except msgspec.DecodeError:
-            msg = None
-        if not isinstance(msg, Ready):
-            raise CoopError(f"fork server {self._proc.pid} did not start (first line {line[:120]!r})")
-
-    def send(self, req: Request) -> None:
-        if self.closed or self._proc.stdin is None:
-            raise StoppedError(f"fork server {self._proc.pid} is stopped")
-        self._proc.stdin.write(_encoder.encode(req) + b"\n")
-
-    async def spawn(
-        self, argv: list[str], stderr_path: str, capture_stdout: bool = False, env: dict[str, str] | None = None
-    ) -> Forked:
-        """Fork a child running ``coop ARGV``; StoppedError if the server stops first."""
-        self._next_id += 1
-        fut: asyncio.Future[Forked] = asyncio.get_running_loop().create_future()
-        self._pending[self._next_id] = fut
-        self.send(Spawn(id=self._next_id, argv=argv, stderr=stderr_path, capture_stdout=capture_stdout, env=env or {}))
-        assert self._proc.stdin is not None
-        await self._proc.stdin.drain()
-        return await fut
-
-    def _dispatch(self, msg: Report) -> None:
-        if isinstance(msg, Started):
-            child = Forked(self, msg.pid)
-            self._children[msg.pid] = child
-            fut = self._pending.pop(msg.id, None)
-            if fut is not None and not fut.done():
-                fut.set_result(child)
-        elif isinstance(msg, SpawnFailed):
-            fut = self._pending.pop(msg.id, None)
-            if fut is not None and not fut.done():
-                fut.set_exception(CoopError(msg.error))
-        elif isinstance(msg, Output | Exited):
-            # The server reports Started before it reads or reaps that child, so the pid is known here.
-            target = self._children.get(msg.pid)
-            if target is None:
-                return
-            if isinstance(msg, Output):
-                target._line(msg.line)
-            else:
-                target._exit(msg.code)
-
-    async def _read_reports(self) -> None:
-        assert self._proc.stdout is not None
-        while True:
-            line = await self._proc.stdout.readline()
-            if not line:
-                break
-            try:
-                self._dispatch(_reports.decode(line))
-            except msgspec.DecodeError:
-                continue  # the server writes nothing else on stdout; a torn line is not ours to act on
-        # The server is gone: every request still waiting fails by name, every child counts as killed.
-        self.closed = True
-        for fut in self._pending.values():
-            if not fut.done():
-                fut.set_exception(StoppedError(f"fork server {self._proc.pid} stopped before answering"))
-        self._pending.clear()
-        for child in self._children.values():
-            if child.returncode is None:
-                child._exit(-signal.SIGKILL)
-
-    async def _close(self) -> None:
-        if self._proc.stdin is not None and not self._proc.stdin.is_closing():
-            self._proc.stdin.close()
-        self.closed = True
-        await self._proc.wait()
+    preload()
+    return _Server(main).run()

@@ -26,12 +26,13 @@ import msgspec
 import structlog
 
 from coop_actors.operator import register_run, unregister_run
+from coop_actors.router import READY_S, start_router
 from coop_actors.spawners import ChildProcess, Spawner, SpawnMode, open_spawner
 from protocol.codec import proc_codec
 from protocol.keys import Keys
 from protocol.messages import ProcDone, ProcRequest
 from protocol.scenario import Scenario
-from protocol.transport import Bus, client_config, free_port
+from protocol.transport import Bus, client_config
 
 __all__ = ["Child", "RunConfig", "launch", "new_run_id", "reproduce_command"]
 
@@ -44,7 +45,6 @@ ZENOH_RUNTIME = (
     "(app: (worker_threads: 1), acc: (worker_threads: 1), tx: (worker_threads: 1),"
     " rx: (worker_threads: 1), net: (worker_threads: 1))"
 )
-ROUTER_READY_S = 10.0
 
 
 BusProfile = Literal["router", "peer"]
@@ -89,6 +89,9 @@ class Child:
     def pid(self) -> int:
         return self.proc.pid
 
+    async def readline(self) -> bytes:
+        return await self.proc.readline()
+
 
 def reproduce_command(cfg: RunConfig) -> str:
     """The one line that reruns this run."""
@@ -118,24 +121,16 @@ class Fleet:
         return child
 
     async def start_router(self) -> None:
-        for _attempt in range(5):
-            port = free_port(self.cfg.listen_host)
-            host = self.cfg.listen_host
-            endpoint = f"tcp/[{host}]:{port}" if ":" in host else f"tcp/{host}:{port}"
-            args = ["router", "--listen", endpoint, "--run-id", self.cfg.run_id]
-            if self.cfg.bus == "peer":
-                args.append("--gossip")
-            child = await self._spawn("router", "router", args, stdout=True)
-            try:
-                line = await asyncio.wait_for(child.proc.readline(), ROUTER_READY_S)
-            except TimeoutError:
-                line = b""
-            if line.startswith(b"ready"):
-                self.endpoint = endpoint
-                return
+        async def spawn(argv: list[str]) -> Child:
+            return await self._spawn("router", "router", argv, stdout=True)
+
+        async def discard(child: Child) -> None:
             await self._stop(child)
             self.children.remove(child)
-        raise RuntimeError("the router did not start after 5 attempts; see its log")
+
+        _child, self.endpoint = await start_router(
+            spawn, discard, self.cfg.listen_host, self.cfg.run_id, gossip=self.cfg.bus == "peer"
+        )
 
     def _common(self) -> list[str]:
         args = [
@@ -258,7 +253,7 @@ async def _run_fleet(fleet: Fleet, launch_time: float, interrupted: asyncio.Even
             bus.subscribe(keys.proc, proc_codec, on_proc)
             if cfg.trace:
                 rec = await fleet.start_recorder(cfg.trace)
-                await asyncio.wait_for(rec.proc.readline(), ROUTER_READY_S)
+                await asyncio.wait_for(rec.proc.readline(), READY_S)
             world = await fleet.start_world(launch_time)
             for name in cfg.remote:
                 # The launcher cannot start (or stop) a process on another host: it says how, and the

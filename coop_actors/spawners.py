@@ -15,7 +15,7 @@ import sys
 from collections.abc import AsyncIterator
 from typing import Literal, Protocol
 
-from coop_actors.forkserver import ForkServer
+from coop_actors.forkclient import ForkServer
 
 __all__ = ["ChildProcess", "ExecSpawner", "Execd", "SpawnMode", "Spawner", "open_spawner"]
 

@@ -60,12 +60,12 @@ class Finding(Struct, frozen=True):
         return cls(v.checker, v.tick, v.detail)
 
 
-class CheckResult(Struct, frozen=True, omit_defaults=True):
-    """One checker's result: how much it checked, and the first violations."""
+class CheckResult(Struct, frozen=True):
+    """One checker's result: how much it checked (messages, or ticks), and the first violations."""
 
     violations: list[Finding] = []
     count: int = 0
-    checked: int | None = None
+    checked: int = 0
 
 
 class Checks(Struct, frozen=True):

@@ -382,7 +382,7 @@ class WorldCore:
             trace_digest=self.digest.hexdigest(),
             checks=Checks(
                 rf_delivery=CheckResult([Finding.of(v) for v in rf_violations[:100]], len(rf_violations), checked),
-                safety=CheckResult([Finding.of(v) for v in self.violations[:100]], len(self.violations)),
+                safety=CheckResult([Finding.of(v) for v in self.violations[:100]], len(self.violations), ticks),
             ),
             peak_rss_kb=self.peak_rss_kb,
         )

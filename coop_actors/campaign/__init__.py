@@ -1,1 +1,47 @@
-"""Fault-injection campaigns: grids of faults x seeds over real fleets, checked, summarised, replayed and shrunk."""
+"""Fault-injection campaigns: grids of faults x seeds over real fleets, checked, summarised, replayed and shrunk.
+
+Each name below loads its module on first use: ``coop`` imports this package to add the ``faults``
+parser, and only a campaign needs the runner, the checkers and rich.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from coop_actors.campaign.checks import Verdict, check_run
+    from coop_actors.campaign.cli import FAULTS_COMMANDS, add_faults_parsers
+    from coop_actors.campaign.runner import run_campaign
+    from coop_actors.campaign.settings import Plan, RunSpec, Setting, campaign_plan
+
+__all__ = [
+    "FAULTS_COMMANDS",
+    "Plan",
+    "RunSpec",
+    "Setting",
+    "Verdict",
+    "add_faults_parsers",
+    "campaign_plan",
+    "check_run",
+    "run_campaign",
+]
+
+_HOMES = {
+    "FAULTS_COMMANDS": "cli",
+    "Plan": "settings",
+    "RunSpec": "settings",
+    "Setting": "settings",
+    "Verdict": "checks",
+    "add_faults_parsers": "cli",
+    "campaign_plan": "settings",
+    "check_run": "checks",
+    "run_campaign": "runner",
+}
+
+
+def __getattr__(name: str) -> Any:
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{home}"), name)

@@ -32,7 +32,7 @@ __all__ = ["render_beacons", "run_beacons", "write_beacons"]
 
 
 def _quiet() -> None:
-    from coop_actors.cli import configure_logging
+    from coop_actors.logs import configure_logging
 
     configure_logging(json_lines=False, level=30)  # the world logs each join at info: not wanted per run
 

@@ -6,13 +6,13 @@ import argparse
 from collections.abc import Callable
 from typing import Any
 
-from coop_actors.faultspec import GRAMMAR
+from protocol.notation import FAULT_GRAMMAR
 
 __all__ = ["FAULTS_COMMANDS", "add_faults_parsers", "campaign_parser"]
 
 VERBS = ("replay", "shrink", "beacons")
 
-CAMPAIGN_EPILOG = f"""{GRAMMAR}
+CAMPAIGN_EPILOG = f"""{FAULT_GRAMMAR}
 
 The grid is loss x latency x dup (each a comma list; default: the scenario's own), every point with the
 same partitions and kills, every point run with every seed. Each run is a full fleet (`coop run`), with

@@ -23,13 +23,11 @@ from coop_actors.campaign.settings import (
     campaign_plan,
     coop_run_argv,
     fault_plan,
-    parse_float_list,
-    parse_latency_list,
-    parse_seeds,
     run_key,
 )
 from coop_actors.campaign.stats import SettingSummary, summarise, summary_csv
 from protocol.errors import ScenarioError
+from protocol.notation import parse_list, parse_probability, parse_range, parse_seeds
 from protocol.scenario import Scenario
 
 __all__ = ["beacons", "campaign", "replay", "shrink"]
@@ -85,9 +83,9 @@ def campaign(ns: argparse.Namespace) -> int:
         ns.scenario,
         sc,
         parse_seeds(ns.seeds),
-        parse_float_list(ns.loss, "--loss") if ns.loss is not None else None,
-        parse_latency_list(ns.latency) if ns.latency is not None else None,
-        parse_float_list(ns.dup, "--dup") if ns.dup is not None else None,
+        parse_list(ns.loss, "--loss", parse_probability) if ns.loss is not None else None,
+        parse_list(ns.latency, "--latency", parse_range) if ns.latency is not None else None,
+        parse_list(ns.dup, "--dup", parse_probability) if ns.dup is not None else None,
         ns.partition,
         ns.kill,
         ns.max_ticks,

@@ -12,17 +12,9 @@ from typing import Any
 
 import msgspec
 
-from coop_actors.faultspec import (
-    check_names,
-    normal_kill,
-    normal_partition,
-    parse_kill,
-    parse_partition,
-    parse_probability,
-    parse_range,
-)
 from protocol.errors import ScenarioError
 from protocol.faults import FaultPlan
+from protocol.notation import check_names, format_range, normal_kill, normal_partition, parse_kill, parse_partition
 from protocol.scenario import Scenario
 
 __all__ = [
@@ -32,9 +24,6 @@ __all__ = [
     "campaign_plan",
     "coop_run_argv",
     "fault_plan",
-    "parse_float_list",
-    "parse_latency_list",
-    "parse_seeds",
     "python_coop",
     "run_key",
     "scenario_ref",
@@ -54,8 +43,7 @@ class Setting:
     @property
     def label(self) -> str:
         """A short human name: ``loss=0.1 lat=1..3`` (defaults left out)."""
-        lo, hi = self.latency
-        parts = [f"loss={self.loss:g}", f"lat={lo}" if lo == hi else f"lat={lo}..{hi}"]
+        parts = [f"loss={self.loss:g}", f"lat={format_range(*self.latency)}"]
         if self.dup:
             parts.append(f"dup={self.dup:g}")
         parts += [f"part={p}" for p in self.partitions]
@@ -117,41 +105,6 @@ class Plan:
     seeds: list[int]
     max_ticks: int | None = None
     runs: list[RunSpec] = field(default_factory=list)
-
-
-def _ints(text: str, what: str) -> list[int]:
-    out: list[int] = []
-    for part in text.split(","):
-        part = part.strip()
-        try:
-            if ".." in part:
-                a, b = part.split("..", 1)
-                lo, hi = int(a), int(b)
-                if hi < lo:
-                    raise ScenarioError(f"{what}: {part!r} is an empty range")
-                out.extend(range(lo, hi + 1))
-            elif part:
-                out.append(int(part))
-        except ValueError:
-            raise ScenarioError(f"{what}: {part!r} is not N or A..B") from None
-    if not out:
-        raise ScenarioError(f"{what}: {text!r} names no values")
-    return list(dict.fromkeys(out))
-
-
-def parse_seeds(text: str) -> list[int]:
-    """``1..100`` or ``1,5,9`` or ``1..3,10`` as a list of seeds (in order, without repeats)."""
-    return _ints(text, "--seeds")
-
-
-def parse_float_list(text: str, what: str) -> list[float]:
-    """``0,0.1,0.2`` as probabilities in 0..1."""
-    return list(dict.fromkeys(parse_probability(part, what) for part in text.split(",")))
-
-
-def parse_latency_list(text: str) -> list[tuple[int, int]]:
-    """``1,1..3,2..8`` as a list of latency ranges."""
-    return list(dict.fromkeys(parse_range(p.strip(), "--latency") for p in text.split(",")))
 
 
 def scenario_ref(name_or_path: str) -> str:
@@ -226,12 +179,11 @@ def coop_run_argv(
     base: FaultPlan | None = None,
 ) -> list[str]:
     """The options of ``coop run`` for one run; with base, link faults equal to the scenario's own are left out."""
-    lo, hi = s.latency
     argv = [scenario, "--seed", str(seed)]
     if base is None or s.loss != base.loss:
         argv += ["--loss", f"{s.loss:g}"]
     if base is None or s.latency != tuple(base.latency):
-        argv += ["--latency", f"{lo}..{hi}" if lo != hi else str(lo)]
+        argv += ["--latency", format_range(*s.latency)]
     if base is None or s.dup != base.dup:
         argv += ["--dup", f"{s.dup:g}"]
     for p in s.partitions:

@@ -4,25 +4,24 @@ from __future__ import annotations
 
 import argparse
 import logging
-import sys
 
-from coop_actors.cli import configure_logging
-from coop_actors.trace_cli import TRACE_COMMANDS, add_trace_parsers
-from protocol.errors import CoopError
+from coop_actors.exits import run_handler
+from coop_actors.logs import configure_logging
+from coop_actors.roles import ROLE_COMMANDS, add_record_parser
+from coop_actors.trace.cli import TRACE_COMMANDS, add_trace_parser
 
 
 def main() -> int:
     """Parse and run one trace command."""
     parser = argparse.ArgumentParser(prog="coop-trace")
-    add_trace_parsers(parser.add_subparsers(dest="command", required=True))
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_record_parser(sub)
+    add_trace_parser(sub)
     args = parser.parse_args()
     child = args.command == "record"
     configure_logging(json_lines=child, level=logging.INFO if child else logging.WARNING)
-    try:
-        return TRACE_COMMANDS[args.command](args)
-    except CoopError as exc:
-        sys.stderr.write(f"coop {args.command}: {exc}\n")
-        return 1
+    handlers = {"record": ROLE_COMMANDS["record"], **TRACE_COMMANDS}
+    return run_handler(handlers[args.command], args)
 
 
 raise SystemExit(main())

@@ -1,4 +1,4 @@
-"""`coop trace why`, `show --follow` and `diff`: causal chains, a creature's situation, where two runs part."""
+"""`coop trace why` and `diff`: a creature's situation and the chains behind it, and where two runs part."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import msgspec
 
 from coop_actors.trace.channels import tag_of
 from coop_actors.trace.load import acts, acts_of, fault_messages, frames, msg_id, rf_messages, run_meta
-from coop_actors.trace.query import addressee, rf_row
 from coop_actors.trace.reader import TraceError, TraceReader
+from coop_actors.trace.rows import Row, addressee, cause_of, rf_row
 from protocol.messages import (
     Act,
     Event,
@@ -25,31 +25,9 @@ from protocol.messages import (
     WorldFrame,
 )
 
-__all__ = ["descendants", "diff", "why"]
+__all__ = ["diff", "why"]
 
 QUIET_EVENTS = {"encounter"}  # too frequent to explain anything
-Row = dict[str, Any]
-
-
-def _cause(m: RfMsg) -> str | None:
-    c = getattr(m, "cause", None)
-    return str(c) if c is not None else None
-
-
-def descendants(reader: TraceReader, root: str) -> set[str]:
-    """The id root and every message whose cause is in the set, recursively."""
-    children: dict[str, list[str]] = {}
-    for _t, m in rf_messages(reader):
-        c = _cause(m)
-        if c is not None:
-            children.setdefault(c, []).append(msg_id(m))
-    out, todo = {root}, [root]
-    while todo:
-        for child in children.get(todo.pop(), []):
-            if child not in out:
-                out.add(child)
-                todo.append(child)
-    return out
 
 
 # ------------------------------------------------------------------ why
@@ -91,7 +69,7 @@ def why(reader: TraceReader, creature: str, tick: int | None = None) -> dict[str
 
 
 def _open_requests(creature: str, msgs: dict[str, RfMsg]) -> list[Row]:
-    answered = {_cause(m) for m in msgs.values() if isinstance(m, LocateReply | HelpClaim)}
+    answered = {cause_of(m) for m in msgs.values() if isinstance(m, LocateReply | HelpClaim)}
     out = []
     for ident, m in msgs.items():
         if m.sender == creature and isinstance(m, LocateRequest | HelpRequest) and ident not in answered:
@@ -192,7 +170,7 @@ def _chain(start: RfMsg, msgs: dict[str, RfMsg], rf: dict[str, tuple[int, RfMsg]
         seen.add(msg_id(cur))
         row = rf_row(rf[msg_id(cur)][0], cur)
         chain.append({k: v for k, v in row.items() if k not in ("msg", "t")})
-        c = _cause(cur)
+        c = cause_of(cur)
         if c is None:
             break
         cur = msgs.get(c)
@@ -208,7 +186,7 @@ def _chains_back(creature: str, msgs: dict[str, RfMsg], rf: dict[str, tuple[int,
     sent = [m for m in order if m.sender == creature]
     if sent:
         starts.append(sent[-1])
-    to_me = [m for m in order if m.sender != creature and addressee(m) == creature and _cause(m) is not None]
+    to_me = [m for m in order if m.sender != creature and addressee(m) == creature and cause_of(m) is not None]
     if to_me:
         starts.append(to_me[-1])
     chains: list[list[Row]] = []

@@ -1,4 +1,4 @@
-"""Wall-clock marks of where a lockstep tick goes, for `coop bench --phases`; off unless asked for.
+"""Wall-clock marks of where a lockstep tick goes, for `benchmarks/bench_fleet.py`; off unless asked for.
 
 With ``COOP_TICK_PHASES=DIR`` in its environment, the world and every creature record
 ``(phase, tick, time.monotonic())`` at fixed points of each tick and write them to

@@ -13,15 +13,21 @@ from coop_actors.campaign.settings import (
     campaign_plan,
     coop_run_argv,
     fault_plan,
-    parse_float_list,
-    parse_latency_list,
-    parse_seeds,
     run_key,
 )
-from coop_actors.faultspec import format_kill, format_partition, parse_kill, parse_partition
 from coop_actors.scenarios import resolve_scenario
 from protocol.errors import CoopError, ScenarioError
 from protocol.faults import Kill, Partition
+from protocol.notation import (
+    format_kill,
+    format_partition,
+    parse_kill,
+    parse_list,
+    parse_partition,
+    parse_probability,
+    parse_range,
+    parse_seeds,
+)
 
 
 def test_a_partition_spec_names_its_ticks_groups_and_direction() -> None:
@@ -63,10 +69,10 @@ def test_specs_survive_a_round_trip_through_their_canonical_spelling() -> None:
 
 def test_seed_loss_and_latency_lists_parse_ranges_and_keep_their_order() -> None:
     assert parse_seeds("1..3,10,2") == [1, 2, 3, 10]
-    assert parse_float_list("0,0.1,0.4", "--loss") == [0.0, 0.1, 0.4]
-    assert parse_latency_list("1,1..3,2..8") == [(1, 1), (1, 3), (2, 8)]
+    assert parse_list("0,0.1,0.4", "--loss", parse_probability) == [0.0, 0.1, 0.4]
+    assert parse_list("1,1..3,2..8", "--latency", parse_range) == [(1, 1), (1, 3), (2, 8)]
     with pytest.raises(ScenarioError, match=r"outside 0\.\.1"):
-        parse_float_list("0,1.5", "--loss")
+        parse_list("0,1.5", "--loss", parse_probability)
     with pytest.raises(ScenarioError, match="empty range"):
         parse_seeds("5..1")
 

@@ -14,7 +14,8 @@ from typing import Any
 import pytest
 
 from coop_actors.trace.explain import why
-from coop_actors.trace.query import info, lost
+from coop_actors.trace.lost import lost
+from coop_actors.trace.query import info
 from coop_actors.trace.reader import TraceError, TraceReader
 
 pytestmark = pytest.mark.integration
@@ -26,7 +27,7 @@ def _require_record_command() -> None:
     # The launcher starts `coop record`; without it every traced run fails. Say so instead of skipping.
     probe = subprocess.run([*COOP, "record", "--help"], capture_output=True, timeout=60)
     if probe.returncode != 0:
-        pytest.fail("`coop record` is not wired into coop_actors/cli.py (add_trace_parsers / TRACE_COMMANDS)")
+        pytest.fail("`coop record` is not wired into coop_actors/cli.py (add_record_parser / ROLE_COMMANDS)")
 
 
 def coop_run(*args: str, timeout: float = 240) -> dict[str, Any]:

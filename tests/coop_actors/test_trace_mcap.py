@@ -8,6 +8,7 @@ from pathlib import Path
 import jsonschema
 import msgspec
 import pytest
+from helpers.synthetic import SynthOptions, key_of, synthetic_messages, synthetic_scenario, synthetic_traffic
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Message
@@ -17,7 +18,6 @@ from coop_actors.trace.channels import SCENE_TOPIC, decode_key, group_of, tick_o
 from coop_actors.trace.foxglove import SCENE_SCHEMA_NAME, SCENE_UPDATE_SCHEMA, SceneBuilder
 from coop_actors.trace.reader import TraceError, TraceReader
 from coop_actors.trace.recorder import RecorderOptions, _Recorder
-from coop_actors.trace.synthetic import SynthOptions, key_of, synthetic_messages, synthetic_scenario, synthetic_traffic
 from coop_actors.trace.writer import TraceWriter
 from protocol.codec import encode
 from protocol.errors import DecodeError

@@ -9,15 +9,17 @@ from typing import Any
 
 import msgspec
 import pytest
+from helpers.synthetic import SynthOptions, synthetic_messages, synthetic_scenario
 
-from coop_actors.trace.explain import descendants, diff, why
+from coop_actors.trace.cli import TRACE_COMMANDS, add_trace_parser
+from coop_actors.trace.explain import diff, why
 from coop_actors.trace.foxglove import SceneBuilder
-from coop_actors.trace.query import info, lost, show
+from coop_actors.trace.lost import lost
+from coop_actors.trace.query import info, show
 from coop_actors.trace.reader import TraceReader
 from coop_actors.trace.render import render
-from coop_actors.trace.synthetic import SynthOptions, synthetic_messages, synthetic_scenario
+from coop_actors.trace.rows import descendants
 from coop_actors.trace.writer import TraceWriter
-from coop_actors.trace_cli import TRACE_COMMANDS, add_trace_parsers
 from protocol.codec import encode
 from protocol.faults import FaultPlan
 from protocol.messages import (
@@ -313,7 +315,7 @@ def test_render_draws_png_frames_and_an_animated_gif(hand: TraceReader, tmp_path
 
 def run_cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
     parser = argparse.ArgumentParser()
-    add_trace_parsers(parser.add_subparsers(dest="command", required=True))
+    add_trace_parser(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(argv)
     code = TRACE_COMMANDS[args.command](args)
     return code, capsys.readouterr().out

@@ -13,11 +13,12 @@ from pathlib import Path
 
 import msgspec
 import pytest
+from helpers.synthetic import SynthOptions, key_of, synthetic_scenario, synthetic_traffic
 
 from coop_actors.trace.channels import topic_of
-from coop_actors.trace.query import info, lost
+from coop_actors.trace.lost import lost
+from coop_actors.trace.query import info
 from coop_actors.trace.reader import TraceReader
-from coop_actors.trace.synthetic import SynthOptions, key_of, synthetic_scenario, synthetic_traffic
 from protocol.codec import encode
 from protocol.faults import FaultPlan
 from protocol.keys import Keys

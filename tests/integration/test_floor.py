@@ -1,11 +1,10 @@
-"""The zero-work lockstep the bench sets beside each fleet runs real processes and leaves none behind."""
+"""The zero-work lockstep the fleet benchmark sets beside each fleet runs real processes and leaves none behind."""
 
 from __future__ import annotations
 
 import pytest
 from fleet import pid_alive
-
-from coop_actors.floor import FloorMode, floor_run
+from floor import FloorMode, floor_run
 
 pytestmark = pytest.mark.integration
 

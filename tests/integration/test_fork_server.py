@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from fleet import pid_alive, wait_for
 
-from coop_actors.forkserver import ForkServer
+from coop_actors.forkclient import ForkServer
 from protocol.errors import StoppedError
 from protocol.transport import free_port
 

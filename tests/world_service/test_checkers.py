@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from helpers.world import mk_body, world
+
 from protocol.faults import FaultPlan, decide
 from protocol.messages import MsgId
 from world_service.checkers import RfLedger, safety_violations
@@ -9,42 +11,43 @@ from world_service.state import Body, Obj, WorldState
 
 
 def mk(name: str, x: float, y: float, r: float = 10.0, holding: str | None = None) -> Body:
-    return Body(name, "retriever", r, x, y, 0.0, 0.0, 2.0, 20.0, 0.0, holding=holding)
+    return mk_body(name, x, y, radius=r, arm_length=20.0, holding=holding)
 
 
-def world(bodies: list[Body], objects: list[Obj] = ()) -> WorldState:  # type: ignore[assignment]
-    return WorldState(tick=7, radius=100.0, bodies=tuple(bodies), objects=tuple(objects))
+def area(bodies: list[Body], objects: tuple[Obj, ...] | list[Obj] = ()) -> WorldState:
+    """The checkers' work area: radius 100, at tick 7."""
+    return world(bodies, objects, radius=100.0, tick=7)
 
 
 def test_a_valid_world_has_no_violations() -> None:
-    s = world([mk("a", 0, 0), mk("b", 25, 0)], [Obj("C", "cylinder", 5.0, -40.0, 0.0)])
+    s = area([mk("a", 0, 0), mk("b", 25, 0)], [Obj("C", "cylinder", 5.0, -40.0, 0.0)])
     assert safety_violations(s) == []
 
 
 def test_two_bodies_that_interpenetrate_are_named() -> None:
-    [v] = safety_violations(world([mk("a", 0, 0), mk("b", 15, 0)]))
+    [v] = safety_violations(area([mk("a", 0, 0), mk("b", 15, 0)]))
     assert (v.checker, v.tick, v.detail) == ("no_overlap", 7, "a and b interpenetrate")
 
 
 def test_a_body_inside_an_object_it_does_not_hold_is_named() -> None:
     objects = [Obj("Block2", "block", 10.0, 12.0, 0.0)]
-    [v] = safety_violations(world([mk("a", 0, 0)], objects))
+    [v] = safety_violations(area([mk("a", 0, 0)], objects))
     assert v.detail == "a interpenetrates Block2"
     assert (
         safety_violations(
-            world([mk("a", 0, 0, holding="Block2")], [Obj("Block2", "block", 10.0, 12.0, 0.0, held_by="a")])
+            area([mk("a", 0, 0, holding="Block2")], [Obj("Block2", "block", 10.0, 12.0, 0.0, held_by="a")])
         )
         == []
     )
 
 
 def test_a_body_leaving_the_work_area_is_named() -> None:
-    [v] = safety_violations(world([mk("a", 95, 0)]))
+    [v] = safety_violations(area([mk("a", 95, 0)]))
     assert v.checker == "inside_area" and "a at (95.0, 0.0)" in v.detail
 
 
 def test_an_object_held_by_two_creatures_is_named() -> None:
-    s = world([mk("a", 0, 0, holding="C"), mk("b", 50, 0, holding="C")])
+    s = area([mk("a", 0, 0, holding="C"), mk("b", 50, 0, holding="C")])
     assert [v.checker for v in safety_violations(s)] == ["one_holder"]
 
 

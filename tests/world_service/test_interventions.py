@@ -5,19 +5,14 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
+from helpers.world import mk_body
 
 from protocol.errors import CoopError
 from protocol.messages import AddObstacle, Command, MoveObject, MoveTo, RemoveObject, Retrieve, Sleep, Wakeup
 from world_service.interventions import InterventionError, apply_intervention, check_command_target
-from world_service.state import Body, Obj, WorldState, body, find_obj, obj
+from world_service.state import Obj, WorldState, body, find_obj, obj
 
 ENV: dict[str, Any] = {"run": "t", "sender": "operator", "inc": 0, "seq": 0, "tick": 0}
-
-
-def mk_body(name: str, x: float, y: float, **kw: Any) -> Body:
-    fields: dict[str, Any] = {"kind": "retriever", "radius": 10.0, "heading": 0.0, "speed": 0.0, "range_factor": 2.0}
-    fields |= {"arm_length": 8.0, "vision_range": 0.0} | kw
-    return Body(name=name, x=x, y=y, **fields)
 
 
 def start() -> WorldState:

@@ -6,6 +6,7 @@ import math
 from typing import Any
 
 import pytest
+from helpers.world import mk_body, world
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from msgspec import structs
@@ -17,21 +18,6 @@ from world_service.physics import step
 from world_service.state import Body, Obj, WorldState, body, initial_state, obj, set_alive
 
 ENV: dict[str, Any] = {"run": "t", "sender": "x", "inc": 0, "seq": 0, "tick": 0}
-
-
-def mk_body(name: str, x: float, y: float, **kw: Any) -> Body:
-    fields: dict[str, Any] = {"kind": "retriever", "radius": 10.0, "heading": 0.0, "speed": 0.0, "range_factor": 2.0}
-    fields |= {"arm_length": 8.0, "vision_range": 0.0} | kw
-    return Body(name=name, x=x, y=y, **fields)
-
-
-def world(bodies: list[Body], objects: list[Obj] = [], radius: float = 400.0, tick: int = 0) -> WorldState:  # noqa: B006
-    return WorldState(
-        tick=tick,
-        radius=radius,
-        bodies=tuple(sorted(bodies, key=lambda b: b.name)),
-        objects=tuple(sorted(objects, key=lambda o: o.name)),
-    )
 
 
 def act(heading: int | None = None, speed: int = 0, arm: ArmCommand | None = None) -> Act:

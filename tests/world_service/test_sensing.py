@@ -10,6 +10,7 @@ import msgspec
 import numpy as np
 import pytest
 import shapely
+from helpers.world import mk_body, world
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point
@@ -22,19 +23,8 @@ from world_service.state import Body, Obj, WorldState, set_alive
 ENV: dict[str, Any] = {"run": "t", "sender": "world", "inc": 0, "seq": 1, "tick": 1}
 
 
-def mk_body(name: str, x: float, y: float, **kw: Any) -> Body:
-    fields: dict[str, Any] = {"kind": "retriever", "radius": 10.0, "heading": 0.0, "speed": 0.0, "range_factor": 2.0}
-    fields |= {"arm_length": 8.0, "vision_range": 0.0} | kw
-    return Body(name=name, x=x, y=y, **fields)
-
-
 def beacon(name: str, x: float, y: float, **kw: Any) -> Body:
     return mk_body(name, x, y, **({"kind": "beacon", "vision_range": 300.0} | kw))
-
-
-def world(bodies: list[Body], objects: list[Obj] = [], radius: float = 400.0) -> WorldState:  # noqa: B006
-    bs = tuple(sorted(bodies, key=lambda b: b.name))
-    return WorldState(tick=0, radius=radius, bodies=bs, objects=tuple(sorted(objects, key=lambda o: o.name)))
 
 
 # ---------------------------------------------------------------- the proximity ring

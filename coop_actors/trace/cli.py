@@ -1,46 +1,22 @@
-"""The ``coop record`` and ``coop trace VERB FILE`` sub-commands (kept import-light: heavy modules load per command)."""
+"""The ``coop trace VERB FILE`` sub-commands (kept import-light: heavy modules load per command)."""
 
 from __future__ import annotations
 
 import argparse
 import os
 import sys
-from collections.abc import Callable
 from typing import Any
 
-__all__ = ["TRACE_COMMANDS", "add_trace_parsers", "parse_ticks"]
+from coop_actors.exits import Handler
+from protocol.notation import parse_range
+
+__all__ = ["TRACE_COMMANDS", "add_trace_parser"]
 
 VERBS = ("info", "show", "lost", "why", "diff", "render")
 
 
-def parse_ticks(text: str) -> tuple[int, int]:
-    """``N``, ``A..B``, ``A..`` or ``..B`` as an inclusive (lo, hi) range of ticks."""
-    try:
-        if ".." in text:
-            a, b = text.split("..", 1)
-            lo = int(a) if a else 0
-            hi = int(b) if b else 2**32 - 1
-        else:
-            lo = hi = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not N or A..B") from None
-    if lo < 0 or hi < lo:
-        raise argparse.ArgumentTypeError(f"{text!r} is an empty range of ticks")
-    return lo, hi
-
-
-def add_trace_parsers(sub: Any) -> None:
-    """The ``record`` (started by the launcher) and ``trace`` sub-commands."""
-    rec = sub.add_parser("record", help="record a run's bus traffic to MCAP (started by the launcher)")
-    rec.add_argument("--run-id", required=True)
-    rec.add_argument("--scenario", required=True, help="resolved scenario JSON written by the launcher")
-    rec.add_argument("--seed", type=int, required=True)
-    rec.add_argument("--connect", action="append", required=True)
-    rec.add_argument("--zenoh-config", default=None)
-    rec.add_argument("--peer", action="store_true", help="a peer session (the peer bus profile), not a client")
-    rec.add_argument("--out", required=True, help="the MCAP file to write")
-    rec.add_argument("--no-scene", action="store_true", help="do not write the foxglove.SceneUpdate channel")
-
+def add_trace_parser(sub: Any) -> None:
+    """The ``trace`` sub-command and its verbs."""
     tr = sub.add_parser("trace", help="inspect a recorded MCAP trace")
     verbs = tr.add_subparsers(dest="verb", required=True)
     p = verbs.add_parser("info", help="run, seed, faults, ticks, counts per channel, sender, kind and link")
@@ -52,7 +28,7 @@ def add_trace_parsers(sub: Any) -> None:
     p.add_argument(
         "--kind", default=None, help="a message kind (locate_req, ...), drop, plan, command or an event kind"
     )
-    p.add_argument("--ticks", type=parse_ticks, default=None, metavar="A..B")
+    p.add_argument("--ticks", default=None, metavar="A..B", help="N, A..B, A.. or ..B")
     p.add_argument("--follow", default=None, metavar="MSG", help="a message id sender.inc.seq and what it caused")
     p.add_argument("--limit", type=int, default=None, help="print at most this many lines")
     p = verbs.add_parser("lost", help="messages never delivered to some receiver, and unanswered requests")
@@ -72,7 +48,7 @@ def add_trace_parsers(sub: Any) -> None:
     p.add_argument("other")
     p = verbs.add_parser("render", help="pictures of the work area in the paper's style")
     p.add_argument("file")
-    p.add_argument("--ticks", type=parse_ticks, default=None, metavar="A..B")
+    p.add_argument("--ticks", default=None, metavar="A..B", help="N, A..B, A.. or ..B")
     p.add_argument("--every", type=int, default=10, metavar="N", help="draw every N-th tick")
     p.add_argument("--out", required=True, metavar="DIR|FILE.gif")
     p.add_argument("--dpi", type=int, default=80)
@@ -80,45 +56,33 @@ def add_trace_parsers(sub: Any) -> None:
         verbs.choices[name].add_argument("--json", action="store_true", help="print one JSON document")
 
 
-def _cmd_record(args: argparse.Namespace) -> int:
-    import asyncio
-
-    from coop_actors.trace.recorder import RecorderOptions, run_recorder
-
-    opts = RecorderOptions(
-        args.run_id,
-        args.seed,
-        args.scenario,
-        args.out,
-        args.connect,
-        args.zenoh_config,
-        scenes=not args.no_scene,
-        peer=args.peer,
-    )
-    return asyncio.run(run_recorder(opts))
+def _ticks(args: argparse.Namespace) -> tuple[int, int] | None:
+    text = getattr(args, "ticks", None)
+    return None if text is None else parse_range(text, "--ticks", minimum=0, open_ended=True)
 
 
 def _cmd_trace(args: argparse.Namespace) -> int:
-    from coop_actors.trace import explain, query, render
+    from coop_actors.trace import explain, lost, query, render
     from coop_actors.trace.reader import TraceReader
 
+    ticks = _ticks(args)  # before opening the file: a bad range is the caller's mistake, not the trace's
     with TraceReader(args.file) as r:
         verb = args.verb
         if verb == "info":
             out = query.info(r, scan=args.scan)
         elif verb == "show":
-            out = query.show(r, args.creature, args.kind, args.ticks, args.follow)
+            out = query.show(r, args.creature, args.kind, ticks, args.follow)
             if args.limit is not None:
                 out["rows"] = out["rows"][: max(0, args.limit)]
         elif verb == "lost":
-            out = query.lost(r, args.kind, every=args.all)
+            out = lost.lost(r, args.kind, every=args.all)
         elif verb == "why":
             out = explain.why(r, args.creature, args.tick)
         elif verb == "diff":
             with TraceReader(args.other) as other:
                 out = explain.diff(r, other)
         else:
-            out = render.render(r, args.out, args.ticks, args.every, dpi=args.dpi)
+            out = render.render(r, args.out, ticks, args.every, dpi=args.dpi)
     try:
         if args.json:
             import msgspec
@@ -139,4 +103,4 @@ def _cmd_trace(args: argparse.Namespace) -> int:
     return 0
 
 
-TRACE_COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {"record": _cmd_record, "trace": _cmd_trace}
+TRACE_COMMANDS: dict[str, Handler] = {"trace": _cmd_trace}

@@ -1,32 +1,40 @@
-"""The one-line fault grammar of ``coop run --partition/--kill`` and ``coop faults``.
+"""The text notations of the command line, one pure parser each; errors name the bad value and the option.
 
-partition  ``START..END:G1/G2[/G3...][:oneway]``, each group ``name,name,...``: the groups cannot hear
-           each other for ticks START <= t < END (with ``oneway`` only what the first group sends is cut).
-kill       ``CREATURE@TICK[+RESTART]``: SIGKILL the creature at TICK, restart it at tick RESTART (> TICK).
+range        ``N`` or ``A..B``, both ends included; where a side may be left open also ``A..`` and ``..B``
+list         comma-separated items of one notation, kept in order without repeats
+probability  a number in 0..1
+partition    ``START..END:G1/G2[/G3...][:oneway]``, each group ``name,name,...``: the groups cannot hear
+             each other for ticks START <= t < END (with ``oneway`` only what the first group sends is cut)
+kill         ``CREATURE@TICK[+RESTART]``: SIGKILL the creature at TICK, restart it at tick RESTART (> TICK)
 """
 
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from typing import TypeVar
 
 from protocol.errors import ScenarioError
 from protocol.faults import Kill, Partition
 
 __all__ = [
-    "GRAMMAR",
+    "FAULT_GRAMMAR",
+    "OPEN_END",
     "check_names",
     "format_kill",
     "format_partition",
+    "format_range",
     "normal_kill",
     "normal_partition",
     "parse_kill",
+    "parse_list",
     "parse_partition",
     "parse_probability",
     "parse_range",
+    "parse_seeds",
 ]
 
-GRAMMAR = """fault specs:
+FAULT_GRAMMAR = """fault specs:
   --partition START..END:G1/G2[/G3...][:oneway]   groups of comma-separated creature names that cannot hear
                                                   each other for ticks START <= t < END; with :oneway only
                                                   what the first group sends is cut (repeatable)
@@ -35,9 +43,61 @@ GRAMMAR = """fault specs:
                                                   incarnation at tick RESTART (repeatable)
                                                   e.g. r2@80   or   b1@100+180"""
 
+# What an open upper end of a range stands for: the last tick a u32 holds.
+OPEN_END = 2**32 - 1
+
 _NAME = re.compile(r"^[A-Za-z0-9_-]{1,32}$")
 _PARTITION = re.compile(r"^(\d+)\.\.(\d+):([^:]+)(?::(oneway))?$")
 _KILL = re.compile(r"^([^@]+)@(\d+)(?:\+(\d+))?$")
+T = TypeVar("T")
+
+
+def parse_range(text: str, option: str, minimum: int | None = 1, open_ended: bool = False) -> tuple[int, int]:
+    """``N`` or ``A..B`` as an inclusive (lo, hi) pair; with open_ended, ``A..`` and ``..B`` too."""
+    try:
+        if ".." in text:
+            a, b = text.split("..", 1)
+            lo = int(a) if a or not open_ended else (minimum or 0)
+            hi = int(b) if b or not open_ended else OPEN_END
+        else:
+            lo = hi = int(text)
+    except ValueError:
+        raise ScenarioError(f"{option}: {text!r} is not N or A..B") from None
+    if hi < lo:
+        raise ScenarioError(f"{option}: {text!r} is an empty range")
+    if minimum is not None and lo < minimum:
+        raise ScenarioError(f"{option}: {text!r} starts below {minimum}")
+    return lo, hi
+
+
+def format_range(lo: int, hi: int) -> str:
+    """The spelling parse_range reads back: ``N`` for one value, ``A..B`` for more."""
+    return str(lo) if lo == hi else f"{lo}..{hi}"
+
+
+def parse_list(text: str, option: str, item: Callable[[str, str], T]) -> list[T]:
+    """``x,y,z`` as the items item(part, option) parses, in order and without repeats; blank parts are skipped."""
+    out = [item(part.strip(), option) for part in text.split(",") if part.strip()]
+    if not out:
+        raise ScenarioError(f"{option}: {text!r} names no values")
+    return list(dict.fromkeys(out))
+
+
+def parse_seeds(text: str, option: str = "--seeds") -> list[int]:
+    """``1..100``, ``1,5,9`` or ``1..3,10`` as seeds in order without repeats (a seed may be any integer)."""
+    ranges = parse_list(text, option, lambda part, opt: parse_range(part, opt, minimum=None))
+    return list(dict.fromkeys(seed for lo, hi in ranges for seed in range(lo, hi + 1)))
+
+
+def parse_probability(text: str, option: str) -> float:
+    """A probability in 0..1."""
+    try:
+        p = float(text)
+    except ValueError:
+        raise ScenarioError(f"{option}: {text!r} is not a number") from None
+    if not 0.0 <= p <= 1.0:
+        raise ScenarioError(f"{option}: {p} is outside 0..1")
+    return p
 
 
 def _name(text: str, where: str) -> str:
@@ -110,29 +170,3 @@ def check_names(partitions: Iterable[Partition], kills: Iterable[Kill], names: I
     for k in kills:
         if k.creature not in known:
             raise ScenarioError(f"--kill {format_kill(k)!r}: no creature named {k.creature!r}")
-
-
-def parse_range(text: str, what: str) -> tuple[int, int]:
-    """``3`` or ``1..3`` as an inclusive (lo, hi) pair."""
-    try:
-        if ".." in text:
-            a, b = text.split("..", 1)
-            lo, hi = int(a), int(b)
-        else:
-            lo = hi = int(text)
-    except ValueError:
-        raise ScenarioError(f"{what}: {text!r} is not N or A..B") from None
-    if lo < 1 or hi < lo:
-        raise ScenarioError(f"{what}: {text!r} must be a non-empty range of ticks >= 1")
-    return lo, hi
-
-
-def parse_probability(text: str, what: str) -> float:
-    """A probability in 0..1, or ScenarioError naming the option."""
-    try:
-        p = float(text)
-    except ValueError:
-        raise ScenarioError(f"{what}: {text!r} is not a number") from None
-    if not 0.0 <= p <= 1.0:
-        raise ScenarioError(f"{what}: {p} is outside 0..1")
-    return p

@@ -9,25 +9,29 @@ once and does nothing else. Two hand-offs are measured:
 - ``thread``: the answer is published from Zenoh's callback thread. The Zenoh edge convention
   forbids it (a callback never calls Zenoh); it shows what the hand-off costs.
 
-Run as ``python -m coop_actors.floor ENDPOINT NAME MODE PREFIX`` for one answering process.
+Run as ``python benchmarks/floor.py ENDPOINT NAME MODE PREFIX`` for one answering process.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import os
+import signal
 import statistics
-import subprocess
 import sys
 import threading
 import time
-from contextlib import suppress
+from collections.abc import AsyncIterator
 from typing import Any, Literal
 
 import zenoh
 
-from protocol.transport import Bus, Waker, client_config, free_port
+from coop_actors.router import start_router
+from coop_actors.spawners import ChildProcess, open_spawner
+from protocol.transport import Bus, Waker, client_config
 
-__all__ = ["FloorMode", "floor_run", "start_router", "stop_processes"]
+__all__ = ["FloorMode", "bench_router", "floor_run", "stop_processes"]
 
 FloorMode = Literal["loop", "thread"]
 TICK_BYTES = 64
@@ -144,50 +148,59 @@ async def _drive(endpoint: str, prefix: str, names: list[str], ticks: int, warmu
     }
 
 
+@contextlib.asynccontextmanager
+async def bench_router() -> AsyncIterator[tuple[str, int]]:
+    """A ``coop router`` on a free loopback port, started as a run starts its own; its endpoint and pid."""
+
+    async def discard(child: ChildProcess) -> None:
+        child.send_signal(signal.SIGKILL)
+        await child.wait()
+
+    # One exec, as `coop run --spawn exec` starts a router; the spawner kills it on the way out.
+    async with open_spawner("exec", "bench", os.devnull, {}) as spawner:
+        router, endpoint = await start_router(
+            lambda argv: spawner.spawn(argv, os.devnull, capture_stdout=True), discard
+        )
+        yield endpoint, router.pid
+
+
+async def stop_processes(procs: list[asyncio.subprocess.Process]) -> None:
+    """Stop each by its pid, last started first: SIGTERM, then SIGKILL after 5 s."""
+    for p in reversed(procs):
+        if p.returncode is None:
+            with contextlib.suppress(ProcessLookupError):
+                p.terminate()
+        try:
+            await asyncio.wait_for(p.wait(), 5)
+        except TimeoutError:
+            with contextlib.suppress(ProcessLookupError):
+                p.kill()
+            await p.wait()
+
+
+async def _floor(n: int, ticks: int, mode: FloorMode, warmup: int) -> dict[str, Any]:
+    names = [f"c{i + 1}" for i in range(n)]
+    procs: list[asyncio.subprocess.Process] = []
+    async with bench_router() as (endpoint, router_pid):
+        prefix = f"coop/floor-{endpoint.rsplit(':', 1)[1]}"
+        try:
+            for name in names:
+                procs.append(
+                    await asyncio.create_subprocess_exec(sys.executable, __file__, endpoint, name, mode, prefix)
+                )
+            out = await _drive(endpoint, prefix, names, ticks, warmup)
+            for p in procs:
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(p.wait(), 10)
+        finally:
+            await stop_processes(procs)
+    out.update({"creatures": n, "mode": mode, "ticks": ticks, "pids": [router_pid, *(p.pid for p in procs)]})
+    return out
+
+
 def floor_run(n: int, ticks: int, mode: FloorMode = "loop", warmup: int = 100) -> dict[str, Any]:
     """Zero-work lockstep of n answering processes through one router; ticks/s and median period."""
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
-    prefix = f"coop/floor-{port}"
-    names = [f"c{i + 1}" for i in range(n)]
-    procs: list[subprocess.Popen[Any]] = []
-    try:
-        start_router(endpoint, procs)
-        for name in names:
-            procs.append(subprocess.Popen([sys.executable, "-m", "coop_actors.floor", endpoint, name, mode, prefix]))
-        out = asyncio.run(_drive(endpoint, prefix, names, ticks, warmup))
-        for p in procs[1:]:
-            with suppress(subprocess.TimeoutExpired):
-                p.wait(10)
-        out.update({"creatures": n, "mode": mode, "ticks": ticks, "pids": [p.pid for p in procs]})
-        return out
-    finally:
-        stop_processes(procs)
-
-
-def start_router(endpoint: str, procs: list[subprocess.Popen[Any]]) -> None:
-    """Start a `coop router` on endpoint, add it to procs (to be stopped by pid) and wait until it listens."""
-    router = subprocess.Popen(
-        [sys.executable, "-m", "coop_actors", "router", "--listen", endpoint], stdout=subprocess.PIPE, text=True
-    )
-    procs.append(router)
-    assert router.stdout is not None
-    if not router.stdout.readline().startswith("ready"):
-        raise RuntimeError(f"router on {endpoint} did not start")
-
-
-def stop_processes(procs: list[subprocess.Popen[Any]]) -> None:
-    """Stop each by its pid, last started first: SIGTERM, then SIGKILL after 5 s; close their pipes."""
-    for p in reversed(procs):
-        if p.poll() is None:
-            p.terminate()
-        try:
-            p.wait(5)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
-        if p.stdout:
-            p.stdout.close()
+    return asyncio.run(_floor(n, ticks, mode, warmup))
 
 
 def _main(argv: list[str]) -> int:

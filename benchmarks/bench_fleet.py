@@ -1,31 +1,35 @@
-"""`coop bench`: lockstep throughput of real fleets beside the raw Zenoh round trip, in one run.
+"""Benchmark: lockstep throughput of real fleets beside the raw Zenoh round trip, in one run.
 
 Figures are medians over repeats; the machine is shared, so ratios matter more than
 absolute numbers.
 """
 
+# Run: python benchmarks/bench_fleet.py [--sizes 5,20,50] [--ticks N] [--repeat 3] [--bus router,peer] [--json]
+#        (or `make bench`); --help lists the rest.
+
 from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
 import threading
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from typing import Any, cast
 
-from protocol.scenario import CHIRP_EVERY
+from floor import bench_router, floor_run, stop_processes
 
-if TYPE_CHECKING:
-    from coop_actors.launcher import BusProfile
-    from coop_actors.spawners import SpawnMode
+from coop_actors.launcher import ZENOH_RUNTIME, BusProfile, RunConfig, launch, new_run_id
+from coop_actors.spawners import SpawnMode
+from protocol.scenario import CHIRP_EVERY, parse_scenario
+from protocol.transport import PHASES_ENV, client_config, free_port, router_config, tick_breakdown
 
-__all__ = ["add_bench_parser", "swarm_scenario"]
+__all__ = ["fleet_run", "main", "round_trip", "swarm_scenario"]
 
 
 def swarm_scenario(n: int, max_ticks: int, radius: float = 0.0, chirp_every: int = CHIRP_EVERY) -> dict[str, Any]:
@@ -57,8 +61,6 @@ def _echo(mode: str, endpoint: str) -> int:
     """Child side of the round-trip probe: answer every ping on bench/pong."""
     import zenoh
 
-    from protocol.transport import client_config, router_config
-
     conf = router_config([endpoint]) if mode == "peer" else client_config([endpoint])
     if mode == "peer":
         conf.insert_json5("mode", '"peer"')
@@ -80,56 +82,62 @@ def _echo(mode: str, endpoint: str) -> int:
     return 0
 
 
-def round_trip(mode: str, count: int = 2000) -> dict[str, float]:
-    """Median and p99 round trip in microseconds between this process and a child, peer-to-peer or via a router."""
+def _ping(mode: str, endpoint: str, count: int) -> dict[str, float]:
+    """This process's side of the probe: count timed pings after a warm-up, each waiting for its pong."""
     import zenoh
 
-    from coop_actors.floor import start_router, stop_processes
-    from protocol.transport import client_config, free_port, router_config
+    if mode == "peer":
+        conf = router_config([])
+        conf.insert_json5("mode", '"peer"')
+        conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+        conf.insert_json5("listen/endpoints", "[]")
+    else:
+        conf = client_config([endpoint])
+    got = threading.Event()
+    samples: list[float] = []
+    with zenoh.open(conf) as s:
+        sub = s.declare_subscriber("bench/pong", lambda _s: got.set())
+        pub = s.declare_publisher("bench/ping", congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+        payload = b"x" * 64
+        for i in range(count + 200):
+            got.clear()
+            t0 = time.perf_counter()
+            pub.put(payload)
+            if not got.wait(2.0):
+                continue
+            if i >= 200:  # warm-up
+                samples.append((time.perf_counter() - t0) * 1e6)
+        pub.put(b"stop")
+        sub.undeclare()  # type: ignore[no-untyped-call]
+    samples.sort()
+    return {
+        "median_us": statistics.median(samples),
+        "p99_us": samples[int(len(samples) * 0.99) - 1],
+        "n": len(samples),
+    }
 
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
-    procs: list[subprocess.Popen[Any]] = []
-    try:
+
+async def _round_trip(mode: str, count: int) -> dict[str, float]:
+    async with contextlib.AsyncExitStack() as stack:
         if mode == "router":
-            start_router(endpoint, procs)
-        echo = subprocess.Popen(
-            [sys.executable, "-m", "coop_actors", "bench", "--echo", mode, endpoint], stdout=subprocess.PIPE, text=True
-        )
-        procs.append(echo)
-        assert echo.stdout is not None
-        echo.stdout.readline()
-        if mode == "peer":
-            conf = router_config([])
-            conf.insert_json5("mode", '"peer"')
-            conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
-            conf.insert_json5("listen/endpoints", "[]")
+            endpoint, _pid = await stack.enter_async_context(bench_router())
         else:
-            conf = client_config([endpoint])
-        got = threading.Event()
-        samples: list[float] = []
-        with zenoh.open(conf) as s:
-            sub = s.declare_subscriber("bench/pong", lambda _s: got.set())
-            pub = s.declare_publisher("bench/ping", congestion_control=zenoh.CongestionControl.BLOCK, express=True)
-            payload = b"x" * 64
-            for i in range(count + 200):
-                got.clear()
-                t0 = time.perf_counter()
-                pub.put(payload)
-                if not got.wait(2.0):
-                    continue
-                if i >= 200:  # warm-up
-                    samples.append((time.perf_counter() - t0) * 1e6)
-            pub.put(b"stop")
-            sub.undeclare()  # type: ignore[no-untyped-call]
-        samples.sort()
-        return {
-            "median_us": statistics.median(samples),
-            "p99_us": samples[int(len(samples) * 0.99) - 1],
-            "n": len(samples),
-        }
-    finally:
-        stop_processes(procs)
+            endpoint = f"tcp/127.0.0.1:{free_port()}"
+        echo = await asyncio.create_subprocess_exec(
+            sys.executable, __file__, "--echo", mode, endpoint, stdout=asyncio.subprocess.PIPE
+        )
+        try:
+            assert echo.stdout is not None
+            await echo.stdout.readline()
+            # Zenoh's blocking API, off the loop: the loop only watches the children meanwhile.
+            return await asyncio.to_thread(_ping, mode, endpoint, count)
+        finally:
+            await stop_processes([echo])
+
+
+def round_trip(mode: str, count: int = 2000) -> dict[str, float]:
+    """Median and p99 round trip in microseconds between this process and a child, peer-to-peer or via a router."""
+    return asyncio.run(_round_trip(mode, count))
 
 
 # ---------------------------------------------------------------- fleets
@@ -139,9 +147,6 @@ def fleet_run(
     n: int, ticks: int, bus: str = "router", spawn: str = "fork", chirp_every: int = CHIRP_EVERY
 ) -> dict[str, Any]:
     """Run a swarm of n wanderer processes for `ticks` lockstep ticks and return its summary."""
-    from coop_actors.launcher import RunConfig, launch, new_run_id
-    from protocol.scenario import parse_scenario
-
     sc = parse_scenario(swarm_scenario(n, ticks, chirp_every=chirp_every))
     cfg = RunConfig(
         scenario=sc,
@@ -156,8 +161,6 @@ def fleet_run(
 
 def _phases(n: int, ticks: int = 2000) -> dict[str, float]:
     """One fleet run with every process marking its tick phases, reduced to medians."""
-    from protocol.transport import PHASES_ENV, tick_breakdown
-
     with tempfile.TemporaryDirectory(prefix="coop-phases-") as d:
         os.environ[PHASES_ENV] = d
         try:
@@ -179,8 +182,6 @@ def _startup(n: int, repeat: int) -> dict[str, Any]:
 
 def _floor(n: int, ticks: int, repeat: int) -> dict[str, Any]:
     """The zero-work lockstep of n processes, both hand-offs, medians over repeats."""
-    from coop_actors.floor import floor_run
-
     out: dict[str, Any] = {"creatures": n, "ticks": ticks}
     for mode in ("loop", "thread"):
         runs = [floor_run(n, ticks, mode) for _ in range(repeat)]
@@ -194,8 +195,6 @@ def _floor(n: int, ticks: int, repeat: int) -> dict[str, Any]:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from coop_actors.launcher import ZENOH_RUNTIME
-
     # The round trip is measured with the same Zenoh runtime the fleets get (children inherit it).
     os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
     if args.echo:
@@ -288,8 +287,11 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_bench_parser(sub: Any) -> None:
-    p = sub.add_parser("bench", help="measure lockstep throughput beside the raw Zenoh round trip")
+def main(argv: list[str] | None = None) -> int:
+    """Parse the options and print every row of the benchmark."""
+    p = argparse.ArgumentParser(
+        prog="bench_fleet.py", description="measure lockstep throughput beside the raw Zenoh round trip"
+    )
     p.add_argument("--sizes", default="5,20,50", help="fleet sizes (creature processes)")
     p.add_argument("--ticks", type=int, default=0, help="ticks per fleet run (default: by size)")
     p.add_argument("--repeat", type=int, default=3)
@@ -309,6 +311,8 @@ def add_bench_parser(sub: Any) -> None:
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", default=None)
     p.add_argument("--echo", nargs=2, default=None, help=argparse.SUPPRESS)
+    return _bench(p.parse_args(argv))
 
 
-BENCH_COMMANDS = {"bench": _bench}
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,153 @@
+"""The processes the launcher starts: ``coop creature``, ``world-service``, ``router`` and ``record``.
+
+Kept import-light: a fleet starts dozens of these, and each loads only what its own role needs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+from typing import Any
+
+from coop_actors.exits import EXIT_FAILED, EXIT_OK, Handler
+
+__all__ = ["ROLE_COMMANDS", "add_record_parser", "add_role_parsers", "preload"]
+
+
+def preload() -> None:
+    """What a fork server imports once for all its children: what every creature, router and recorder needs."""
+    # The world adds numpy and shapely after the fork, so creatures do not carry their pages in their RSS.
+    import coop_actors.process  # noqa: F401
+
+
+def _process_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--run-id", required=True)
+    p.add_argument("--scenario", required=True, help="resolved scenario JSON written by the launcher")
+    p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--connect", action="append", required=True)
+    p.add_argument("--zenoh-config", default=None)
+    p.add_argument("--peer", action="store_true", help="a peer session (the peer bus profile), not a client")
+
+
+def add_role_parsers(sub: Any) -> None:
+    """The sub-commands of the processes the launcher starts (``fork-server`` is the CLI's own)."""
+    creature = sub.add_parser("creature", help="one creature process (started by the launcher)")
+    _process_args(creature)
+    creature.add_argument("--name", required=True)
+    creature.add_argument("--inc", type=int, default=1)
+    creature.add_argument("--realtime", action="store_true")
+
+    world = sub.add_parser("world-service", help="the world service process (started by the launcher)")
+    _process_args(world)
+    world.add_argument("--summary", required=True)
+    world.add_argument("--launch-time", type=float, default=0.0)
+    world.add_argument("--realtime", type=float, default=0.0)
+
+    router = sub.add_parser("router", help="a Zenoh router for one run (started by the launcher)")
+    router.add_argument("--listen", action="append", required=True)
+    router.add_argument("--run-id", default=None, help="the run this router serves (for ps and logs)")
+    router.add_argument("--zenoh-config", default=None)
+    router.add_argument("--gossip", action="store_true", help="tell peers about each other (the peer bus profile)")
+
+
+def add_record_parser(sub: Any) -> None:
+    """``coop record``: a run's bus traffic to MCAP (started by the launcher; also ``python -m coop_actors.trace``)."""
+    rec = sub.add_parser("record", help="record a run's bus traffic to MCAP (started by the launcher)")
+    _process_args(rec)
+    rec.add_argument("--out", required=True, help="the MCAP file to write")
+    rec.add_argument("--no-scene", action="store_true", help="do not write the foxglove.SceneUpdate channel")
+
+
+def _load_resolved(path: str) -> Any:
+    import msgspec
+
+    from protocol.scenario import Scenario
+
+    with open(path, "rb") as f:
+        return msgspec.json.decode(f.read(), type=Scenario)
+
+
+def _cmd_creature(args: argparse.Namespace) -> int:
+    import structlog
+
+    from coop_actors.process import CreatureOptions, run_creature
+
+    sc = _load_resolved(args.scenario)
+    opts = CreatureOptions(
+        args.run_id,
+        args.name,
+        args.inc,
+        args.seed,
+        args.connect,
+        args.zenoh_config,
+        realtime=args.realtime,
+        peer=args.peer,
+    )
+    structlog.contextvars.bind_contextvars(run=args.run_id, creature=args.name)
+
+    if os.environ.get("COOP_PROFILE"):
+        import cProfile
+
+        prof = cProfile.Profile()
+        prof.runcall(asyncio.run, run_creature(opts, sc))
+        prof.dump_stats(os.environ["COOP_PROFILE"] + "." + args.name)
+    else:
+        asyncio.run(run_creature(opts, sc))
+    return EXIT_OK
+
+
+def _cmd_world(args: argparse.Namespace) -> int:
+    from world_service.service import WorldOptions, run_world
+
+    sc = _load_resolved(args.scenario)
+    opts = WorldOptions(
+        args.run_id,
+        args.seed,
+        args.connect,
+        args.summary,
+        args.zenoh_config,
+        args.launch_time,
+        args.realtime,
+        peer=args.peer,
+    )
+
+    if os.environ.get("COOP_PROFILE"):
+        import cProfile
+
+        prof = cProfile.Profile()
+        outcome = prof.runcall(asyncio.run, run_world(opts, sc))
+        prof.dump_stats(os.environ["COOP_PROFILE"])
+    else:
+        outcome = asyncio.run(run_world(opts, sc))
+    return EXIT_OK if outcome != "startup_failed" else EXIT_FAILED
+
+
+def _cmd_router(args: argparse.Namespace) -> int:
+    from coop_actors.router import serve_router
+
+    return serve_router(args.listen, args.zenoh_config, args.gossip)
+
+
+def _cmd_record(args: argparse.Namespace) -> int:
+    from coop_actors.trace.recorder import RecorderOptions, run_recorder
+
+    opts = RecorderOptions(
+        args.run_id,
+        args.seed,
+        args.scenario,
+        args.out,
+        args.connect,
+        args.zenoh_config,
+        scenes=not args.no_scene,
+        peer=args.peer,
+    )
+    return asyncio.run(run_recorder(opts))
+
+
+ROLE_COMMANDS: dict[str, Handler] = {
+    "creature": _cmd_creature,
+    "world-service": _cmd_world,
+    "router": _cmd_router,
+    "record": _cmd_record,
+}

@@ -1,0 +1,84 @@
+"""A run's Zenoh router: the body of its process, and the one handshake that starts it and waits until it listens."""
+
+from __future__ import annotations
+
+import asyncio
+import signal
+import sys
+import threading
+from collections.abc import Awaitable, Callable
+from typing import Protocol, TypeVar
+
+from coop_actors.exits import EXIT_FAILED, EXIT_OK
+from protocol.errors import CoopError
+from protocol.transport import free_port, router_config
+
+__all__ = ["ATTEMPTS", "READY", "READY_S", "endpoint_on", "router_argv", "serve_router", "start_router"]
+
+READY = b"ready"  # the first line a router prints once it listens
+READY_S = 10.0
+ATTEMPTS = 5
+
+
+class _Lines(Protocol):
+    async def readline(self) -> bytes: ...
+
+
+H = TypeVar("H", bound=_Lines)
+
+
+def endpoint_on(host: str, port: int) -> str:
+    """The TCP endpoint of a port on host (an IPv6 address in brackets)."""
+    return f"tcp/[{host}]:{port}" if ":" in host else f"tcp/{host}:{port}"
+
+
+def router_argv(endpoint: str, run_id: str | None = None, gossip: bool = False) -> list[str]:
+    """The ``coop`` arguments that start a router listening on endpoint."""
+    argv = ["router", "--listen", endpoint]
+    if run_id is not None:
+        argv += ["--run-id", run_id]
+    return [*argv, "--gossip"] if gossip else argv
+
+
+async def start_router(
+    spawn: Callable[[list[str]], Awaitable[H]],
+    discard: Callable[[H], Awaitable[None]],
+    host: str = "127.0.0.1",
+    run_id: str | None = None,
+    gossip: bool = False,
+) -> tuple[H, str]:
+    """Start a router (spawn runs ``coop ARGV``, its stdout read) on a free port; the child and its endpoint.
+
+    A port found free can be taken before the router binds it, so a router that does not say
+    ready within READY_S is discarded and another port tried, ATTEMPTS times in all.
+    """
+    for _attempt in range(ATTEMPTS):
+        endpoint = endpoint_on(host, free_port(host))
+        child = await spawn(router_argv(endpoint, run_id, gossip))
+        try:
+            line = await asyncio.wait_for(child.readline(), READY_S)
+        except TimeoutError:
+            line = b""
+        if line.startswith(READY):
+            return child, endpoint
+        await discard(child)
+    raise CoopError(f"the router did not start after {ATTEMPTS} attempts; see its log")
+
+
+def serve_router(listen: list[str], config_file: str | None, gossip: bool) -> int:
+    """The router process: listen on the endpoints, say ready on stdout, serve until SIGTERM or SIGINT."""
+    import zenoh
+
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    try:
+        session = zenoh.open(router_config(listen, config_file, gossip=gossip))
+    except zenoh.ZError as exc:
+        sys.stderr.write(f"router: cannot listen on {listen}: {exc}\n")
+        return EXIT_FAILED
+    with session:
+        sys.stdout.write(f"{READY.decode()} {' '.join(listen)}\n")
+        sys.stdout.flush()
+        stop.wait()
+    return EXIT_OK

@@ -1,0 +1,210 @@
+"""``coop run``: its options, how they resolve to a RunConfig, and the summary it prints."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import sys
+from typing import Any
+
+from coop_actors.exits import EXIT_FAILED, EXIT_OK, Handler
+from protocol.errors import ScenarioError
+from protocol.notation import check_names, parse_kill, parse_partition, parse_probability, parse_range
+
+__all__ = ["RUN_COMMANDS", "add_run_parser"]
+
+
+def add_run_parser(sub: Any) -> None:
+    """The ``run`` sub-command."""
+    run = sub.add_parser("run", help="run a scenario as a fleet of processes")
+    run.add_argument("scenario", nargs="?", default="paper", help="built-in name or path to a TOML file")
+    run.add_argument("--seed", type=int, default=1)
+    run.add_argument("--max-ticks", type=int, default=None)
+    run.add_argument("--loss", default=None, help="RF loss probability on every link")
+    run.add_argument("--latency", default=None, help="RF latency in ticks: N or A..B")
+    run.add_argument("--dup", default=None, help="RF duplication probability")
+    run.add_argument(
+        "--partition", action="append", default=None, metavar="SPEC", help="START..END:G1/G2[:oneway] (repeatable)"
+    )
+    run.add_argument(
+        "--kill", action="append", default=None, metavar="SPEC", help="CREATURE@TICK[+RESTART] (repeatable)"
+    )
+    run.add_argument(
+        "--realtime", type=float, default=0.0, metavar="HZ", help="tick on a wall clock instead of lockstep"
+    )
+    run.add_argument("--zenoh-config", default=None, help="Zenoh config file for the sessions (see deploy/zenoh)")
+    run.add_argument("--trace", default=None, metavar="PATH", help="record an MCAP trace here")
+    run.add_argument("--no-trace", action="store_true", help="do not record a trace")
+    run.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    run.add_argument("--workdir", default=None, help="keep process logs and the summary in this folder")
+    run.add_argument(
+        "--bus",
+        choices=("router", "peer"),
+        default="router",
+        help="every session a client of the run's router (default), or peers that send to each other directly",
+    )
+    run.add_argument(
+        "--listen",
+        default="127.0.0.1",
+        metavar="HOST",
+        help="address the run's router listens on (another host's creatures connect to it)",
+    )
+    run.add_argument(
+        "--remote",
+        action="append",
+        default=None,
+        metavar="CREATURE",
+        help="a creature started on another host: the launcher prints its command and waits for it (repeatable)",
+    )
+    run.add_argument(
+        "--spawn",
+        choices=("fork", "exec"),
+        default="fork",
+        help="start children from a pre-imported fork server (default) or with one exec each",
+    )
+
+
+def _resolve_run(args: argparse.Namespace) -> Any:
+    import msgspec
+
+    from coop_actors.launcher import RunConfig, new_run_id
+    from coop_actors.scenarios import resolve_scenario
+    from protocol.faults import FaultPlan
+    from protocol.scenario import parse_scenario
+
+    sc = resolve_scenario(args.scenario)
+    argv = [args.scenario, "--seed", str(args.seed)]
+    faults: FaultPlan = sc.faults
+    changes: dict[str, Any] = {}
+    if args.loss is not None:
+        changes["loss"] = parse_probability(args.loss, "--loss")
+        argv += ["--loss", args.loss]
+    if args.latency is not None:
+        changes["latency"] = parse_range(args.latency, "--latency")
+        argv += ["--latency", args.latency]
+    if args.dup is not None:
+        changes["dup"] = parse_probability(args.dup, "--dup")
+        argv += ["--dup", args.dup]
+    if args.partition or args.kill:
+        partitions = [parse_partition(s) for s in args.partition or []]
+        kills = [parse_kill(s) for s in args.kill or []]
+        check_names(partitions, kills, (c.name for c in sc.creatures))
+        changes["partitions"] = [*faults.partitions, *partitions]
+        changes["kills"] = [*faults.kills, *kills]
+        for opt, specs in (("--partition", args.partition), ("--kill", args.kill)):
+            for spec in specs or []:
+                argv += [opt, spec]
+    if changes:
+        faults = msgspec.structs.replace(faults, **changes)
+    data = msgspec.to_builtins(sc)
+    data["faults"] = msgspec.to_builtins(faults)
+    if args.max_ticks is not None:
+        if args.max_ticks < 1:
+            raise ScenarioError(f"--max-ticks: {args.max_ticks} must be >= 1")
+        data["max_ticks"] = args.max_ticks
+        argv += ["--max-ticks", str(args.max_ticks)]
+    if args.realtime < 0:
+        raise ScenarioError(f"--realtime: {args.realtime} must be > 0 Hz")
+    if args.realtime:
+        argv += ["--realtime", str(args.realtime)]
+    sc = parse_scenario(data)
+    remote = _check_hosts(args, sc)
+    if args.listen != "127.0.0.1":
+        argv += ["--listen", args.listen]
+    for name in remote:
+        argv += ["--remote", name]
+    # Every run is recorded unless told not to, as rosbag2 users expect of a robot run.
+    run_id = new_run_id(sc.name, args.seed)
+    trace = None if args.no_trace else (args.trace or os.path.join("traces", f"{run_id}.mcap"))
+    if trace:
+        os.makedirs(os.path.dirname(os.path.abspath(trace)), exist_ok=True)
+    return RunConfig(
+        scenario=sc,
+        seed=args.seed,
+        run_id=run_id,
+        argv=argv,
+        realtime_hz=args.realtime,
+        config_file=args.zenoh_config,
+        trace=trace,
+        workdir=args.workdir,
+        keep_workdir=args.workdir is not None,
+        spawn=args.spawn,
+        bus=args.bus,
+        listen_host=args.listen,
+        remote=remote,
+    )
+
+
+def _check_hosts(args: argparse.Namespace, sc: Any) -> tuple[str, ...]:
+    """Validate --listen and --remote against the scenario; the remote creatures' names."""
+    import ipaddress
+
+    try:
+        ipaddress.ip_address(args.listen)
+    except ValueError:
+        raise ScenarioError(f"--listen {args.listen!r}: not an IP address") from None
+    remote = tuple(dict.fromkeys(args.remote or []))
+    names = {c.name for c in sc.creatures}
+    for name in remote:
+        if name not in names:
+            raise ScenarioError(f"--remote {name!r}: no creature named {name!r}")
+        for k in sc.faults.kills:
+            if k.creature == name:
+                raise ScenarioError(
+                    f"--remote {name!r}: the scenario kills {name} at tick {k.tick}, and the launcher"
+                    " cannot kill a process on another host"
+                )
+    if args.bus == "peer" and (remote or args.listen != "127.0.0.1"):
+        raise ScenarioError("--bus peer: peers listen on 127.0.0.1 only; --listen and --remote need --bus router")
+    return remote
+
+
+def _print_summary(summary: dict[str, Any]) -> None:
+    out = sys.stdout
+    timing = summary.get("timing", {})
+    out.write(f"run {summary['run_id']}  scenario {summary.get('scenario')}  seed {summary['seed']}\n")
+    out.write(
+        f"outcome {summary['outcome']} after {summary['ticks']} ticks "
+        f"({timing.get('ticks_per_s')} ticks/s, first tick {timing.get('startup_s')} s after launch)\n"
+    )
+    for t in summary.get("tasks", []):
+        reason = f" ({t['reason']})" if t.get("reason") else ""
+        out.write(
+            f"  task {t['creature']:>4} {t['kind']:<8} {t['target']:<12} {t['status']}{reason} in {t['ticks']} ticks\n"
+        )
+    for name, c in summary.get("counters", {}).items():
+        out.write(
+            f"  {name:>4}: rf sent {c['rf_sent']} delivered {c['rf_delivered']} dropped {c['rf_dropped']} "
+            f"duplicated {c['rf_duplicated']} overruns {c['ops_overruns'] + c['state_overruns'] + c['rf_overruns']} "
+            f"missed ticks {c['missed_ticks']} rejected {c['rejected']}\n"
+        )
+    notable = [e for e in summary.get("events", []) if e["kind"] not in ("encounter",)]
+    if notable:
+        out.write(f"  {len(summary['events'])} events; first ones:\n")
+        for e in notable[:12]:
+            extra = " ".join(f"{k}={v}" for k, v in e.items() if k not in ("tick", "kind", "creature"))
+            out.write(f"    t={e['tick']:<5} {e['creature']:>8} {e['kind']} {extra}\n")
+    out.write(f"trace digest {summary['trace_digest']}\n")
+    if summary.get("trace"):
+        out.write(f"trace file {summary['trace']}\n")
+    out.write(f"reproduce: {summary['reproduce']}\n")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from coop_actors.launcher import launch
+
+    cfg = _resolve_run(args)
+    summary = asyncio.run(launch(cfg))
+    if args.json:
+        sys.stdout.write(json.dumps(summary) + "\n")
+    else:
+        _print_summary(summary)
+    statuses = [t["status"] for t in summary.get("tasks", [])]
+    if summary["outcome"] in ("error", "interrupted", "startup_failed"):
+        return EXIT_FAILED
+    return EXIT_OK if all(s == "done" for s in statuses) else EXIT_FAILED
+
+
+RUN_COMMANDS: dict[str, Handler] = {"run": _cmd_run}
