@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 from typing import Any, cast
 
+from coop_actors.campaign.records import RunRecord
 from coop_actors.campaign.runner import run_campaign
 from coop_actors.campaign.settings import campaign_plan
 from coop_actors.logs import configure_logging
@@ -28,9 +29,9 @@ from coop_actors.scenarios import resolve_scenario
 from coop_actors.spawners import SpawnMode
 
 
-def _median(records: list[dict[str, Any]], key: str) -> float | None:
-    xs = [r["timing"][key] for r in records if r.get("timing", {}).get(key) is not None]
-    return round(statistics.median(xs), 2) if xs else None
+def _median(xs: list[float | None]) -> float | None:
+    known = [x for x in xs if x is not None]
+    return round(statistics.median(known), 2) if known else None
 
 
 def bench(runs: int, workers: int, loss: float, max_ticks: int | None, spawn: SpawnMode) -> dict[str, Any]:
@@ -51,23 +52,24 @@ def bench(runs: int, workers: int, loss: float, max_ticks: int | None, spawn: Sp
         "wall_s": round(wall, 1),
         "runs_per_min": round(per_min, 1),
         "projected_100_runs_s": round(100 * 60.0 / per_min, 0),
-        "median_run_wall_s": round(statistics.median(r["wall_s"] for r in records), 2),
-        "median_startup_s": _median(records, "startup_s"),
-        "median_ticking_s": _median(records, "run_s"),
-        "median_ticks": statistics.median(r["ticks"] for r in records),
-        "succeeded": sum(1 for r in records if r["ok"]),
-        "failed": [
-            {
-                "seed": r["seed"],
-                "outcome": r["outcome"],
-                "causes": [f["cause"] for f in r["failures"]],
-                "checkers": r["failed_checkers"],
-                "missed_ticks": r["counters"].get("missed_ticks", 0),
-                "reproduce": r["reproduce"],
-            }
-            for r in records
-            if not r["ok"]
-        ],
+        "median_run_wall_s": round(statistics.median(r.wall_s for r in records), 2),
+        "median_startup_s": _median([r.timing.startup_s for r in records]),
+        # A run whose world wrote no summary ticked for no known time (0 s): it is left out.
+        "median_ticking_s": _median([r.timing.run_s or None for r in records]),
+        "median_ticks": statistics.median(r.ticks for r in records),
+        "succeeded": sum(1 for r in records if r.ok),
+        "failed": [_failed(r) for r in records if not r.ok],
+    }
+
+
+def _failed(r: RunRecord) -> dict[str, Any]:
+    return {
+        "seed": r.seed,
+        "outcome": r.outcome,
+        "causes": [f.cause for f in r.failures],
+        "checkers": r.failed_checkers,
+        "missed_ticks": r.counters.missed_ticks,
+        "reproduce": r.reproduce,
     }
 
 

@@ -27,6 +27,7 @@ from floor import bench_router, floor_run, stop_processes
 from coop_actors.launcher import ZENOH_RUNTIME, BusProfile, RunConfig, launch, new_run_id
 from coop_actors.spawners import SpawnMode
 from protocol.scenario import CHIRP_EVERY, parse_scenario
+from protocol.summary import RunSummary
 from protocol.transport import PHASES_ENV, client_config, free_port, router_config, tick_breakdown
 
 __all__ = ["fleet_run", "main", "round_trip", "swarm_scenario"]
@@ -145,7 +146,7 @@ def round_trip(mode: str, count: int = 2000) -> dict[str, float]:
 
 def fleet_run(
     n: int, ticks: int, bus: str = "router", spawn: str = "fork", chirp_every: int = CHIRP_EVERY
-) -> dict[str, Any]:
+) -> RunSummary:
     """Run a swarm of n wanderer processes for `ticks` lockstep ticks and return its summary."""
     sc = parse_scenario(swarm_scenario(n, ticks, chirp_every=chirp_every))
     cfg = RunConfig(
@@ -174,7 +175,7 @@ def _startup(n: int, repeat: int) -> dict[str, Any]:
     """Launch to first tick of an n-creature fleet, forked from the fork server beside one exec per process."""
     out: dict[str, Any] = {"creatures": n, "processes": n + 2}
     for spawn in ("fork", "exec"):
-        xs = [fleet_run(n, 50, spawn=spawn)["timing"]["startup_s"] or 0.0 for _ in range(repeat)]
+        xs = [fleet_run(n, 50, spawn=spawn).timing.startup_s or 0.0 for _ in range(repeat)]
         out[spawn] = {"median_s": round(statistics.median(xs), 3), "runs": xs}
     out["exec_over_fork"] = round(out["exec"]["median_s"] / max(1e-9, out["fork"]["median_s"]), 2)
     return out
@@ -243,12 +244,12 @@ def _bench(args: argparse.Namespace) -> int:
                 flush=True,
             )
         runs = [fleet_run(n, ticks, bus, chirp_every=args.chirp_every) for _ in range(args.repeat)]
-        tps = [r["timing"]["ticks_per_s"] or 0.0 for r in runs]
-        start = [r["timing"]["startup_s"] or 0.0 for r in runs]
-        rss = [kb for r in runs for kb in r.get("peak_rss_kb", {}).values()]
-        missed = sum(c["missed_ticks"] for r in runs for c in r["counters"].values())
+        tps = [r.timing.ticks_per_s or 0.0 for r in runs]
+        start = [r.timing.startup_s or 0.0 for r in runs]
+        rss = [kb for r in runs for kb in r.peak_rss_kb.values()]
+        missed = sum(c.missed_ticks for r in runs for c in r.counters.values())
         rf_per_tick = statistics.median(
-            sum(c["rf_delivered"] for c in r["counters"].values()) / max(1, r["ticks"]) for r in runs
+            sum(c.rf_delivered for c in r.counters.values()) / max(1, r.ticks) for r in runs
         )
         med = statistics.median(tps)
         period_us = 1e6 / med if med else float("inf")

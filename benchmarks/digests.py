@@ -14,7 +14,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-SCENARIOS = ("paper", "blocked-path", "moved-target", "same-target", "swarm")
+
+def _builtins() -> tuple[str, ...]:
+    from coop_actors.scenarios import builtin_names
+
+    return tuple(builtin_names())
+
+
+SCENARIOS = _builtins()
 SEEDS = (1, 2, 3)
 FAULTS: dict[str, tuple[str, ...]] = {"none": (), "faults": ("--loss", "0.2", "--latency", "1..3", "--dup", "0.1")}
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 import os
 import secrets
 import shlex
@@ -20,7 +19,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 import msgspec
 import structlog
@@ -29,10 +28,13 @@ from coop_actors.operator import register_run, unregister_run
 from coop_actors.router import READY_S, start_router
 from coop_actors.spawners import ChildProcess, Spawner, SpawnMode, open_spawner
 from protocol.codec import proc_codec
+from protocol.errors import CoopError
 from protocol.keys import Keys
 from protocol.messages import ProcDone, ProcRequest
 from protocol.scenario import Scenario
+from protocol.summary import ProcessInfo, RunSummary
 from protocol.transport import Bus, client_config
+from world_service.service import read_summary
 
 __all__ = ["Child", "RunConfig", "launch", "new_run_id", "reproduce_command"]
 
@@ -94,8 +96,8 @@ class Child:
 
 
 def reproduce_command(cfg: RunConfig) -> str:
-    """The one line that reruns this run."""
-    return " ".join(["coop", "run", *cfg.argv])
+    """The one line that reruns this run: every fault option it had (--kind and --reorder too), quoted for a shell."""
+    return shlex.join(["coop", "run", *cfg.argv])
 
 
 class Fleet:
@@ -279,7 +281,7 @@ async def _run_fleet(fleet: Fleet, launch_time: float, interrupted: asyncio.Even
     await fleet.stop_all(STOP_GRACE_S if not interrupted.is_set() else 0.5)
 
 
-async def launch(cfg: RunConfig) -> dict[str, Any]:
+async def launch(cfg: RunConfig) -> RunSummary:
     """Run one fleet to its end and return the run's summary (world summary plus processes)."""
     launch_time = time.monotonic()
     workdir = Path(cfg.workdir) if cfg.workdir else Path(tempfile.mkdtemp(prefix="coop-run-"))
@@ -288,7 +290,7 @@ async def launch(cfg: RunConfig) -> dict[str, Any]:
     interrupted = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, interrupted.set)
-    summary: dict[str, Any] = {}
+    summary: RunSummary | None = None
     children: list[Child] = []
     # Children inherit the fork server's environment, so its Zenoh runtime is theirs.
     env = {"ZENOH_RUNTIME": os.environ.get("ZENOH_RUNTIME") or ZENOH_RUNTIME}
@@ -299,7 +301,7 @@ async def launch(cfg: RunConfig) -> dict[str, Any]:
             try:
                 await _run_fleet(fleet, launch_time, interrupted)
                 if fleet.summary_path.exists():
-                    summary = json.loads(fleet.summary_path.read_text())
+                    summary = read_summary(str(fleet.summary_path))
             finally:
                 unregister_run(cfg.run_id)
                 await fleet.stop_all(0.0)
@@ -308,23 +310,26 @@ async def launch(cfg: RunConfig) -> dict[str, Any]:
             loop.remove_signal_handler(sig)
         if not cfg.keep_workdir and not cfg.workdir:
             shutil.rmtree(workdir, ignore_errors=True)
-    if not summary:
-        summary = {
-            "run_id": cfg.run_id,
-            "seed": cfg.seed,
-            "scenario": cfg.scenario.name,
-            "outcome": "error",
-            "ticks": 0,
-            "tasks": [],
-            "counters": {},
-            "events": [],
-            "timing": {},
-            "trace_digest": "",
-        }
-    if interrupted.is_set():
-        summary["outcome"] = "interrupted"
-    summary["processes"] = [{"name": c.name, "role": c.role, "pid": c.pid, "exit_code": c.exit_code} for c in children]
-    summary["reproduce"] = reproduce_command(cfg)
-    if cfg.trace:
-        summary["trace"] = os.path.abspath(cfg.trace)
-    return summary
+    if summary is None:
+        summary = RunSummary(run_id=cfg.run_id, seed=cfg.seed, scenario=cfg.scenario.name, outcome="error")
+    elif cfg.trace and os.path.exists(cfg.trace):
+        summary = _audit(summary, cfg.trace)
+    return msgspec.structs.replace(
+        summary,
+        outcome="interrupted" if interrupted.is_set() else summary.outcome,
+        processes=[ProcessInfo(c.name, c.role, c.pid, c.exit_code) for c in children],
+        reproduce=reproduce_command(cfg),
+        trace=os.path.abspath(cfg.trace) if cfg.trace else None,
+    )
+
+
+def _audit(summary: RunSummary, trace: str) -> RunSummary:
+    """The summary with the ground-truth checkers' results, read from the run's trace."""
+    from coop_actors.audit import audited
+    from coop_actors.audit.from_trace import transcript_of
+
+    try:
+        return audited(summary, transcript_of(trace))
+    except CoopError as exc:
+        log.warning("audit_skipped", run=summary.run_id, trace=trace, error=str(exc))
+        return summary

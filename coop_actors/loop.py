@@ -3,6 +3,11 @@
 It holds what the radio heard, applies the injector's decisions, decides when every
 message due at a tick is in hand, runs the brain under the ops, state and RF budgets,
 and produces what the shell must publish. The shell only moves bytes.
+
+The brain spends the tick's ops stage by stage (``behaviours.brain`` says how each stage is cut
+short); this loop then keeps the memory under the state budget by dropping the oldest memories,
+and runs the sending stage on the ops left: each frame is charged for its bytes, and frames that
+the ops or the RF byte budget cannot carry wait in the outbox, in order, for the next tick.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ from dataclasses import dataclass, field
 import msgspec
 
 from coop_actors.behaviours import Memory, Persona, decide, initial_memory, trim_memory
+from coop_actors.behaviours.tunables import RF_BYTES_PER_OP
 from protocol.codec import encode
 from protocol.faults import FaultPlan
 from protocol.faults import decide as fault_decide
@@ -72,6 +78,10 @@ class CreatureLoop:
         self.c = _Counts()
         self.last_tick = 0
         self.last_act: Act | None = None
+        # What the run id adds to each encoded message. It names the run on a shared bus, not anything a
+        # creature knows or its radio would carry, so no budget counts it: were it counted, a run's
+        # behaviour would depend on its id (a fleet's is longer than the in-process engine's).
+        self._run_bytes = len(encode(persona.run)) - len(encode(""))
 
     # ------------------------------------------------------------------ reception
 
@@ -104,6 +114,12 @@ class CreatureLoop:
         """How many messages the tick's manifest names that have not been heard yet."""
         missing = 0
         me = self.persona.name
+        if self.last_tick == 0:
+            # The first tick this incarnation sees: what its manifest counts went out before it was
+            # listening (a restart joins a run in progress), so none of it is awaited, ever.
+            for sc in tick.sent:
+                if sc.sender != me:
+                    self.links.setdefault((sc.sender, sc.inc), _Link(contiguous=sc.count))
         for sc in tick.sent:
             if sc.sender == me:
                 continue
@@ -130,12 +146,17 @@ class CreatureLoop:
             delivered.append(MsgId(sender, inc, seq))
         self.c.rf_delivered += len(inbox)
         roster = tick.roster or [self.persona.name]
-        out, memory = decide(obs, inbox, roster, self.memory, self.persona, self.budget.ops)
-        if out.deferred:
-            self.c.ops_overruns += 1
+        unsent = frozenset(m.seq for m in self._outbox)
+        out, memory = decide(obs, inbox, roster, self.memory, self.persona, self.budget.ops, self.budget.inbox, unsent)
+        self.c.inbox_deferred += out.deferred
+        self.c.inbox_dropped += out.dropped
+        self.c.plan_degraded += out.degraded
+        self.c.upkeep_deferred += out.upkeep_waited
         memory, size = self._fit_state(memory)
         self.memory = memory
-        rf = self._send(t, out.rf)
+        rf, send_ops, send_cut = self._send(t, out.rf, self.budget.ops - out.ops)
+        if out.cut or send_cut:
+            self.c.ops_overruns += 1
         faults = None
         if self._decisions:
             faults = FaultDecisions(
@@ -162,7 +183,7 @@ class CreatureLoop:
             delivered=delivered,
             events=out.events,
             counters=self.c.snapshot(),
-            ops=out.ops,
+            ops=out.ops + send_ops,
             state_bytes=size,
             plan=out.plan,
             rf_kinds=[kind for kind, _ in rf],
@@ -172,43 +193,74 @@ class CreatureLoop:
         return TickOutput(rf=rf, act=act, faults=faults)
 
     def _fit_state(self, memory: Memory) -> tuple[Memory, int]:
-        size = len(encode(memory))
+        """Keep memory under the state budget by dropping the oldest memories, least needed first.
+
+        Each trim pass is counted. A memory with nothing left to drop holds only counters, flags, the
+        task and a help episode, and that is smaller than the least state budget a scenario may set
+        (1024 bytes; a test holds it), so the memory kept always fits.
+        """
+        size = self._state_size(memory)
         if size <= self.budget.state_bytes:
             return memory, size
         self.c.state_overruns += 1
-        for _ in range(64):
-            memory = trim_memory(memory)
-            size = len(encode(memory))
-            if size <= self.budget.state_bytes:
-                break
+        waiting = len(memory.deferred)
+        while size > self.budget.state_bytes:
+            trimmed = trim_memory(memory)
+            if trimmed is memory:
+                break  # nothing left to drop: only a budget below the scenario minimum gets here
+            memory = trimmed
+            self.c.state_trims += 1
+            size = self._state_size(memory)
+        self.c.inbox_dropped += waiting - len(memory.deferred)
         return memory, size
 
-    def _send(self, t: int, fresh: Sequence[RfMsg]) -> list[tuple[str, bytes]]:
-        """Send the outbox in order within the RF byte budget; the rest waits for the next tick."""
+    def _state_size(self, memory: Memory) -> int:
+        """The encoded memory, less the run id each waiting message carries."""
+        return len(encode(memory)) - self._run_bytes * len(memory.deferred)
+
+    def _send(
+        self, t: int, fresh: Sequence[RfMsg], ops: int | None = None
+    ) -> tuple[list[tuple[str, bytes]], int, bool]:
+        """The sending stage: the outbox then fresh, in order, within the RF byte budget and `ops` ops.
+
+        Each frame costs its bytes / RF_BYTES_PER_OP ops (neither budget counts the run id). The first
+        frame of a tick always goes, so the outbox drains whatever the brain spent; the rest wait for
+        the next tick. Returns the frames, the ops they cost, and whether the ops ran out (a frame
+        waited, or the first went over).
+        """
         queue = self._outbox + list(fresh)
         self._outbox = []
         sent: list[tuple[str, bytes]] = []
         spent = 0
+        spent_ops = 0
+        ops_cut = False
         for i, msg in enumerate(queue):
             if msg.tick != t:
                 msg = msgspec.structs.replace(msg, tick=t)  # the envelope says when it really went out
             data = encode(msg)
-            if len(data) > self.budget.rf_bytes:
+            if len(data) - self._run_bytes > self.budget.rf_bytes:
                 # Can never fit a frame: drop it, but keep seqs contiguous with an empty chirp in its place.
                 self.c.rf_overruns += 1
                 msg = _placeholder(msg)
                 data = encode(msg)
-            if spent + len(data) > self.budget.rf_bytes and sent:
+            size = len(data) - self._run_bytes
+            cost = size // RF_BYTES_PER_OP
+            over_bytes = spent + size > self.budget.rf_bytes
+            over_ops = ops is not None and spent_ops + cost > ops
+            ops_cut = ops_cut or over_ops
+            if (over_bytes or over_ops) and sent:
                 self._outbox = queue[i:]
                 self.c.rf_deferred += len(self._outbox)
-                self.c.rf_overruns += 1
+                if over_bytes:
+                    self.c.rf_overruns += 1
                 break
-            spent += len(data)
+            spent += size
+            spent_ops += cost
             sent.append((_kind(msg), data))
             self.rf_count += 1
             self.c.rf_sent += 1
             self.c.rf_bytes += len(data)
-        return sent
+        return sent, spent_ops, ops_cut
 
     def counters(self) -> Counters:
         return self.c.snapshot()
@@ -237,6 +289,11 @@ class _Counts:
     rejected: int = 0
     queue_overflow: int = 0
     rf_missing: int = 0
+    inbox_deferred: int = 0
+    inbox_dropped: int = 0
+    plan_degraded: int = 0
+    upkeep_deferred: int = 0
+    state_trims: int = 0
 
     def snapshot(self) -> Counters:
         return Counters(
@@ -253,4 +310,9 @@ class _Counts:
             self.rejected,
             self.queue_overflow,
             self.rf_missing,
+            self.inbox_deferred,
+            self.inbox_dropped,
+            self.plan_degraded,
+            self.upkeep_deferred,
+            self.state_trims,
         )

@@ -1,7 +1,8 @@
 """The creature process: one asyncio loop, one Zenoh session, one CreatureLoop.
 
-It waits until it holds the world's tick (which carries its observation) and every RF
-message the tick's manifest names, then runs the loop and publishes RF and its act.
+It waits until it holds the world's tick t (public: the RF manifest and the roster), its own
+observation of t (on its own key, which no other creature hears) and every RF message the
+tick's manifest names, then runs the loop and publishes RF and its act.
 """
 
 from __future__ import annotations
@@ -17,12 +18,12 @@ import structlog
 
 from coop_actors.behaviours import persona_from_spec
 from coop_actors.loop import CreatureLoop
-from protocol.codec import observation_in, rf_codec, tick_codec
+from protocol.codec import obs_codec, rf_codec, tick_codec
 from protocol.errors import DecodeError
 from protocol.keys import Keys
-from protocol.messages import Bye, FaultDecisions, FaultItem, Hello, RfMsg, RunEnd, Tick
+from protocol.messages import Bye, FaultDecisions, FaultItem, Hello, Observation, RfMsg, RunEnd, Tick
 from protocol.scenario import Scenario
-from protocol.transport import Bus, Clock, MonotonicClock, PhaseMarks, Waker, client_config
+from protocol.transport import Bus, Clock, Handoff, MonotonicClock, PhaseMarks, Waker, client_config
 
 __all__ = ["CreatureOptions", "run_creature"]
 
@@ -32,6 +33,7 @@ HELLO_EVERY_S = 0.1  # until the world's first tick arrives
 FAULTS_EVERY = 50  # ticks between fault-trace batches: the trace is not on the lockstep path
 WORLD_SILENCE_S = 30.0  # a world gone this long means the run is over for us
 RF_IDLE_WAKE_AT = 256  # RF samples that wake an idle creature anyway (keeps its backlog bounded)
+OBS_IDLE_WAKE_AT = 256  # the same for observations: each is taken when its tick comes, and that wakes the loop
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,6 +61,8 @@ class _Shell:
         self.loop = CreatureLoop(self.persona, spec.budget, scenario.faults, opts.seed)
         self.bus = bus
         self.ticks: dict[int, Tick] = {}
+        self.obs: dict[int, Observation] = {}
+        self.obs_in: Handoff | None = None  # set once the observation subscription exists
         self.ended = False
         self.started = False
         self.waker = Waker()
@@ -66,19 +70,66 @@ class _Shell:
         self._faults: list[FaultItem] = []
         self.log = log.bind(run=opts.run_id, creature=opts.name)
 
+    # A tick and its observation travel on two keys. The world puts the observation first and the
+    # tick last from one session, so the observation waits in its hand-off (which wakes nobody)
+    # and the tick wakes the loop once, with both in hand. Whatever order they come in, the loop
+    # acts on t only when it holds both: a tick whose observation is still to come lets the
+    # observation wake the loop.
+
     def on_tick(self, _key: str, msg: Tick | RunEnd) -> None:
         self.last_heard = self.clock.now()
         if isinstance(msg, RunEnd):
             self.ended = True
-        elif self.opts.name not in msg.obs:
+            self.waker.set()
+            return
+        if self.opts.name not in msg.roster:
             return  # not on the roster yet (or any more)
-        elif msg.tick > self.loop.last_tick:
-            self.phases.mark("rx", msg.tick)
-            self.ticks[msg.tick] = msg
-        elif msg.tick == self.loop.last_tick and self.loop.last_act is not None:
-            self.bus.put(self.keys.act(self.opts.name), self.loop.last_act)  # the world missed our act: repeat it
         self.started = True
+        t = msg.tick
+        if t <= self.loop.last_tick:
+            if self.obs_in is not None:
+                self.obs_in.flush()  # a resend: an observation of it sent again means our act was missed
+            return
+        complete = t not in self.ticks and t in self.obs
+        self.ticks[t] = msg
+        if complete:
+            self._in_hand(t)
+        else:
+            self._arm_obs()  # take the observation that came first; if it is still to come, it wakes the loop
+
+    def on_obs(self, key: str, msg: Observation) -> None:
+        self.last_heard = self.clock.now()
+        me = self.opts.name
+        if msg.to is not None and msg.to != me:
+            error = DecodeError("wrong_receiver", f"obs: observation for {msg.to!r} published under key of {me!r}")
+            self.bus.rejects.reject("obs", key, error, 0)
+            return
+        self.started = True
+        t = msg.tick
+        if t > self.loop.last_tick:
+            new = t not in self.obs
+            self.obs[t] = msg
+            if new and t in self.ticks:
+                self._in_hand(t)
+        elif t == self.loop.last_tick and self.loop.last_act is not None:
+            self.bus.put(self.keys.act(me), self.loop.last_act)  # the world missed our act: repeat it
+
+    def _in_hand(self, t: int) -> None:
+        """Tick t and its observation are both here: wake the loop."""
+        self.phases.mark("rx", t)
         self.waker.set()
+
+    def _arm_obs(self) -> None:
+        """Take the observations that came; the next one wakes the loop only while a tick held waits for it."""
+        if self.obs_in is not None and self.obs_in.expect(lambda: 1 if self.ticks and self._next() is None else 0) == 0:
+            self.obs_in.wake_at = OBS_IDLE_WAKE_AT
+
+    def _next(self) -> int | None:
+        """The tick to act on (the oldest held with its observation; realtime: the newest), or None."""
+        held = [t for t in self.ticks if t in self.obs]
+        if not held:
+            return None
+        return max(held) if self.opts.realtime else min(held)
 
     def on_rf(self, _key: str, msg: RfMsg) -> None:
         self.loop.receive(msg)
@@ -96,6 +147,8 @@ class _Shell:
     async def run(self) -> None:
         me = self.opts.name
         self.last_heard = self.clock.now()
+        self.obs_in = self.bus.subscribe(self.keys.obs(me), obs_codec, self.on_obs)
+        self.obs_in.wake_at = OBS_IDLE_WAKE_AT
         self.bus.subscribe(self.keys.tick, tick_codec, self.on_tick)
         rf_in = self.bus.subscribe(self.keys.rf_all, rf_codec, self.on_rf, sender_from_key=self.keys.sender_in_rf)
         # RF alone never wakes this loop: it is taken when a tick is, and waited for only when a
@@ -114,12 +167,11 @@ class _Shell:
             if now - self.last_heard > WORLD_SILENCE_S:
                 self.log.error("world_silent", seconds=WORLD_SILENCE_S)
                 break
-            if not self.ticks:
+            t = self._next()
+            if t is None:
                 await self.clock.wait(self.waker, HELLO_EVERY_S if not self.started else 1.0)
                 continue
-            # Lockstep acts on the oldest tick it holds; realtime skips to the newest.
-            t = max(self.ticks) if self.opts.realtime else min(self.ticks)
-            tick = self.ticks[t]
+            tick, obs = self.ticks[t], self.obs[t]
             # Take the RF that came; if the manifest names more, only the last of it wakes the loop.
             unheard = functools.partial(self.loop.missing, tick)
             missing = rf_in.expect(unheard)
@@ -133,13 +185,11 @@ class _Shell:
             rf_in.wake_at = RF_IDLE_WAKE_AT
             for old in [k for k in self.ticks if k <= t]:
                 del self.ticks[old]
+            for old in [k for k in self.obs if k <= t]:
+                del self.obs[old]
+            self._arm_obs()
             self.loop.c.rejected = self.bus.rejects.total
             self.loop.c.queue_overflow = self.bus.handoff_overflow
-            try:
-                obs = observation_in(tick, me)
-            except DecodeError as exc:
-                self.bus.rejects.reject("tick", self.keys.tick, exc, 0)
-                continue
             out = self.loop.step(tick, obs, missing)
             # RF may be batched (not express): nobody acts on it before the next tick, whose express
             # put flushes it on the router's links; batched, it costs receivers a third of the CPU.

@@ -4,14 +4,25 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import json
 import os
 import sys
 from typing import Any
 
+import msgspec
+
 from coop_actors.exits import EXIT_FAILED, EXIT_OK, Handler
 from protocol.errors import ScenarioError
-from protocol.notation import check_names, parse_kill, parse_partition, parse_probability, parse_range
+from protocol.faults import MAX_LATENCY
+from protocol.notation import (
+    check_names,
+    format_kind,
+    parse_kill,
+    parse_kinds,
+    parse_partition,
+    parse_probability,
+    parse_range,
+)
+from protocol.summary import RunSummary
 
 __all__ = ["RUN_COMMANDS", "add_run_parser"]
 
@@ -25,6 +36,18 @@ def add_run_parser(sub: Any) -> None:
     run.add_argument("--loss", default=None, help="RF loss probability on every link")
     run.add_argument("--latency", default=None, help="RF latency in ticks: N or A..B")
     run.add_argument("--dup", default=None, help="RF duplication probability")
+    run.add_argument(
+        "--reorder", default=None, help="RF reorder probability: a message is held back and later ones overtake it"
+    )
+    run.add_argument(
+        "--kind",
+        action="append",
+        default=None,
+        metavar="SPEC",
+        help="KIND:key=value[,key=value]: faults one RF message kind has on top of every link's, keys loss, dup, "
+        "reorder and latency=A..B, e.g. help_req:loss=0.5 (repeatable, one per kind; replaces the scenario's own "
+        "faults for that kind)",
+    )
     run.add_argument(
         "--partition", action="append", default=None, metavar="SPEC", help="START..END:G1/G2[:oneway] (repeatable)"
     )
@@ -82,11 +105,19 @@ def _resolve_run(args: argparse.Namespace) -> Any:
         changes["loss"] = parse_probability(args.loss, "--loss")
         argv += ["--loss", args.loss]
     if args.latency is not None:
-        changes["latency"] = parse_range(args.latency, "--latency")
+        changes["latency"] = parse_range(args.latency, "--latency", maximum=MAX_LATENCY)
         argv += ["--latency", args.latency]
     if args.dup is not None:
         changes["dup"] = parse_probability(args.dup, "--dup")
         argv += ["--dup", args.dup]
+    if args.reorder is not None:
+        changes["reorder"] = parse_probability(args.reorder, "--reorder")
+        argv += ["--reorder", args.reorder]
+    if args.kind:
+        kinds = parse_kinds(args.kind)
+        changes["kinds"] = {**faults.kinds, **kinds}
+        for kind, link in kinds.items():
+            argv += ["--kind", format_kind(kind, link)]
     if args.partition or args.kill:
         partitions = [parse_partition(s) for s in args.partition or []]
         kills = [parse_kill(s) for s in args.kill or []]
@@ -161,35 +192,36 @@ def _check_hosts(args: argparse.Namespace, sc: Any) -> tuple[str, ...]:
     return remote
 
 
-def _print_summary(summary: dict[str, Any]) -> None:
+def _print_summary(summary: RunSummary) -> None:
     out = sys.stdout
-    timing = summary.get("timing", {})
-    out.write(f"run {summary['run_id']}  scenario {summary.get('scenario')}  seed {summary['seed']}\n")
+    timing = summary.timing
+    out.write(f"run {summary.run_id}  scenario {summary.scenario}  seed {summary.seed}\n")
     out.write(
-        f"outcome {summary['outcome']} after {summary['ticks']} ticks "
-        f"({timing.get('ticks_per_s')} ticks/s, first tick {timing.get('startup_s')} s after launch)\n"
+        f"outcome {summary.outcome} after {summary.ticks} ticks "
+        f"({timing.ticks_per_s} ticks/s, first tick {timing.startup_s} s after launch)\n"
     )
-    for t in summary.get("tasks", []):
-        reason = f" ({t['reason']})" if t.get("reason") else ""
+    for t in summary.tasks:
+        reason = f" ({t.reason})" if t.reason else ""
+        out.write(f"  task {t.creature:>4} {t.kind:<8} {t.target:<12} {t.status}{reason} in {t.ticks} ticks\n")
+    for name, c in summary.counters.items():
         out.write(
-            f"  task {t['creature']:>4} {t['kind']:<8} {t['target']:<12} {t['status']}{reason} in {t['ticks']} ticks\n"
+            f"  {name:>4}: rf sent {c.rf_sent} delivered {c.rf_delivered} dropped {c.rf_dropped} "
+            f"duplicated {c.rf_duplicated} overruns {c.ops_overruns + c.state_overruns + c.rf_overruns} "
+            f"missed ticks {c.missed_ticks} rejected {c.rejected}\n"
         )
-    for name, c in summary.get("counters", {}).items():
-        out.write(
-            f"  {name:>4}: rf sent {c['rf_sent']} delivered {c['rf_delivered']} dropped {c['rf_dropped']} "
-            f"duplicated {c['rf_duplicated']} overruns {c['ops_overruns'] + c['state_overruns'] + c['rf_overruns']} "
-            f"missed ticks {c['missed_ticks']} rejected {c['rejected']}\n"
-        )
-    notable = [e for e in summary.get("events", []) if e["kind"] not in ("encounter",)]
+    notable = [e for e in summary.events if e.kind != "encounter"]
     if notable:
-        out.write(f"  {len(summary['events'])} events; first ones:\n")
+        out.write(f"  {len(summary.events)} events; first ones:\n")
         for e in notable[:12]:
-            extra = " ".join(f"{k}={v}" for k, v in e.items() if k not in ("tick", "kind", "creature"))
-            out.write(f"    t={e['tick']:<5} {e['creature']:>8} {e['kind']} {extra}\n")
-    out.write(f"trace digest {summary['trace_digest']}\n")
-    if summary.get("trace"):
-        out.write(f"trace file {summary['trace']}\n")
-    out.write(f"reproduce: {summary['reproduce']}\n")
+            fields = msgspec.structs.asdict(e)
+            extra = " ".join(
+                f"{k}={v}" for k, v in fields.items() if k not in ("tick", "kind", "creature") and v is not None
+            )
+            out.write(f"    t={e.tick:<5} {e.creature:>8} {e.kind} {extra}\n")
+    out.write(f"trace digest {summary.trace_digest}\n")
+    if summary.trace:
+        out.write(f"trace file {summary.trace}\n")
+    out.write(f"reproduce: {summary.reproduce}\n")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -198,13 +230,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     cfg = _resolve_run(args)
     summary = asyncio.run(launch(cfg))
     if args.json:
-        sys.stdout.write(json.dumps(summary) + "\n")
+        sys.stdout.write(msgspec.json.encode(summary).decode() + "\n")
     else:
         _print_summary(summary)
-    statuses = [t["status"] for t in summary.get("tasks", [])]
-    if summary["outcome"] in ("error", "interrupted", "startup_failed"):
+    if summary.outcome in ("error", "interrupted", "startup_failed"):
         return EXIT_FAILED
-    return EXIT_OK if all(s == "done" for s in statuses) else EXIT_FAILED
+    return EXIT_OK if all(t.status == "done" for t in summary.tasks) else EXIT_FAILED
 
 
 RUN_COMMANDS: dict[str, Handler] = {"run": _cmd_run}

@@ -41,7 +41,11 @@ class SenseRequest(Struct, frozen=True):
 
 
 class Counters(Struct, frozen=True):
-    """A creature's cumulative counters, reported with every act."""
+    """A creature's cumulative counters, reported with every act.
+
+    ops_overruns counts ticks in which the ops budget cut some stage short (inbox, upkeep, plan or
+    sending); state_overruns ticks whose memory had to be trimmed to fit the state budget.
+    """
 
     rf_sent: UInt32 = 0
     rf_bytes: UInt32 = 0
@@ -56,6 +60,11 @@ class Counters(Struct, frozen=True):
     rejected: UInt32 = 0
     queue_overflow: UInt32 = 0
     rf_missing: UInt32 = 0
+    inbox_deferred: UInt32 = 0  # messages left waiting for a later tick (ops or Budget.inbox), summed over ticks
+    inbox_dropped: UInt32 = 0  # waiting messages dropped, the oldest first (past the backlog cap, or to fit state)
+    plan_degraded: UInt32 = 0  # ticks whose plan could not be afforded: survival, else the last heading slowed
+    upkeep_deferred: UInt32 = 0  # ticks whose protocol upkeep (hop and help timers) waited for the next tick
+    state_trims: UInt32 = 0  # passes that dropped the oldest memories to fit the state budget
 
 
 class Event(Struct, frozen=True, omit_defaults=True):

@@ -11,7 +11,7 @@ from typing import Any, Generic, TypeVar
 import msgspec
 
 from protocol.errors import DecodeError
-from protocol.messages import ActMsg, CmdMsg, Msg, Observation, ObsMsg, ProcMsg, RfMsg, Tick, TickMsg, TraceMsg
+from protocol.messages import ActMsg, CmdMsg, Msg, ObsMsg, ProcMsg, RfMsg, TickMsg, TraceMsg
 
 __all__ = [
     "MAX_PAYLOAD",
@@ -76,11 +76,3 @@ act_codec: TopicCodec[ActMsg] = TopicCodec("act", ActMsg)
 cmd_codec: TopicCodec[CmdMsg] = TopicCodec("cmd", CmdMsg, max_payload=4096)
 proc_codec: TopicCodec[ProcMsg] = TopicCodec("proc", ProcMsg, max_payload=4096)
 trace_codec: TopicCodec[TraceMsg] = TopicCodec("trace", TraceMsg, max_payload=4 * MAX_PAYLOAD)
-
-
-def observation_in(tick: Tick, creature: str) -> Observation:
-    """Decode one creature's observation out of a tick (raises DecodeError if it is bad or absent)."""
-    raw = tick.obs.get(creature)
-    if raw is None:
-        raise DecodeError("malformed", f"tick: no observation for {creature!r}")
-    return obs_codec.decode(bytes(raw), tick.run)

@@ -8,22 +8,50 @@ from __future__ import annotations
 
 import hashlib
 import struct
-from typing import Annotated
+from typing import Annotated, get_args
 
 from msgspec import Meta, Struct, field
 
-__all__ = ["Decision", "FaultPlan", "Kill", "LinkFaults", "Partition", "cut_by_partition", "decide", "unit_draws"]
+from protocol.rf import RfMsg
+
+__all__ = [
+    "MAX_LATENCY",
+    "REORDER_HOLD",
+    "RF_KINDS",
+    "Decision",
+    "FaultPlan",
+    "Kill",
+    "LinkFaults",
+    "Partition",
+    "cut_by_partition",
+    "decide",
+    "reorder_draws",
+    "unit_draws",
+]
 
 Probability = Annotated[float, Meta(ge=0.0, le=1.0)]
 TickCount = Annotated[int, Meta(ge=0, le=1_000_000)]
+MAX_LATENCY = 1000  # ticks
+Latency = tuple[Annotated[int, Meta(ge=1, le=MAX_LATENCY)], Annotated[int, Meta(ge=1, le=MAX_LATENCY)]]
+
+# The message kinds a per-kind override may name: the tags of the RF union, read off it so they are written once.
+RF_KINDS: tuple[str, ...] = tuple(str(t.__struct_config__.tag) for t in get_args(RfMsg))
+
+# Most extra ticks a reordered message is held back (it is held 1..REORDER_HOLD, drawn from the hash). One
+# tick already lets what its sender sent in the same tick overtake it (deliveries due at one tick go in seq
+# order); four let the sender's next three ticks overtake it too, which covers a help exchange (claim, confirm,
+# progress go out on consecutive ticks). The bound keeps reordering from passing for loss: a locate hop held
+# back on both legs at latency 1 answers within 2 * (1 + 4) = 10 ticks, under the brain's HOP_TIMEOUT of 12.
+REORDER_HOLD = 4
 
 
 class LinkFaults(Struct, frozen=True, forbid_unknown_fields=True):
     """Faults on every link for one message kind (or all kinds)."""
 
     loss: Probability = 0.0
-    latency: tuple[Annotated[int, Meta(ge=1, le=1000)], Annotated[int, Meta(ge=1, le=1000)]] = (1, 1)
+    latency: Latency = (1, 1)
     dup: Probability = 0.0
+    reorder: Probability = 0.0
 
 
 class Partition(Struct, frozen=True, forbid_unknown_fields=True):
@@ -47,22 +75,46 @@ class Kill(Struct, frozen=True, forbid_unknown_fields=True):
     restart: TickCount | None = None
 
 
+def _either(a: float, b: float) -> float:
+    """The probability that one of two independent events happens (exactly a when b is 0, and b when a is)."""
+    if b == 0.0:
+        return a
+    if a == 0.0:
+        return b
+    return 1.0 - (1.0 - a) * (1.0 - b)
+
+
 class FaultPlan(Struct, frozen=True, forbid_unknown_fields=True):
     """Every fault of a run: link faults (default and per kind), partitions, kills."""
 
     loss: Probability = 0.0
-    latency: tuple[Annotated[int, Meta(ge=1, le=1000)], Annotated[int, Meta(ge=1, le=1000)]] = (1, 1)
+    latency: Latency = (1, 1)
     dup: Probability = 0.0
     kinds: dict[str, LinkFaults] = field(default_factory=dict)
     partitions: list[Partition] = field(default_factory=list)
     kills: list[Kill] = field(default_factory=list)
+    reorder: Probability = 0.0
 
     def link(self, kind: str) -> LinkFaults:
-        """The link faults that apply to one message kind."""
-        override = self.kinds.get(kind)
-        if override is not None:
-            return override
-        return LinkFaults(loss=self.loss, latency=self.latency, dup=self.dup)
+        """The link faults of one message kind: the plan's own, plus the kind's override when it has one.
+
+        An override adds to the plan's faults and never takes any away. Loss, duplication and reordering
+        are independent draws, so a kind's probability a and the plan's b combine as 1 - (1 - a)(1 - b).
+        Latency ranges take the slower end of each: (max(lo, lo'), max(hi, hi')), so a kind's range reads
+        as written (``help_req:latency=5..10`` gives 5..10 under a faster plan) and is never faster than the
+        plan's. The defaults (0 and 1..1) change nothing: a kind without an override, or with an all-default
+        one, gets exactly the plan's own faults.
+        """
+        plan = LinkFaults(loss=self.loss, latency=self.latency, dup=self.dup, reorder=self.reorder)
+        extra = self.kinds.get(kind)
+        if extra is None:
+            return plan
+        return LinkFaults(
+            loss=_either(plan.loss, extra.loss),
+            latency=(max(plan.latency[0], extra.latency[0]), max(plan.latency[1], extra.latency[1])),
+            dup=_either(plan.dup, extra.dup),
+            reorder=_either(plan.reorder, extra.reorder),
+        )
 
     @property
     def last_fault_tick(self) -> int:
@@ -76,6 +128,7 @@ class FaultPlan(Struct, frozen=True, forbid_unknown_fields=True):
             self.loss == 0.0
             and self.latency == (1, 1)
             and self.dup == 0.0
+            and self.reorder == 0.0
             and not self.kinds
             and not self.partitions
             and not self.kills
@@ -83,7 +136,12 @@ class FaultPlan(Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class Decision(Struct, frozen=True):
-    """What one receiver does with one message: the ticks it is delivered at (none: dropped)."""
+    """What one receiver does with one message: the ticks it is delivered at (none: dropped).
+
+    cause: ``partition`` or ``loss`` (dropped), ``deliver`` (once, on time), ``duplicate`` (twice),
+    ``reorder`` (once, held back so that later messages from its sender can overtake it) or
+    ``duplicate+reorder`` (twice, both copies held back).
+    """
 
     due: tuple[int, ...]
     cause: str
@@ -101,6 +159,17 @@ def unit_draws(seed: int, sender: str, inc: int, seq: int, receiver: str) -> tup
     h = hashlib.blake2b(f"{seed}|{sender}|{inc}|{seq}|{receiver}".encode(), digest_size=16).digest()
     a, b, c, d = struct.unpack("<4I", h)
     return a / _U32, b / _U32, c / _U32, d / _U32
+
+
+def reorder_draws(seed: int, sender: str, inc: int, seq: int, receiver: str) -> tuple[float, float]:
+    """Two more uniforms in [0, 1), whether to hold the message back and for how long, from a second hash.
+
+    A hash of its own (the key ends in ``|reorder``) leaves unit_draws as it was, so a plan without
+    reordering decides exactly what it decided before reordering existed.
+    """
+    h = hashlib.blake2b(f"{seed}|{sender}|{inc}|{seq}|{receiver}|reorder".encode(), digest_size=8).digest()
+    a, b = struct.unpack("<2I", h)
+    return a / _U32, b / _U32
 
 
 def cut_by_partition(partitions: list[Partition], sender: str, receiver: str, tick: int) -> bool:
@@ -129,7 +198,11 @@ def _latency(lo: int, hi: int, u: float) -> int:
 def decide(
     plan: FaultPlan, seed: int, kind: str, sender: str, inc: int, seq: int, receiver: str, sent_tick: int
 ) -> Decision:
-    """The injector's decision for one message at one receiver."""
+    """The injector's decision for one message at one receiver.
+
+    A reordered message is held back 1..REORDER_HOLD extra ticks (every copy of it alike), so what its
+    sender sends after it can arrive first. The reorder draws are made only when the link reorders.
+    """
     if cut_by_partition(plan.partitions, sender, receiver, sent_tick):
         return Decision(due=(), cause="partition")
     link = plan.link(kind)
@@ -139,5 +212,14 @@ def decide(
     lo, hi = link.latency
     first = sent_tick + _latency(lo, hi, u_lat)
     if u_dup < link.dup:
-        return Decision(due=(first, sent_tick + _latency(lo, hi, u_lat2)), cause="duplicate")
-    return Decision(due=(first,), cause="deliver")
+        due: tuple[int, ...] = (first, sent_tick + _latency(lo, hi, u_lat2))
+        cause = "duplicate"
+    else:
+        due, cause = (first,), "deliver"
+    if link.reorder > 0.0:
+        u_reorder, u_hold = reorder_draws(seed, sender, inc, seq, receiver)
+        if u_reorder < link.reorder:
+            hold = 1 + min(REORDER_HOLD - 1, int(u_hold * REORDER_HOLD))
+            due = tuple(t + hold for t in due)
+            cause = "reorder" if cause == "deliver" else "duplicate+reorder"
+    return Decision(due=due, cause=cause)

@@ -1,8 +1,9 @@
 """Every key expression of the project, all under ``coop/<run_id>/``.
 
 No other module builds a key string. Each creature publishes only under keys that
-name it (``rf/<sender>/<kind>``, ``act/<creature>``), so an access-control rule can
-confine a creature to its own keys.
+name it (``rf/<sender>/<kind>``, ``act/<creature>``), and the world sends each creature
+its observation under a key that names it (``world/obs/<creature>``), so an access-control
+rule can confine a creature to its own keys: what it says, and what it alone may hear.
 """
 
 from __future__ import annotations
@@ -40,13 +41,17 @@ class Keys:
         self.run_id = check_run_id(run_id)
         self.root = f"coop/{run_id}"
 
-    # world -> creatures
+    # world -> creatures: the public tick all hear, and each creature's own observation
     @property
     def tick(self) -> str:
         return f"{self.root}/world/tick"
 
     def obs(self, creature: str) -> str:
         return f"{self.root}/world/obs/{check_name(creature)}"
+
+    @property
+    def obs_all(self) -> str:
+        return f"{self.root}/world/obs/*"
 
     # creature -> world
     def act(self, creature: str) -> str:

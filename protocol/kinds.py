@@ -43,6 +43,7 @@ EventKind = Literal[
     # only the synthetic traces that load-test the trace tools tell these
     "help_confirmed",
     "unstuck",
+    "detour",
 ]
 
 # The same sets as values, read off the Literals so that each is written once.

@@ -6,6 +6,8 @@ probability  a number in 0..1
 partition    ``START..END:G1/G2[/G3...][:oneway]``, each group ``name,name,...``: the groups cannot hear
              each other for ticks START <= t < END (with ``oneway`` only what the first group sends is cut)
 kill         ``CREATURE@TICK[+RESTART]``: SIGKILL the creature at TICK, restart it at tick RESTART (> TICK)
+kind         ``KIND:key=value[,key=value...]``, keys ``loss``, ``dup``, ``reorder`` (probabilities) and
+             ``latency`` (a range ``A..B``): faults one RF message kind has on top of every link's
 """
 
 from __future__ import annotations
@@ -15,18 +17,23 @@ from collections.abc import Callable, Iterable
 from typing import TypeVar
 
 from protocol.errors import ScenarioError
-from protocol.faults import Kill, Partition
+from protocol.faults import MAX_LATENCY, RF_KINDS, Kill, LinkFaults, Partition
 
 __all__ = [
     "FAULT_GRAMMAR",
     "OPEN_END",
     "check_names",
     "format_kill",
+    "format_kind",
     "format_partition",
+    "format_probability",
     "format_range",
     "normal_kill",
+    "normal_kind",
     "normal_partition",
     "parse_kill",
+    "parse_kind",
+    "parse_kinds",
     "parse_list",
     "parse_partition",
     "parse_probability",
@@ -41,7 +48,14 @@ FAULT_GRAMMAR = """fault specs:
                                                   e.g. 0..400:b1,b2/r1,r2,r3   or   50..120:r3/b1,b2,r1,r2:oneway
   --kill CREATURE@TICK[+RESTART]                  SIGKILL the creature at TICK and, with +RESTART, start a new
                                                   incarnation at tick RESTART (repeatable)
-                                                  e.g. r2@80   or   b1@100+180"""
+                                                  e.g. r2@80   or   b1@100+180
+  --kind KIND:key=value[,key=value...]            faults one RF message kind has on top of every link's: keys
+                                                  loss, dup, reorder (0..1) and latency (A..B); probabilities
+                                                  combine as 1-(1-a)(1-b), latency takes the slower end of each
+                                                  (repeatable, one per kind; kinds: chirp, locate_req,
+                                                  locate_reply, help_req, help_claim, help_confirm,
+                                                  help_progress, help_done, help_cancel)
+                                                  e.g. help_req:loss=0.5   or   locate_reply:latency=2..6,dup=0.1"""
 
 # What an open upper end of a range stands for: the last tick a u32 holds.
 OPEN_END = 2**32 - 1
@@ -49,10 +63,13 @@ OPEN_END = 2**32 - 1
 _NAME = re.compile(r"^[A-Za-z0-9_-]{1,32}$")
 _PARTITION = re.compile(r"^(\d+)\.\.(\d+):([^:]+)(?::(oneway))?$")
 _KILL = re.compile(r"^([^@]+)@(\d+)(?:\+(\d+))?$")
+_KIND_KEYS = ("loss", "latency", "dup", "reorder")  # also the order format_kind writes them in
 T = TypeVar("T")
 
 
-def parse_range(text: str, option: str, minimum: int | None = 1, open_ended: bool = False) -> tuple[int, int]:
+def parse_range(
+    text: str, option: str, minimum: int | None = 1, open_ended: bool = False, maximum: int | None = None
+) -> tuple[int, int]:
     """``N`` or ``A..B`` as an inclusive (lo, hi) pair; with open_ended, ``A..`` and ``..B`` too."""
     try:
         if ".." in text:
@@ -67,6 +84,8 @@ def parse_range(text: str, option: str, minimum: int | None = 1, open_ended: boo
         raise ScenarioError(f"{option}: {text!r} is an empty range")
     if minimum is not None and lo < minimum:
         raise ScenarioError(f"{option}: {text!r} starts below {minimum}")
+    if maximum is not None and hi > maximum:
+        raise ScenarioError(f"{option}: {text!r} ends above {maximum}")
     return lo, hi
 
 
@@ -98,6 +117,12 @@ def parse_probability(text: str, option: str) -> float:
     if not 0.0 <= p <= 1.0:
         raise ScenarioError(f"{option}: {p} is outside 0..1")
     return p
+
+
+def format_probability(p: float) -> str:
+    """The shortest spelling of a probability that parse_probability reads back exactly."""
+    short = f"{p:g}"
+    return short if float(short) == p else repr(p)
 
 
 def _name(text: str, where: str) -> str:
@@ -170,3 +195,63 @@ def check_names(partitions: Iterable[Partition], kills: Iterable[Kill], names: I
     for k in kills:
         if k.creature not in known:
             raise ScenarioError(f"--kill {format_kill(k)!r}: no creature named {k.creature!r}")
+
+
+def parse_kind(spec: str) -> tuple[str, LinkFaults]:
+    """``KIND:key=value[,key=value...]`` as the kind and the LinkFaults it adds (keys left out: no fault)."""
+    where = f"--kind {spec!r}"
+    kind, colon, rest = spec.strip().partition(":")
+    if not colon or not kind:
+        raise ScenarioError(f"{where}: expected KIND:key=value[,key=value], e.g. help_req:loss=0.5")
+    if kind not in RF_KINDS:
+        raise ScenarioError(f"{where}: {kind!r} is not an RF message kind ({', '.join(RF_KINDS)})")
+    seen: set[str] = set()
+    probabilities: dict[str, float] = {}
+    latency = (1, 1)
+    parts = [p.strip() for p in rest.split(",") if p.strip()]
+    if not parts:
+        raise ScenarioError(f"{where}: names no faults, e.g. {kind}:loss=0.5")
+    for part in parts:
+        key, eq, value = (s.strip() for s in part.partition("="))
+        if not eq:
+            raise ScenarioError(f"{where}: {part!r} is not key=value")
+        if key not in _KIND_KEYS:
+            raise ScenarioError(f"{where}: {key!r} is not one of {', '.join(_KIND_KEYS)}")
+        if key in seen:
+            raise ScenarioError(f"{where}: {key} is given twice")
+        seen.add(key)
+        if key == "latency":
+            latency = parse_range(value, f"{where} latency", maximum=MAX_LATENCY)
+        else:
+            probabilities[key] = parse_probability(value, f"{where} {key}")
+    return kind, LinkFaults(
+        loss=probabilities.get("loss", 0.0),
+        latency=latency,
+        dup=probabilities.get("dup", 0.0),
+        reorder=probabilities.get("reorder", 0.0),
+    )
+
+
+def format_kind(kind: str, link: LinkFaults) -> str:
+    """The spec string of a kind's faults (parse_kind's inverse); defaults are left out, but one key stays."""
+    parts = [] if link.loss == 0.0 else [f"loss={format_probability(link.loss)}"]
+    if link.latency != (1, 1):
+        parts.append(f"latency={format_range(*link.latency)}")
+    parts += [f"{k}={format_probability(v)}" for k, v in (("dup", link.dup), ("reorder", link.reorder)) if v != 0.0]
+    return f"{kind}:{','.join(parts) or 'loss=0'}"
+
+
+def normal_kind(spec: str) -> str:
+    """A kind spec in its canonical spelling."""
+    return format_kind(*parse_kind(spec))
+
+
+def parse_kinds(specs: Iterable[str]) -> dict[str, LinkFaults]:
+    """Several kind specs as FaultPlan.kinds; a kind may be given once."""
+    out: dict[str, LinkFaults] = {}
+    for spec in specs:
+        kind, link = parse_kind(spec)
+        if kind in out:
+            raise ScenarioError(f"--kind {spec!r}: {kind} is given twice (put all its faults in one --kind)")
+        out[kind] = link
+    return out

@@ -10,7 +10,7 @@ import msgspec
 from msgspec import Meta, Struct, field
 
 from protocol.errors import ScenarioError
-from protocol.faults import FaultPlan
+from protocol.faults import RF_KINDS, FaultPlan
 from protocol.kinds import CreatureKind
 from protocol.wire import Name
 
@@ -34,11 +34,16 @@ CHIRP_EVERY = 10  # ticks between a wanderer's chirps, unless its scenario says 
 
 
 class Budget(Struct, frozen=True, forbid_unknown_fields=True):
-    """A creature's 16-bit-style budget per tick."""
+    """A creature's 16-bit-style budget per tick; what exceeds it waits, degrades or is dropped, and is counted."""
 
+    # Ops charged for the work done: messages decoded and handled, ring readings, plan steps, frames sent.
     ops: Annotated[int, Meta(ge=1, le=10_000_000)] = 4000
+    # The encoded memory kept between ticks; the oldest memories are dropped to stay under it. The least
+    # allowed is above the largest memory with nothing left to drop, so a memory always fits.
     state_bytes: Annotated[int, Meta(ge=1024, le=64 * 1024 * 1024)] = 512 * 1024
+    # RF bytes sent a tick; frames beyond it wait for the next tick.
     rf_bytes: Annotated[int, Meta(ge=16, le=1_000_000)] = 1024
+    # RF messages handled a tick; the rest wait, in order, for the next.
     inbox: Annotated[int, Meta(ge=1, le=100_000)] = 256
 
 
@@ -153,6 +158,12 @@ def _check(sc: Scenario) -> None:
     lo, hi = sc.faults.latency
     if hi < lo:
         raise ScenarioError(f"faults.latency: {lo}..{hi} is an empty range")
+    for kind, link in sc.faults.kinds.items():
+        if kind not in RF_KINDS:
+            raise ScenarioError(f"faults.kinds: {kind!r} is not an RF message kind ({', '.join(RF_KINDS)})")
+        lo, hi = link.latency
+        if hi < lo:
+            raise ScenarioError(f"faults.kinds.{kind}.latency: {lo}..{hi} is an empty range")
 
 
 def parse_scenario(data: dict[str, Any]) -> Scenario:

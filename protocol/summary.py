@@ -7,7 +7,7 @@ from typing import Literal
 from msgspec import Struct
 
 from protocol.faults import FaultPlan
-from protocol.messages import Counters, Event, TaskResult, Verdict
+from protocol.messages import Counters, Event, MsgId, TaskResult, Verdict
 
 __all__ = [
     "CheckResult",
@@ -49,11 +49,13 @@ class Timing(Struct, frozen=True):
 
 
 class Finding(Struct, frozen=True):
-    """One violation a checker found: which checker, at which tick, what was wrong."""
+    """One violation a checker found: which checker, at which tick, what was wrong, who and which messages."""
 
     checker: str
     tick: int
     detail: str
+    creatures: list[str] = []
+    messages: list[MsgId] = []
 
     @classmethod
     def of(cls, v: Verdict) -> Finding:
@@ -73,6 +75,7 @@ class Checks(Struct, frozen=True):
 
     rf_delivery: CheckResult = CheckResult()
     safety: CheckResult = CheckResult()
+    audit: dict[str, CheckResult] = {}  # the ground-truth checkers over the run's transcript, by name
 
 
 class ProcessInfo(Struct, frozen=True):

@@ -1,8 +1,8 @@
-"""World to creature: the tick that opens each step, with every observation in it, and the run's end."""
+"""World to creatures: the tick that opens each step (public), each creature's own observation, and the run's end."""
 
 from __future__ import annotations
 
-from msgspec import Raw, Struct
+from msgspec import Struct
 
 from protocol.control import Command
 from protocol.envelope import Msg
@@ -48,7 +48,11 @@ class VisionResult(Struct, frozen=True):
 
 
 class Observation(Msg, frozen=True, tag="obs"):
-    """What one creature senses at the start of a tick (odometry, ring, vision, commands)."""
+    """What one creature senses at the start of a tick (odometry, ring, vision, commands).
+
+    The world publishes it on that creature's own key (``world/obs/<creature>``) and nowhere
+    else, so no creature process hears where the others are. `to` names the creature it is for.
+    """
 
     x: Int16
     y: Int16
@@ -62,22 +66,22 @@ class Observation(Msg, frozen=True, tag="obs"):
     vision: list[VisionResult] = []
     commands: list[Command] = []
     grasp: str = ""
+    to: Name | None = None
 
 
 ObsMsg = Observation
 
 
 class Tick(Msg, frozen=True, tag="tick"):
-    """The world opening tick `tick`: the RF manifest, the roster, and every creature's observation.
+    """The world opening tick `tick`, heard by every creature: the RF manifest and the roster, nothing private.
 
-    Receivers hold every message named in `sent` before acting. All observations travel
-    in this one message because each Zenoh put costs the world tens of microseconds; each
-    entry is an encoded Observation left undecoded (Raw), so a creature decodes only its own.
+    A creature acts on tick t once it holds this, its own Observation of t (on its own key) and
+    every message named in `sent`. Until the observations moved to their own keys, a tick
+    carried all of them (field `obs`); a decoder of today ignores that field in an old payload.
     """
 
     sent: list[SentCount] = []
     roster: list[Name] = []
-    obs: dict[str, Raw] = {}
 
 
 class RunEnd(Msg, frozen=True, tag="run_end"):

@@ -16,11 +16,12 @@ from typing import Any
 COOP = [sys.executable, "-m", "coop_actors"]
 
 
-def coop(*args: str, timeout: float = 240.0, check_json: bool = True) -> tuple[int, dict[str, Any], str]:
+def coop(
+    *args: str, timeout: float = 240.0, check_json: bool = True, env: dict[str, str] | None = None
+) -> tuple[int, dict[str, Any], str]:
     """Run `coop ARGS --json` to the end; returns exit code, the JSON document and stderr."""
-    proc = subprocess.run(
-        [*COOP, *args, "--json"] if check_json else [*COOP, *args], capture_output=True, text=True, timeout=timeout
-    )
+    argv = [*COOP, *args, "--json"] if check_json else [*COOP, *args]
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=timeout, env=env)
     doc: dict[str, Any] = {}
     if check_json and proc.stdout.strip():
         doc = json.loads(proc.stdout.strip().splitlines()[-1])

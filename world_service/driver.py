@@ -8,13 +8,13 @@ loop the moment a tick is published; tests a fake clock that jumps instead of sl
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
 import structlog
 
-from protocol.messages import Command, Tick, WorldFrame
+from protocol.messages import Command, Observation, Tick, WorldFrame
 from protocol.summary import Outcome
 from protocol.transport.clock import Clock, Waker
 from world_service.lockstep import WORLD, WorldCore
@@ -23,14 +23,18 @@ __all__ = ["RESEND_S", "LockstepPort", "Pacing", "Stop", "run_lockstep", "until"
 
 log = structlog.get_logger("coop.world")
 
-RESEND_S = 0.1  # repeat a tick to creatures that have not acted after this long
+RESEND_S = 0.1  # repeat a tick (and their observations) to creatures that have not acted after this long
 
 
 class LockstepPort(Protocol):
     """What the tick loop needs of the world around it."""
 
-    def publish_tick(self, tick: Tick) -> None:
-        """Send tick to the creatures it names (a resend names only those still waited for)."""
+    def publish_tick(self, tick: Tick, obs: Mapping[str, Observation]) -> None:
+        """Send the tick to every creature once, and each observation to its creature alone.
+
+        `obs` names the targets: every creature on the roster at first, only those still waited
+        for on a resend (the others hear the tick again and ignore it: they have acted on it).
+        """
 
     def publish_frame(self, frame: WorldFrame) -> None:
         """Hand the tick's frame to whoever records the run."""
@@ -97,7 +101,7 @@ async def run_lockstep(
         cmds, refused = core.take_commands(t)
         for exc in refused:
             log.warning("intervention_refused", run=core.run_id, creature=WORLD, error=str(exc), tick=t)
-        port.publish_tick(core.tick_message(t, cmds, core.roster()))
+        port.publish_tick(*core.tick_message(t, cmds, core.roster()))
         mark("published", t)
         if t == 1:
             first_tick_at = clock.now()
@@ -140,7 +144,7 @@ async def _barrier(
             break
         if await until(all_acted, min(RESEND_S, left), clock, stop) or stop.requested:
             break
-        port.publish_tick(core.tick_message(t, cmds, core.waiting()))
+        port.publish_tick(*core.tick_message(t, cmds, core.waiting()))
     port.acts_settled()
 
 

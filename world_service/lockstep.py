@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import msgspec
 
@@ -27,6 +27,7 @@ from protocol.messages import (
     Hello,
     MoveObject,
     MoveTo,
+    Observation,
     RemoveObject,
     Retrieve,
     RunEnd,
@@ -56,7 +57,7 @@ from world_service.sensing import observe
 from world_service.state import WorldState, initial_state, set_alive
 from world_service.tasks import TaskBook
 
-__all__ = ["WORLD", "Member", "WorldCore", "scheduled_to_command"]
+__all__ = ["WORLD", "Member", "TickOut", "WorldCore", "scheduled_to_command"]
 
 WORLD = "world"
 
@@ -81,6 +82,13 @@ def scheduled_to_command(run: str, sc: ScheduledCommand, seq: int) -> Command:
         case "remove":
             return RemoveObject(**env, name=sc.object or "")
     raise AssertionError(sc.cmd)
+
+
+class TickOut(NamedTuple):
+    """One tick as the world sends it: the tick every creature hears, and each target's observation (its own key)."""
+
+    tick: Tick
+    obs: dict[str, Observation]
 
 
 @dataclass(slots=True)
@@ -233,6 +241,9 @@ class WorldCore:
         m = self.members[name]
         m.inc += 1
         m.alive, m.joined, m.asleep, m.killing = True, False, False, False
+        # The manifest counts the new incarnation's messages from zero: the old count would have every
+        # receiver wait out its RF deadline for messages the new incarnation never sent.
+        m.rf_count = 0
         return m.inc
 
     def restarted(self, name: str, t: int) -> None:
@@ -274,20 +285,17 @@ class WorldCore:
         self.acts = {}
         return per, refused
 
-    def tick_message(self, t: int, cmds: dict[str, list[Command]], targets: Sequence[str]) -> Tick:
-        """Tick t as the targets receive it: the RF manifest, the roster and each target's observation."""
+    def tick_message(self, t: int, cmds: dict[str, list[Command]], targets: Sequence[str]) -> TickOut:
+        """Tick t as it leaves: the public tick (RF manifest, roster) and each target's own observation."""
         sent = [SentCount(n, m.inc, m.rf_count) for n, m in sorted(self.members.items()) if m.rf_count]
+        tick = Tick(run=self.run_id, sender=WORLD, inc=0, seq=t, tick=t, sent=sent, roster=self.roster())
         obs = {
-            name: msgspec.Raw(
-                encode(
-                    observe(
-                        self.state, name, self.sense.get(name, ()), run=self.run_id, tick=t, commands=cmds.get(name, ())
-                    )
-                )
+            n: msgspec.structs.replace(
+                observe(self.state, n, self.sense.get(n, ()), run=self.run_id, tick=t, commands=cmds.get(n, ())), to=n
             )
-            for name in targets
+            for n in targets
         }
-        return Tick(run=self.run_id, sender=WORLD, inc=0, seq=t, tick=t, sent=sent, roster=self.roster(), obs=obs)
+        return TickOut(tick, obs)
 
     def missed(self, names: Sequence[str]) -> None:
         for n in names:

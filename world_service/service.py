@@ -1,15 +1,16 @@
 """The world service process: the lockstep core and its tick loop over the bus.
 
 The bus feeds the core what arrives (hellos, acts, byes, presence, operator commands); the
-tick loop (``world_service.driver``) publishes ticks through it and waits on the machine's
-clock; process faults go to the launcher as requests on ``ctl/proc`` and are awaited.
+tick loop (``world_service.driver``) publishes ticks through it (the tick on the key every
+creature hears, each observation on its own creature's key) and waits on the machine's clock;
+process faults go to the launcher as requests on ``ctl/proc`` and are awaited.
 """
 
 from __future__ import annotations
 
 import asyncio
 import signal
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -21,7 +22,7 @@ import zenoh
 from protocol.codec import act_codec, cmd_codec, encode, proc_codec
 from protocol.errors import DecodeError
 from protocol.keys import Keys
-from protocol.messages import Act, Bye, CmdReply, Hello, ProcDone, ProcRequest, Tick, WorldFrame
+from protocol.messages import Act, Bye, CmdReply, Hello, Observation, ProcDone, ProcRequest, Tick, WorldFrame
 from protocol.scenario import Scenario
 from protocol.summary import Outcome, RunSummary, Timing
 from protocol.transport import Bus, Clock, Handoff, MonotonicClock, PhaseMarks, client_config
@@ -111,7 +112,14 @@ class WorldShell:
 
     # ------------------------------------------------------------------ the port the tick loop drives
 
-    def publish_tick(self, tick: Tick) -> None:
+    def publish_tick(self, tick: Tick, obs: Mapping[str, Observation]) -> None:
+        # The observations first, the tick last, from one session at one priority, so Zenoh delivers them
+        # in this order: a creature's observation waits in its hand-off (which does not wake it) until
+        # the tick, which every creature waits for, wakes it once with both in hand. The observations are
+        # not express: the tick's express put flushes them with it, and a 5-creature tick is then published
+        # in 200-270 us instead of 375-560 us (one express put: 150-200 us; a loaded 2-core machine).
+        for name, o in obs.items():
+            self.bus.put(self.keys.obs(name), o, express=False)
         self.bus.put(self.keys.tick, tick)
 
     def publish_frame(self, frame: WorldFrame) -> None:

@@ -1,4 +1,29 @@
-"""`decide`: one tick of a creature's control loop, dispatched by kind, under a deterministic ops budget."""
+"""`decide`: one tick of a creature's control loop, dispatched by kind, under a deterministic ops budget.
+
+A tick runs in stages, each checked against the ops budget before it starts (ops are charged as the
+work is done: messages decoded and handled, ring readings, plan steps, messages composed):
+
+1. Operator commands and last tick's vision answers. Never skipped: each comes once, in one
+   observation, and skipping it would lose it (there is at most one vision answer a tick).
+2. The inbox: the messages left waiting first, then the new ones, in order, while the budget keeps a
+   reserve for the stages after it, and at most ``inbox_limit`` of them (Budget.inbox). The rest wait
+   in ``Memory.deferred`` for the next tick, in order: a burst is delayed, not lost, and every
+   protocol here already lives with delay. Only past MAX_DEFERRED are the oldest dropped (counted).
+3. Protocol upkeep (hop timeouts, help heartbeats and timeouts): a check it cannot afford waits for
+   the next tick, so a timer fires a tick late; the timers compare ticks, so nothing else changes.
+4. Sensing and survival: the ring is always read, and :feel-force / :runaway always run on a ping. A
+   creature that cannot afford to think must still not drive into what it senses.
+5. The plan (Table 2, a wander): checked before each precondition. A step it cannot afford degrades
+   the tick instead: survival if something is in range, else the last heading at no more than caution
+   speed and no faster than the creature moved last tick (so a beacon or a waiting retriever stays
+   still). The task's memory is not touched, so the next affordable tick resumes where this one stopped.
+6. Sending is the loop's: it encodes each frame, charging its bytes, while ops are left; the rest wait
+   in its outbox. The first frame of a tick always goes, so the outbox drains.
+
+Ops spent can pass the budget only by what is never skipped (stage 1, survival, a tick's first frame)
+and by the handler or plan step already under way when the budget ran out, which finishes: half a
+step would leave the protocols' memory inconsistent.
+"""
 
 from __future__ import annotations
 
@@ -9,9 +34,9 @@ import coop_actors.behaviours.locate as locate
 import coop_actors.behaviours.retrieval as retrieval
 from coop_actors.behaviours.context import Ctx, Output, msg_id
 from coop_actors.behaviours.memory import Memory
-from coop_actors.behaviours.motion import record_obstacle, runaway, sense, wander
+from coop_actors.behaviours.motion import hold_course, record_obstacle, runaway, sense, wander
 from coop_actors.behaviours.persona import Persona
-from coop_actors.behaviours.tunables import BEHAVIOUR_RESERVE, COST_MESSAGE, MAX_DEFERRED, MAX_SEEN
+from coop_actors.behaviours.tunables import COST_MESSAGE, COST_PRECONDITION, MAX_DEFERRED, MAX_SEEN
 from protocol.messages import (
     Chirp,
     Event,
@@ -59,14 +84,15 @@ def _for_me(ctx: Ctx, msg: RfMsg) -> bool:
 
 
 def _handle_inbox(ctx: Ctx, inbox: Sequence[RfMsg]) -> int:
-    """Handle deferred then new messages in order until the budget would run out; returns how many wait."""
+    """Handle deferred then new messages in order while the budgets allow; returns how many wait."""
     queue = [*ctx.mem.deferred, *inbox]
-    reserve = min(BEHAVIOUR_RESERVE, ctx.budget // 4)
+    limit = len(queue) if ctx.inbox_limit is None else ctx.inbox_limit
+    keep = ctx.behaviour_reserve
     seen = set(ctx.mem.seen)
     fresh = list(ctx.mem.seen)
     rest: list[RfMsg] = []
     for i, msg in enumerate(queue):
-        if ctx.ops + COST_MESSAGE + reserve > ctx.budget:
+        if i >= limit or not ctx.affords(COST_MESSAGE, keep):
             rest = queue[i:]
             break
         ctx.charge(COST_MESSAGE)
@@ -78,8 +104,10 @@ def _handle_inbox(ctx: Ctx, inbox: Sequence[RfMsg]) -> int:
         seen.add(mid)
         fresh.append(mid)
         _dispatch(ctx, msg)
-    ctx.update(seen=fresh[-MAX_SEEN:], deferred=rest[-MAX_DEFERRED:])
-    return len(ctx.mem.deferred)
+    waiting = rest[-MAX_DEFERRED:]
+    ctx.dropped += len(rest) - len(waiting)
+    ctx.update(seen=fresh[-MAX_SEEN:], deferred=waiting)
+    return len(waiting)
 
 
 def _wanderer(ctx: Ctx) -> None:
@@ -87,11 +115,15 @@ def _wanderer(ctx: Ctx) -> None:
     ping = sense(ctx)
     if ping is not None:
         record_obstacle(ctx, ping)
-        runaway(ctx, ping)
+        runaway(ctx, ping)  # survival: never skipped
         ctx.plan = "runaway"
-    else:
+    elif ctx.affords(COST_PRECONDITION, ctx.send_reserve):
+        ctx.charge(COST_PRECONDITION)
         wander(ctx)
         ctx.plan = "wander"
+    else:
+        hold_course(ctx, None)
+        return  # a degraded tick does not chirp either: the chirp goes on the next affordable tick
     every = ctx.p.chirp_every
     if every and (ctx.now - ctx.mem.chirp_tick >= every or ctx.now < ctx.mem.chirp_tick):
         ctx.send(Chirp, x=ctx.obs.x, y=ctx.obs.y)
@@ -106,13 +138,13 @@ def _beacon(ctx: Ctx) -> None:
 
 
 def _run(ctx: Ctx, inbox: Sequence[RfMsg]) -> int:
-    retrieval.handle_commands(ctx)
+    retrieval.handle_commands(ctx)  # stage 1 (never skipped)
     locate.on_vision(ctx)
-    deferred = _handle_inbox(ctx, inbox)
-    locate.maintain(ctx)
+    deferred = _handle_inbox(ctx, inbox)  # stage 2
+    locate.maintain(ctx)  # stage 3, checked relay by relay
     if ctx.p.kind == "retriever":
         help.maintain(ctx)
-        retrieval.step(ctx)
+        retrieval.step(ctx)  # stages 4 and 5
     elif ctx.p.kind == "wanderer":
         _wanderer(ctx)
     else:
@@ -127,9 +159,15 @@ def decide(
     memory: Memory,
     persona: Persona,
     ops_budget: int,
+    inbox_limit: int | None = None,
+    unsent: frozenset[int] = frozenset(),
 ) -> tuple[Output, Memory]:
-    """Decide one tick: actions, vision requests, RF messages and events, and the memory to keep."""
-    ctx = Ctx(obs, roster, memory, persona, ops_budget)
+    """Decide one tick: actions, vision requests, RF messages and events, and the memory to keep.
+
+    ops_budget bounds the tick's ops and inbox_limit the messages it handles (None: no limit);
+    unsent names the seqs of its own messages the radio has not sent yet (timers wait for them).
+    """
+    ctx = Ctx(obs, roster, memory, persona, ops_budget, inbox_limit, unsent)
     try:
         deferred = _run(ctx, inbox)
     except Exception as exc:  # a brain must never take its process down: keep the old memory, do nothing
@@ -145,5 +183,9 @@ def decide(
         plan=ctx.plan,
         ops=ctx.ops,
         deferred=deferred,
+        dropped=ctx.dropped,
+        degraded=ctx.degraded,
+        upkeep_waited=ctx.upkeep_waited,
+        cut=ctx.cut,
     )
     return out, ctx.mem

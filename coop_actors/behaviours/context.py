@@ -10,7 +10,7 @@ from msgspec import Struct
 
 from coop_actors.behaviours.memory import Memory
 from coop_actors.behaviours.persona import Persona
-from coop_actors.behaviours.tunables import COST_RF_BASE
+from coop_actors.behaviours.tunables import BEHAVIOUR_RESERVE, COST_RF_BASE, SEND_RESERVE
 from protocol.messages import (
     ArmCommand,
     Chirp,
@@ -44,7 +44,11 @@ class Output(Struct, frozen=True):
     events: list[Event]
     plan: str
     ops: int
-    deferred: int
+    deferred: int  # inbox messages left waiting for the next tick
+    dropped: int = 0  # waiting messages dropped this tick, the oldest first (past MAX_DEFERRED)
+    degraded: bool = False  # the plan could not be afforded: survival only, else the last heading slowed
+    upkeep_waited: bool = False  # protocol upkeep (hop and help timers) was cut short by the ops budget
+    cut: bool = False  # the ops budget cut some stage short this tick
 
 
 class Outcome(Struct, frozen=True):
@@ -69,8 +73,6 @@ M = TypeVar(
     "M", Chirp, LocateRequest, LocateReply, HelpRequest, HelpClaim, HelpConfirm, HelpProgress, HelpDone, HelpCancel
 )
 
-_encoder = msgspec.msgpack.Encoder()
-
 
 class Ctx:
     """One tick's working state: the memory being rewritten and the output being built."""
@@ -78,8 +80,12 @@ class Ctx:
     __slots__ = (
         "arm",
         "budget",
+        "cut",
+        "degraded",
+        "dropped",
         "events",
         "heading",
+        "inbox_limit",
         "mem",
         "obs",
         "ops",
@@ -90,15 +96,32 @@ class Ctx:
         "roster",
         "sense",
         "speed",
+        "unsent",
+        "upkeep_waited",
     )
 
-    def __init__(self, obs: Observation, roster: Sequence[str], memory: Memory, persona: Persona, budget: int) -> None:
+    def __init__(
+        self,
+        obs: Observation,
+        roster: Sequence[str],
+        memory: Memory,
+        persona: Persona,
+        budget: int,
+        inbox_limit: int | None = None,
+        unsent: frozenset[int] = frozenset(),
+    ) -> None:
         self.obs = obs
+        self.unsent = unsent  # seqs of this creature's own messages its radio still holds back (RF budget)
         self.roster = sorted(set(roster) | {persona.name})
         self.mem = memory
         self.p = persona
         self.budget = budget
+        self.inbox_limit = inbox_limit
         self.ops = 0
+        self.cut = False
+        self.degraded = False
+        self.upkeep_waited = False
+        self.dropped = 0
         self.heading: int | None = None
         self.speed = 0
         self.arm: ArmCommand | None = None
@@ -127,6 +150,23 @@ class Ctx:
         """Spend ops from the tick's budget."""
         self.ops += ops
 
+    @property
+    def behaviour_reserve(self) -> int:
+        """Ops the inbox leaves for upkeep, survival, the plan and sending."""
+        return min(BEHAVIOUR_RESERVE, self.budget // 4)
+
+    @property
+    def send_reserve(self) -> int:
+        """Ops upkeep and the plan leave for the sending stage."""
+        return min(SEND_RESERVE, self.budget // 8)
+
+    def affords(self, ops: int, keep: int = 0) -> bool:
+        """Whether ops more fit in the tick's budget with `keep` left over for later stages; notes a cut if not."""
+        if self.ops + ops + keep <= self.budget:
+            return True
+        self.cut = True
+        return False
+
     def update(self, **changes: Any) -> None:
         """Replace fields of the memory being written."""
         self.mem = msgspec.structs.replace(self.mem, **changes)
@@ -142,7 +182,7 @@ class Ctx:
             run=self.p.run, sender=self.p.name, inc=self.p.inc, seq=self.mem.next_seq, tick=self.obs.tick, **fields
         )
         self.update(next_seq=self.mem.next_seq + 1)
-        self.charge(COST_RF_BASE + len(_encoder.encode(msg)) // 8)
+        self.charge(COST_RF_BASE)  # its bytes are charged when the sending stage encodes them
         self.rf.append(msg)
         return msg
 

@@ -7,6 +7,7 @@ from typing import Any
 import msgspec
 
 import coop_actors.behaviours.locate as locate
+import coop_actors.behaviours.motion as motion
 from coop_actors.behaviours.context import Ctx, msg_id
 from coop_actors.behaviours.memory import Claim, Rescue, Task
 from coop_actors.behaviours.tunables import (
@@ -14,6 +15,7 @@ from coop_actors.behaviours.tunables import (
     CLAIM_RESENDS,
     CLAIM_WAIT,
     COST_PRECONDITION,
+    HELP_PATIENCE,
     MAX_EPISODES,
     PROGRESS_EVERY,
     PROGRESS_TIMEOUT,
@@ -84,13 +86,26 @@ def end_task(ctx: Ctx, kind: EventKind | None, notify: bool = True, **fields: An
 # ---------------------------------------------------------------- the stuck creature
 
 
+def _spare(ctx: Ctx) -> str | None:
+    """The object a helper must never take for the obstacle: what the requester tows, or else what it goes for.
+
+    Blocked next to its target, a requester's nearest object is often the target itself; a helper
+    that pulled it away would leave the requester chasing it (measured: most fair-fault failures).
+    """
+    task = ctx.mem.task
+    return ctx.obs.holding or (task.object if task is not None and task.kind == "retrieve" else None)
+
+
 def request_help(ctx: Ctx, x: int, y: int, dist: float) -> None:
     """:set-blocking-obstacles :after — broadcast :help-with the obstacle near (x, y)."""
-    if ctx.mem.help_requests >= MAX_EPISODES:
-        end_task(ctx, "task_failed", reason="stuck_without_help")
+    if ctx.mem.help_requests >= MAX_EPISODES or ctx.mem.help_failed:
+        # The paper's plan never gives up. A helper that could not clear the way, or five helps that did
+        # not free it, say the way itself is jammed: step aside first, and ask again when stuck again.
+        motion.start_detour(ctx, x, y)
+        ctx.update(help_requests=0, help_failed=False)
         return
     episode = ctx.mem.episodes % 65535 + 1
-    msg = ctx.send(HelpRequest, episode=episode, x=x, y=y, tow=ctx.obs.holding)
+    msg = ctx.send(HelpRequest, episode=episode, x=x, y=y, tow=_spare(ctx))
     rescue = Rescue(episode=episode, x=x, y=y, request_id=msg_id(msg), request_tick=ctx.now, dist=dist)
     ctx.update(episodes=episode, help_requests=ctx.mem.help_requests + 1, rescue=rescue)
     ctx.event("help_requested", x=x, y=y)
@@ -137,7 +152,7 @@ def on_done(ctx: Ctx, msg: HelpDone) -> None:
     if r is None or msg.episode != r.episode or msg.sender != r.helper:
         return
     # A fresh distance-and-time history, so the creature is not judged stuck by the wait itself.
-    ctx.update(rescue=None, marks=[], marks_target=None, last_move_to=-1000)
+    ctx.update(rescue=None, marks=[], marks_target=None, last_move_to=-1000, help_failed=not msg.success)
     ctx.event("help_received", helper=msg.sender, reason=None if msg.success else "helper_failed")
 
 
@@ -182,6 +197,7 @@ def on_confirm(ctx: Ctx, msg: HelpConfirm) -> None:
         help_episode=c.episode,
         help_cause=c.request_id,
         progress_tick=ctx.now,
+        help_at=(c.x, c.y),
     )
     ctx.update(task=task, marks=[], marks_target=None, help_requests=0)
     ctx.event("help_claimed", other=c.requester, x=c.x, y=c.y)
@@ -223,7 +239,14 @@ def _phase(task: Task) -> str:
 
 
 def maintain(ctx: Ctx) -> None:
-    """Per-tick help upkeep on both sides: claim re-sends, heartbeats, claim waits and helper timeouts."""
+    """Per-tick help upkeep on both sides: claim re-sends, heartbeats, claim waits and helper timeouts.
+
+    When its check does not fit the ops budget it waits for the next tick: the timers compare ticks,
+    so they fire a tick late and nothing else changes.
+    """
+    if not ctx.affords(COST_PRECONDITION, ctx.send_reserve):
+        ctx.upkeep_waited = True
+        return
     ctx.charge(COST_PRECONDITION)
     c = ctx.mem.claim
     if c is not None:
@@ -259,13 +282,19 @@ def _maintain_rescue(ctx: Ctx) -> None:
         if ctx.now - r.request_tick < CLAIM_WAIT:
             return
         if r.resends < REQUEST_RESENDS:
-            ctx.send(HelpRequest, episode=r.episode, x=r.x, y=r.y)
+            ctx.send(HelpRequest, episode=r.episode, x=r.x, y=r.y, tow=_spare(ctx))  # a resend names it too
             ctx.update(rescue=msgspec.structs.replace(r, request_tick=ctx.now, resends=r.resends + 1))
         else:
-            end_task(ctx, "task_failed", reason="stuck_without_help")
+            # Nobody came: withdraw and step aside, then try the way (and, if stuck again, help) anew.
+            withdraw(ctx)
+            motion.start_detour(ctx, r.x, r.y)
         return
-    if r.helper in ctx.roster and ctx.now - r.progress_tick <= PROGRESS_TIMEOUT:
+    patient = ctx.now - r.request_tick <= HELP_PATIENCE
+    if r.helper in ctx.roster and ctx.now - r.progress_tick <= PROGRESS_TIMEOUT and patient:
         return
     ctx.event("help_timeout", helper=r.helper, x=r.x, y=r.y)
     withdraw(ctx)
-    request_help(ctx, r.x, r.y, r.dist)
+    if patient:
+        request_help(ctx, r.x, r.y, r.dist)  # the helper fell silent or left: ask again
+    else:
+        motion.start_detour(ctx, r.x, r.y)  # a helper that works this long is not clearing this way

@@ -8,6 +8,7 @@ from coop_actors.behaviours.context import Ctx, Outcome, msg_id
 from coop_actors.behaviours.memory import Answer, Relay
 from coop_actors.behaviours.tunables import (
     ANSWER_TTL,
+    COST_ITEM,
     COST_PRECONDITION,
     COST_VISION,
     HOP_LIMIT,
@@ -141,6 +142,7 @@ def _finish(
         hops=min(hops, 65535),
         reason=reason,
     )
+    ctx.charge(COST_ITEM * len(ctx.mem.answers))
     keep = [a for a in ctx.mem.answers if ctx.now - a.tick <= ANSWER_TTL][-(MAX_ANSWERS - 1) :]
     answer = Answer(relay.upstream, list(relay.upstream_ids), ctx.now, found, object, x, y, by, reply.hops, reason)
     ctx.update(answers=[*keep, answer])
@@ -148,6 +150,7 @@ def _finish(
 
 def _advance(ctx: Ctx, relay: Relay) -> None:
     """Pass the request on to the next unvisited creature, or end it when there is none."""
+    ctx.charge(COST_ITEM * (len(ctx.roster) + len(relay.visited)))
     nxt = next_hop(ctx.roster, ctx.me, relay.visited)
     if nxt is None:
         _finish(ctx, relay, False, relay.object, reason=NOBODY_SAW_IT)
@@ -190,7 +193,7 @@ def _ask(ctx: Ctx, relay: Relay, to: str, cause: MsgId | None) -> LocateRequest:
 
 def on_request(ctx: Ctx, msg: LocateRequest) -> None:
     """Handle a LocateRequest addressed to this creature: start a relay, or recognise a retry."""
-    ctx.charge(COST_PRECONDITION)
+    ctx.charge(COST_PRECONDITION + COST_ITEM * (len(ctx.mem.relays) + len(ctx.mem.answers) + len(msg.visited)))
     mid = msg_id(msg)
     for r in ctx.mem.relays:
         if r.upstream == msg.sender and msg.cause is not None and (msg.cause in r.upstream_ids or msg.cause == r.link):
@@ -240,7 +243,7 @@ def on_request(ctx: Ctx, msg: LocateRequest) -> None:
 
 def on_reply(ctx: Ctx, msg: LocateReply) -> None:
     """Handle a LocateReply addressed to this creature: pass it back along the chain, or keep waiting."""
-    ctx.charge(COST_PRECONDITION)
+    ctx.charge(COST_PRECONDITION + COST_ITEM * len(ctx.mem.relays))
     for r in ctx.mem.relays:
         if r.state != "waiting" or msg.cause not in r.attempts:
             continue
@@ -290,8 +293,15 @@ def on_vision(ctx: Ctx) -> None:
 
 
 def maintain(ctx: Ctx) -> None:
-    """Per-tick chain upkeep: hop timeouts and retries, dead hops, and at most one new vision request."""
+    """Per-tick chain upkeep: hop timeouts and retries, dead hops, and at most one new vision request.
+
+    Each relay's check must fit the ops budget; when one does not, it and the rest (and the vision
+    request) wait for the next tick, whose timers then fire a tick late.
+    """
     for r in list(ctx.mem.relays):
+        if not ctx.affords(COST_PRECONDITION, ctx.send_reserve):
+            ctx.upkeep_waited = True
+            return
         ctx.charge(COST_PRECONDITION)
         relay = _find(ctx, r.key)
         if relay is None:
@@ -300,6 +310,10 @@ def maintain(ctx: Ctx) -> None:
             _finish(ctx, relay, False, relay.object, reason="timeout")
         elif relay.state == "waiting" and relay.to is not None:
             gone = relay.to not in ctx.roster
+            if not gone and relay.current and relay.current[-1].seq in ctx.unsent:
+                # Still held back by the radio's byte budget: the hop's wait starts when it really goes out.
+                _put(ctx, msgspec.structs.replace(relay, sent_tick=ctx.now))
+                continue
             if not gone and ctx.now - relay.sent_tick < HOP_TIMEOUT:
                 continue
             if not gone and relay.tries <= HOP_RETRIES:
@@ -321,6 +335,7 @@ def maintain(ctx: Ctx) -> None:
     if ctx.mem.sensing >= 0 or not ctx.p.has_vision:
         return
     for relay in ctx.mem.relays:
+        ctx.charge(COST_ITEM)
         if relay.state != "sense":
             continue
         if relay.object is not None:

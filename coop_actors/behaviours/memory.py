@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 import msgspec
 from msgspec import Struct
 
 from coop_actors.behaviours.persona import Persona
+from coop_actors.behaviours.tunables import KEEP_SEEN
 from protocol.messages import MsgId, RfMsg
 
 __all__ = [
@@ -20,6 +23,8 @@ __all__ = [
     "initial_memory",
     "trim_memory",
 ]
+
+T = TypeVar("T")
 
 
 class Note(Struct, frozen=True, array_like=True):
@@ -63,6 +68,7 @@ class Task(Struct, frozen=True):
     help_cause: MsgId | None = None
     progress_tick: int = -1
     done_sent: bool = False
+    help_at: tuple[int, int] | None = None  # where the helped creature said the obstacle was
 
 
 class Rescue(Struct, frozen=True):
@@ -160,6 +166,10 @@ class Memory(Struct, frozen=True):
     wander_dir: int = 0
     wander_tick: int = -1000
     chirp_tick: int = -1000
+    detour: tuple[int, int] | None = None  # a waypoint beside the way, taken when help did not free it
+    detour_tick: int = -1000
+    detours: int = 0
+    help_failed: bool = False  # the last helper could not clear the way: step aside before asking again
 
 
 def initial_memory(persona: Persona) -> Memory:
@@ -167,16 +177,52 @@ def initial_memory(persona: Persona) -> Memory:
     return Memory()
 
 
+def _newer_half(items: list[T]) -> list[T]:
+    """The newer half of a list, oldest first: the older half (rounded up) is dropped, so one item goes too."""
+    return items[(len(items) + 1) // 2 :]
+
+
 def trim_memory(memory: Memory) -> Memory:
-    """Shrink memory deterministically: drop the oldest half of obstacle notes, ids, relays, replies, deferrals."""
-    own = [r for r in memory.relays if r.upstream is None]
-    others = [r for r in memory.relays if r.upstream is not None]
+    """Drop the oldest memories, least needed first: one pass trims the first group that has anything left.
+
+    The groups, in order: radio bookkeeping (ids kept to suppress duplicates, replies kept to repair a
+    lost one); what others asked (the waiting inbox, relays carried for others); the creature's own
+    senses (obstacle notes, distance marks); its own locate requests (all at once: a task whose locate
+    is forgotten asks again); a claim not yet confirmed (the requester re-broadcasts); and last the
+    KEEP_SEEN newest ids the first group spared. Each pass drops
+    the older half of each list in its group. With nothing left to drop the memory comes back as it is;
+    it then holds only counters, flags, the task and a help episode, which fit the smallest state budget.
+    """
+    m = memory
+    if len(m.seen) > KEEP_SEEN or m.answers:
+        # The newest ids stay to the last: a duplicate arrives within a latency of its first copy, and
+        # without them it would be handled twice (the duplicates checker catches exactly that).
+        seen = m.seen[-max(KEEP_SEEN, len(_newer_half(m.seen))) :] if m.seen else []
+        return msgspec.structs.replace(m, seen=seen, answers=_newer_half(m.answers))
+    others = [r.key for r in m.relays if r.upstream is not None]
+    if m.deferred or others:
+        kept: list[int] = _newer_half(others)
+        gone = set(others) - set(kept)
+        return _without_relays(msgspec.structs.replace(m, deferred=_newer_half(m.deferred)), gone)
+    if m.notes or m.marks:
+        return msgspec.structs.replace(m, notes=_newer_half(m.notes), marks=_newer_half(m.marks))
+    if m.relays:
+        return _without_relays(m, {r.key for r in m.relays})
+    if m.claim is not None:
+        return msgspec.structs.replace(m, claim=None)
+    if m.seen:
+        return msgspec.structs.replace(m, seen=_newer_half(m.seen))
+    return m
+
+
+def _without_relays(m: Memory, keys: set[int]) -> Memory:
+    """Forget some relays, and every pointer to them: the vision answer awaited, the task's own locate."""
+    task = m.task
+    if task is not None and task.locate_key in keys:
+        task = msgspec.structs.replace(task, locate_key=-1)
     return msgspec.structs.replace(
-        memory,
-        notes=memory.notes[len(memory.notes) // 2 :],
-        seen=memory.seen[len(memory.seen) // 2 :],
-        deferred=memory.deferred[len(memory.deferred) // 2 :],
-        marks=memory.marks[len(memory.marks) // 2 :],
-        relays=own + others[len(others) // 2 :],
-        answers=memory.answers[len(memory.answers) // 2 :],
+        m,
+        relays=[r for r in m.relays if r.key not in keys],
+        sensing=-1 if m.sensing in keys else m.sensing,
+        task=task,
     )

@@ -8,7 +8,14 @@ import math
 from coop_actors.behaviours.context import Ctx
 from coop_actors.behaviours.memory import Note
 from coop_actors.behaviours.persona import Persona
-from coop_actors.behaviours.tunables import COST_PING, OBSTACLE_MEMORY, WANDER_EVERY
+from coop_actors.behaviours.tunables import (
+    COST_NOTE,
+    COST_PING,
+    COST_RING,
+    DETOUR_DISTANCE,
+    OBSTACLE_MEMORY,
+    WANDER_EVERY,
+)
 from protocol.messages import Ping
 from protocol.wire import to_degrees, to_int16
 
@@ -18,12 +25,14 @@ __all__ = [
     "distance",
     "escape",
     "feel_force",
+    "hold_course",
     "move",
     "obstacle_point",
     "record_obstacle",
     "round_half_up",
     "runaway",
     "sense",
+    "start_detour",
     "turn",
     "wander",
     "wander_direction",
@@ -75,14 +84,14 @@ def record_obstacle(ctx: Ctx, ping: Ping) -> None:
         # Clearing before the new note keeps "the last obstacle recorded" always at hand.
         notes = []
     ox, oy = obstacle_point(ctx.xy, ping)
+    ctx.charge(COST_NOTE * (len(notes) + 1))
     ctx.update(notes=[*notes, Note("UNKNOWN", ctx.obs.x, ctx.obs.y, ox, oy)], sensings=ctx.mem.sensings + 1)
 
 
 def sense(ctx: Ctx) -> Ping | None:
-    """:sense — read the proximity ring (already filtered by the caller if it must be)."""
+    """:sense — read the proximity ring (already filtered by the caller if it must be). Never skipped."""
     ping = ctx.obs.proximity
-    if ping is not None:
-        ctx.charge(COST_PING)
+    ctx.charge(COST_RING if ping is None else COST_RING + COST_PING)
     return ping
 
 
@@ -113,6 +122,20 @@ def feel_force(ctx: Ctx, ping: Ping | None) -> bool:
     return True
 
 
+def hold_course(ctx: Ctx, ping: Ping | None) -> None:
+    """The tick's plan could not be afforded: :feel-force if something is in range, else keep the last heading.
+
+    The speed is caution speed at most, and no more than the creature moved last tick, so a creature
+    that stood still (a beacon, a retriever waiting at its target) stays still.
+    """
+    ctx.degraded = True
+    ctx.plan = "over-budget"
+    if feel_force(ctx, ping):
+        return
+    ctx.heading = None  # the body keeps its heading
+    ctx.speed = max(0, min(ctx.obs.speed, round_half_up(ctx.p.caution_speed)))
+
+
 def wander_direction(persona: Persona, tick: int) -> int:
     """A reproducible pseudo-random direction from (seed, name, incarnation, tick)."""
     key = f"{persona.seed}/{persona.name}/{persona.inc}/{tick}".encode()
@@ -124,3 +147,24 @@ def wander(ctx: Ctx) -> None:
     if ctx.now - ctx.mem.wander_tick >= WANDER_EVERY or ctx.now < ctx.mem.wander_tick:
         ctx.update(wander_dir=wander_direction(ctx.p, ctx.now), wander_tick=ctx.now)
     move(ctx, ctx.mem.wander_dir, round_half_up(ctx.p.speed))
+
+
+def start_detour(ctx: Ctx, ox: int, oy: int) -> None:
+    """Step aside from a jam at (ox, oy): a waypoint DETOUR_DISTANCE off to one side, alternating sides.
+
+    The escape a potential field needs from a local minimum: help did not clear the way, so the
+    creature leaves it for a while and comes at its target again from elsewhere. The work area is a
+    disc about the origin, so a side that heads for its rim gives way to the other. Deterministic.
+    """
+    here = ctx.xy
+    towards = bearing(here, (ox, oy))
+    sides = (90, -90) if ctx.mem.detours % 2 == 0 else (-90, 90)
+    points = []
+    for side in sides:
+        a = math.radians(towards + side)
+        points.append((round(here[0] + DETOUR_DISTANCE * math.cos(a)), round(here[1] + DETOUR_DISTANCE * math.sin(a))))
+    x, y = points[0]
+    if math.hypot(x, y) > math.hypot(*here) + DETOUR_DISTANCE / 2:
+        x, y = points[1]
+    ctx.update(detour=(x, y), detour_tick=ctx.now, detours=ctx.mem.detours + 1, marks=[])
+    ctx.event("detour", x=x, y=y)

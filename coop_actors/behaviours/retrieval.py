@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import coop_actors.behaviours.help as help
 import coop_actors.behaviours.locate as locate
 from coop_actors.behaviours.context import Ctx
@@ -10,6 +12,7 @@ from coop_actors.behaviours.motion import (
     bearing,
     distance,
     feel_force,
+    hold_course,
     move,
     obstacle_point,
     record_obstacle,
@@ -19,7 +22,11 @@ from coop_actors.behaviours.motion import (
 )
 from coop_actors.behaviours.tunables import (
     COST_COMMAND,
+    COST_MARK,
+    COST_PING,
     COST_PRECONDITION,
+    DETOUR_TICKS,
+    HELP_CLEAR,
     HELP_REFUSALS,
     LOCATE_ATTEMPTS,
     LOCATE_RETRY_EVERY,
@@ -139,6 +146,7 @@ def relevant_ping(ctx: Ctx) -> Ping | None:
     if ping is None:
         ping = _bump(ctx)
         if ping is not None:
+            ctx.charge(COST_PING)
             record_obstacle(ctx, ping)
         return ping
     task = ctx.mem.task
@@ -176,6 +184,11 @@ def move_to(ctx: Ctx, target: tuple[int, int], ping: Ping | None) -> None:
         ctx.plan = "waiting-for-help"
         feel_force(ctx, ping)
         return
+    if ctx.mem.detour is not None:
+        if distance(ctx.xy, ctx.mem.detour) < 2 * RETRIEVE_SPEED or ctx.now - ctx.mem.detour_tick > DETOUR_TICKS:
+            ctx.update(detour=None, marks=[])  # aside, or long enough: come at the target again
+        else:
+            target = ctx.mem.detour
     dist = distance(ctx.xy, target)
     if ctx.mem.marks_target != target or ctx.now - ctx.mem.last_move_to > 1 or ctx.now < ctx.mem.last_move_to:
         # A new target or a gap in :move-tos: the old history says nothing about progress now.
@@ -184,26 +197,60 @@ def move_to(ctx: Ctx, target: tuple[int, int], ping: Ping | None) -> None:
     purpose = bearing(ctx.xy, target)
     speed = min(ctx.p.speed, dist)
     if ping is not None:
+        ctx.charge(COST_MARK * len(ctx.mem.marks))
         if r is None and is_stuck(ctx.mem.marks, ctx.now, dist):
             note = ctx.mem.notes[-1] if ctx.mem.notes else None
-            x, y = (note.ox, note.oy) if note is not None else obstacle_point(ctx.xy, ping)
-            ctx.event("stuck", x=x, y=y)
-            help.request_help(ctx, x, y, dist)
+            _stuck(ctx, (note.ox, note.oy) if note is not None else obstacle_point(ctx.xy, ping), dist)
             if ctx.mem.task is None:
                 return
         runaway(ctx, ping, (purpose, speed))
         return
+    ctx.charge(COST_MARK * (len(ctx.mem.marks) + 1))
+    if r is None and ctx.obs.holding is not None and is_stuck(ctx.mem.marks, ctx.now, dist):
+        # Nothing in the ring and no progress while towing: what blocks is at the tow, which the ring
+        # is mounted to ignore. The helper's vision is asked about the tow's spot (the tow itself excluded).
+        _stuck(ctx, _tow_point(ctx), dist)
+        if ctx.mem.task is None:
+            return
     move(ctx, purpose, round_half_up(speed))
     ctx.update(marks=_kept([*ctx.mem.marks, Mark(dist, ctx.now)], ctx.now))
     if r is not None and dist < r.dist - 2 * STUCK_DISTANCE:
         help.withdraw(ctx)  # it got free on its own before anyone came
 
 
+def _tow_point(ctx: Ctx) -> tuple[int, int]:
+    """Where the arm holds the tow: arm's length out along the arm's direction."""
+    a = math.radians(ctx.obs.arm_direction)
+    return round(ctx.xy[0] + ctx.p.arm_length * math.cos(a)), round(ctx.xy[1] + ctx.p.arm_length * math.sin(a))
+
+
+def _stuck(ctx: Ctx, at: tuple[int, int], dist: float) -> None:
+    """:see-if-stalled said stuck with the obstacle near `at`: ask for help (a helper lets go or gives up)."""
+    ctx.event("stuck", x=at[0], y=at[1])
+    task = ctx.mem.task
+    if task is not None and task.kind == "help":
+        # A helper never asks for help itself: chains of helpers waiting on helpers only grow the
+        # jam. Stuck on its way home it has already pulled the obstacle out of the helped
+        # creature's way and lets go there; stuck on its way to the obstacle it gives up the help.
+        if task.grasped and ctx.obs.holding is not None:
+            help.end_task(ctx, "help_done", reason="released_on_the_way")
+            ctx.arm = ArmCommand(extend=False, release=True)
+        else:
+            help.end_task(ctx, "help_done", reason="stuck")
+        return
+    help.request_help(ctx, at[0], at[1], dist)
+
+
 # ---------------------------------------------------------------- Table 2 and directed moves
 
 
-def _check(ctx: Ctx) -> None:
-    ctx.charge(COST_PRECONDITION)
+def _check(ctx: Ctx, ping: Ping | None) -> bool:
+    """Evaluate one Table 2 precondition if the budget affords it; else degrade the tick (survival first)."""
+    if ctx.affords(COST_PRECONDITION, ctx.send_reserve):
+        ctx.charge(COST_PRECONDITION)
+        return True
+    hold_course(ctx, ping)
+    return False
 
 
 def _stay_out_of_trouble(ctx: Ctx, ping: Ping | None) -> None:
@@ -236,7 +283,8 @@ def _retrieve(ctx: Ctx, task: Task, ping: Ping | None) -> None:
         help.end_task(ctx, "help_done", reason="usurped")
         _stay_out_of_trouble(ctx, ping)
         return
-    _check(ctx)
+    if not _check(ctx, ping):
+        return
     if task.grasped and distance(ctx.xy, task.old) < RETRIEVE_SPEED:
         ctx.plan = "done"
         if task.kind == "help":
@@ -247,27 +295,32 @@ def _retrieve(ctx: Ctx, task: Task, ping: Ping | None) -> None:
             help.end_task(ctx, "task_done", reason="retrieve")
         ctx.arm = ArmCommand(extend=False, release=True)
         return
-    _check(ctx)
+    if not _check(ctx, ping):
+        return
     if task.grasped and task.target == task.old:
         ctx.plan = "heading-home"
         move_to(ctx, task.old, ping)
         return
-    _check(ctx)
+    if not _check(ctx, ping):
+        return
     if task.grasped:
         ctx.plan = "turning-for-home"
-        ctx.set_task(target=task.old)
+        home = _clear_home(ctx, task) if task.kind == "help" else task.old
+        ctx.set_task(target=home, old=home)
         if task.kind == "help":
             help.send_done(ctx, success=True)
         _stay_out_of_trouble(ctx, ping)
         return
-    _check(ctx)
+    if not _check(ctx, ping):
+        return
     if task.target is not None and distance(ctx.xy, task.target) <= ctx.p.arm_length and ctx.now >= task.usurped_until:
         ctx.plan = "grab-object"
         ctx.arm = ArmCommand(extend=True, direction=bearing(ctx.xy, task.target), grasp=task.object)
         ctx.set_task(grasp_tick=ctx.now)
         _stay_out_of_trouble(ctx, ping)
         return
-    _check(ctx)
+    if not _check(ctx, ping):
+        return
     if task.object is not None:
         ctx.plan = "still-trying"
         _want_locate(ctx, task)
@@ -278,11 +331,33 @@ def _retrieve(ctx: Ctx, task: Task, ping: Ping | None) -> None:
             move_to(ctx, task.target, ping)
         return
     ctx.plan = "identifying"  # a helper waiting to learn what the obstacle is
+    if task.locate_key < 0:
+        # Its identify request was dropped to fit the state budget, and the obstacle's point with it.
+        help.end_task(ctx, "help_done", reason="state_budget")
     _stay_out_of_trouble(ctx, ping)
 
 
+def _clear_home(ctx: Ctx, task: Task) -> tuple[int, int]:
+    """Where a helper tows the obstacle: home, or if home is too near the blocked spot, HELP_CLEAR beyond it.
+
+    The paper's helper returns to where it heard the request; one that heard it next to the obstacle
+    would let go at once and leave the way blocked (measured in fair-fault runs), so it pulls the
+    obstacle at least HELP_CLEAR from the spot, away from it, through where it stands.
+    """
+    spot = task.target or task.help_at  # where the obstacle stood when grasped (else where it was said to be)
+    if spot is None or distance(task.old, spot) >= HELP_CLEAR:
+        return task.old
+    here = ctx.xy
+    d = distance(here, spot)
+    if d < 1.0:
+        return task.old if distance(task.old, spot) > 0 else (spot[0] + HELP_CLEAR, spot[1])
+    f = HELP_CLEAR / d
+    return round(spot[0] + (here[0] - spot[0]) * f), round(spot[1] + (here[1] - spot[1]) * f)
+
+
 def _directed_move(ctx: Ctx, task: Task, ping: Ping | None) -> None:
-    _check(ctx)
+    if not _check(ctx, ping):
+        return
     if task.phase == "out" and task.goal is not None:
         if distance(ctx.xy, task.goal) < RETRIEVE_SPEED:
             ctx.plan = "arrived"
@@ -293,7 +368,8 @@ def _directed_move(ctx: Ctx, task: Task, ping: Ping | None) -> None:
         ctx.plan = "move-out"
         move_to(ctx, task.goal, ping)
         return
-    _check(ctx)
+    if not _check(ctx, ping):
+        return
     if distance(ctx.xy, task.old) < RETRIEVE_SPEED:
         ctx.plan = "done"
         help.end_task(ctx, "task_done", reason="move")
@@ -303,14 +379,17 @@ def _directed_move(ctx: Ctx, task: Task, ping: Ping | None) -> None:
 
 
 def step(ctx: Ctx) -> None:
-    """One pass of the retriever's control loop (after the radio and the locate chain were handled)."""
+    """One pass of the retriever's control loop (after the radio and the locate chain were handled).
+
+    Sensing and survival always run; each Table 2 precondition is checked against the ops budget first.
+    """
     apply_outcomes(ctx)
     ping = relevant_ping(ctx)
     task = ctx.mem.task
     if task is None:
-        _check(ctx)
-        ctx.plan = "idle"  # row 6: no target-object, stay out of trouble
-        _stay_out_of_trouble(ctx, ping)
+        if _check(ctx, ping):
+            ctx.plan = "idle"  # row 6: no target-object, stay out of trouble
+            _stay_out_of_trouble(ctx, ping)
     elif task.kind == "move":
         _directed_move(ctx, task, ping)
     else:

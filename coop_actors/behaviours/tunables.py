@@ -9,15 +9,24 @@ __all__ = [
     "CLAIM_RESEND_EVERY",
     "CLAIM_WAIT",
     "COST_COMMAND",
+    "COST_ITEM",
+    "COST_MARK",
     "COST_MESSAGE",
+    "COST_NOTE",
     "COST_PING",
     "COST_PRECONDITION",
     "COST_RF_BASE",
+    "COST_RING",
     "COST_VISION",
+    "DETOUR_DISTANCE",
+    "DETOUR_TICKS",
+    "HELP_CLEAR",
+    "HELP_PATIENCE",
     "HELP_REFUSALS",
     "HOP_LIMIT",
     "HOP_RETRIES",
     "HOP_TIMEOUT",
+    "KEEP_SEEN",
     "LOCATE_ATTEMPTS",
     "LOCATE_RETRY_EVERY",
     "MAX_ANSWERS",
@@ -33,6 +42,8 @@ __all__ = [
     "RELOCATE_EVERY",
     "REQUEST_RESENDS",
     "RETRIEVE_SPEED",
+    "RF_BYTES_PER_OP",
+    "SEND_RESERVE",
     "SENSE_TRIES",
     "STUCK_DISTANCE",
     "STUCK_TIME",
@@ -50,7 +61,7 @@ RELOCATE_EVERY = 40  # ticks between re-locates of a target that may be moving
 LOCATE_RETRY_EVERY = 30  # ticks between locate attempts after a definite failure
 LOCATE_ATTEMPTS = 4  # definite failures in a row before a task fails
 USURP_TICKS = 20  # ticks a refused grasp keeps the grab row closed
-HELP_REFUSALS = 3  # refused grasps after which a helper gives up (the "obstacle" may be the requester's own tow)
+HELP_REFUSALS = 1  # refused grasps after which a helper gives up: a held "obstacle" is someone's tow, it moves
 HOP_TIMEOUT = 12  # ticks to wait for one hop of the locate chain to answer
 HOP_RETRIES = 2  # re-sends of the same hop before it counts as visited
 HOP_LIMIT = 12  # longest locate chain
@@ -64,18 +75,30 @@ CLAIM_RESEND_EVERY = 8  # ticks between re-sends of an unconfirmed HelpClaim
 CLAIM_RESENDS = 3  # re-sends of a HelpClaim before the claimer forgets it
 PROGRESS_EVERY = 10  # ticks between a helper's heartbeats
 PROGRESS_TIMEOUT = 60  # ticks of helper silence before the requester gives up on it
+HELP_CLEAR = 80  # a helper tows the obstacle at least this far from the blocked spot (two retrievers and an arm)
+HELP_PATIENCE = 300  # ticks a requester waits on one episode, heartbeats or not, before it steps aside
 CLAIM_WAIT = 40  # ticks the requester waits for a claim before re-broadcasting
 REQUEST_RESENDS = 3  # re-broadcasts of a HelpRequest before the task fails
-MAX_EPISODES = 5  # help episodes per task before "stuck_without_help"
+MAX_EPISODES = 5  # help episodes in a row after which a stuck creature steps aside (a detour) before asking again
+DETOUR_DISTANCE = 90  # how far beside its way a detour waypoint lies (about two retrievers and an obstacle)
+DETOUR_TICKS = 60  # ticks a detour may take before the creature heads for its target again
 
-COST_PRECONDITION = 5
-COST_MESSAGE = 20
-COST_RF_BASE = 10
-COST_PING = 30
-COST_VISION = 50
-COST_COMMAND = 20
-BEHAVIOUR_RESERVE = 200  # ops kept back from inbox handling for the tick's own behaviour
+# Ops: a tick's work, charged as it is done (the budget is Budget.ops; the stages are in brain.py).
+COST_PRECONDITION = 5  # evaluating one Table 2 precondition, or one protocol check a handler makes
+COST_MESSAGE = 20  # decoding one RF message from the inbox and checking its address and id
+COST_ITEM = 1  # one entry a handler walks or copies: a visited name, a relay, a kept reply, a roster name
+COST_RF_BASE = 10  # composing one RF message: its envelope, its fields and the next seq
+RF_BYTES_PER_OP = 8  # bytes of a frame encoded and handed to the radio per op, in the sending stage
+COST_RING = 2  # reading the proximity ring once (its nearest return, if anything is in range)
+COST_PING = 30  # processing one proximity reading (a ring return, or a bump felt without one)
+COST_NOTE = 2  # rewriting one note of obstacle-memory when a new obstacle is recorded
+COST_MARK = 1  # one distance-and-time record scanned by :see-if-stalled
+COST_VISION = 50  # using one vision answer
+COST_COMMAND = 20  # handling one operator command
+BEHAVIOUR_RESERVE = 200  # ops kept back from inbox handling for the tick's own behaviour (at most a quarter)
+SEND_RESERVE = 40  # ops kept back from upkeep and the plan for the sending stage (at most an eighth)
 
 MAX_SEEN = 256  # message ids remembered for duplicate suppression
-MAX_DEFERRED = 1024  # inbox messages carried over at most
+KEEP_SEEN = 8  # the newest of them, kept until nothing else is left to trim from a memory over its budget
+MAX_DEFERRED = 1024  # inbox messages carried over at most; beyond it the oldest are dropped and counted
 MAX_MARKS = 32  # distance-and-time records kept

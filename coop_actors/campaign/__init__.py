@@ -12,12 +12,14 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from coop_actors.campaign.checks import Verdict, check_run
     from coop_actors.campaign.cli import FAULTS_COMMANDS, add_faults_parsers
+    from coop_actors.campaign.records import RunRecord
     from coop_actors.campaign.runner import run_campaign
     from coop_actors.campaign.settings import Plan, RunSpec, Setting, campaign_plan
 
 __all__ = [
     "FAULTS_COMMANDS",
     "Plan",
+    "RunRecord",
     "RunSpec",
     "Setting",
     "Verdict",
@@ -30,6 +32,7 @@ __all__ = [
 _HOMES = {
     "FAULTS_COMMANDS": "cli",
     "Plan": "settings",
+    "RunRecord": "records",
     "RunSpec": "settings",
     "Setting": "settings",
     "Verdict": "checks",

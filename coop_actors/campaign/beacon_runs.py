@@ -5,18 +5,19 @@ from __future__ import annotations
 import argparse
 import asyncio
 import csv
-import json
 import signal
 from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
-from typing import Any
 
+import msgspec
 from rich.markup import escape
 from rich.table import Table
 
 from coop_actors.campaign.beacons import (
     PLACEMENTS,
     Placement,
+    PlacementSummary,
+    Retrieval,
     make_layout,
     outcome_of,
     run_layout,
@@ -27,6 +28,7 @@ from coop_actors.campaign.beacons import (
 from coop_actors.campaign.report import CampaignProgress
 from coop_actors.campaign.runner import run_fleet, run_timeout_for
 from protocol.scenario import parse_scenario
+from protocol.summary import RunSummary
 
 __all__ = ["render_beacons", "run_beacons", "write_beacons"]
 
@@ -45,8 +47,8 @@ def _worker_init() -> None:
 
 def _inproc(
     ns: argparse.Namespace, jobs: list[tuple[int, Placement]], workers: int, prog: CampaignProgress
-) -> list[dict[str, Any]]:
-    results: list[dict[str, Any]] = []
+) -> list[Retrieval]:
+    results: list[Retrieval] = []
     args = (ns.vision_range, ns.max_ticks)
     if workers == 1:
         _quiet()
@@ -55,7 +57,7 @@ def _inproc(
             prog.record(results[-1])
         return results
     with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
-        futures: list[Future[dict[str, Any]]] = [pool.submit(run_layout, ns.seed, i, p, *args) for i, p in jobs]
+        futures: list[Future[Retrieval]] = [pool.submit(run_layout, ns.seed, i, p, *args) for i, p in jobs]
         try:
             for f in futures:
                 results.append(f.result())
@@ -68,11 +70,11 @@ def _inproc(
 
 async def _fleets(
     ns: argparse.Namespace, jobs: list[tuple[int, Placement]], workers: int, out: Path, prog: CampaignProgress
-) -> list[dict[str, Any]]:
+) -> list[Retrieval]:
     layouts = out / "layouts"
     layouts.mkdir(exist_ok=True)
     sem = asyncio.Semaphore(workers)
-    results: list[dict[str, Any]] = []
+    results: list[Retrieval] = []
 
     async def one(i: int, p: Placement) -> None:
         layout = make_layout(ns.seed, i)
@@ -82,7 +84,8 @@ async def _fleets(
         async with sem:
             argv = [str(path.resolve()), "--seed", str(ns.seed + i), "--no-trace"]
             res = await run_fleet(argv, run_timeout_for(ns.max_ticks))
-        summary = res.summary or {"outcome": "error", "tasks": [], "events": []}
+        # A run that printed no summary is a failed retrieval (it has no tasks).
+        summary = res.summary if res.summary is not None else RunSummary(run_id="", seed=ns.seed + i)
         results.append(outcome_of(summary, parse_scenario(data), i, p))
         prog.record(results[-1])
 
@@ -90,7 +93,7 @@ async def _fleets(
     return results
 
 
-def run_beacons(ns: argparse.Namespace, workers: int, out: Path, prog: CampaignProgress) -> list[dict[str, Any]]:
+def run_beacons(ns: argparse.Namespace, workers: int, out: Path, prog: CampaignProgress) -> list[Retrieval]:
     """Every layout under every placement; one result per retrieval, in layout then placement order."""
     jobs = [(i, p) for i in range(ns.layouts) for p in PLACEMENTS]
     prog.start(len(jobs), 0)
@@ -99,48 +102,39 @@ def run_beacons(ns: argparse.Namespace, workers: int, out: Path, prog: CampaignP
     else:
         results = _inproc(ns, jobs, workers, prog)
     order = {(p.placement, p.beacons): k for k, p in enumerate(PLACEMENTS)}
-    return sorted(results, key=lambda r: (r["layout"], order[(r["placement"], r["beacons"])]))
+    return sorted(results, key=lambda r: (r.layout, order[(r.placement, r.beacons)]))
 
 
-def write_beacons(results: list[dict[str, Any]], out: Path) -> list[dict[str, Any]]:
+def write_beacons(results: list[Retrieval], out: Path) -> list[PlacementSummary]:
     """beacons.jsonl (one line per retrieval) and beacons.csv (one row per placement); returns the rows."""
-    with open(out / "beacons.jsonl", "w") as f:
+    encoder = msgspec.json.Encoder()
+    with open(out / "beacons.jsonl", "wb") as f:
         for r in results:
-            f.write(json.dumps(r) + "\n")
+            f.write(encoder.encode(r) + b"\n")
     rows = summarise_beacons(results)
     with open(out / "beacons.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["beacons", "placement", "layouts", "successes", "success_rate", "ci95_lo", "ci95_hi", "causes"])
         for row in rows:
-            causes = ";".join(f"{k}={v}" for k, v in row["causes"].items())
-            w.writerow(
-                [
-                    row["beacons"],
-                    row["placement"],
-                    row["layouts"],
-                    row["successes"],
-                    row["success_rate"],
-                    *row["ci95"],
-                    causes,
-                ]
-            )
+            causes = ";".join(f"{k}={v}" for k, v in row.causes.items())
+            w.writerow([row.beacons, row.placement, row.layouts, row.successes, row.success_rate, *row.ci95, causes])
     return rows
 
 
-def render_beacons(rows: list[dict[str, Any]], title: str) -> Table:
+def render_beacons(rows: list[PlacementSummary], title: str) -> Table:
     """The experiment's table: success with its Wilson interval and why retrievals failed."""
     t = Table(title=title)
     for col in ("beacons", "placement", "layouts", "success (95% CI)", "median ticks", "failure causes"):
         t.add_column(col)
     for r in rows:
-        lo, hi = r["ci95"]
-        mark = "  ← paper: over half" if r["placement"] == "diagonal" else ""
+        lo, hi = r.ci95
+        mark = "  ← paper: over half" if r.placement == "diagonal" else ""
         t.add_row(
-            str(r["beacons"]),
-            r["placement"],
-            str(r["layouts"]),
-            escape(f"{r['success_rate']:.2f} [{lo:.2f}, {hi:.2f}]{mark}"),
-            str(r["median_ticks"] if r["median_ticks"] is not None else "-"),
-            ", ".join(f"{k}:{v}" for k, v in r["causes"].items()) or "-",
+            str(r.beacons),
+            r.placement,
+            str(r.layouts),
+            escape(f"{r.success_rate:.2f} [{lo:.2f}, {hi:.2f}]{mark}"),
+            str(r.median_ticks if r.median_ticks is not None else "-"),
+            ", ".join(f"{k}:{v}" for k, v in r.causes.items()) or "-",
         )
     return t

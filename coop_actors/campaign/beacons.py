@@ -23,19 +23,23 @@ from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
-import msgspec
+from msgspec import Struct
 
 from coop_actors.campaign.classify import failures
 from coop_actors.campaign.context import context_of
 from coop_actors.campaign.stats import percentile, wilson
 from protocol.scenario import Scenario, parse_scenario
+from protocol.summary import RunSummary
 
 __all__ = [
     "PLACEMENTS",
     "Layout",
     "Placement",
+    "PlacementSummary",
+    "Retrieval",
     "beacon_sites",
     "make_layout",
+    "outcome_of",
     "run_layout",
     "scenario_for",
     "summarise_beacons",
@@ -205,53 +209,78 @@ def to_toml(data: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def outcome_of(summary: dict[str, Any], sc: Scenario, layout: int, p: Placement) -> dict[str, Any]:
-    """One line of beacons.jsonl: did the retrieval succeed, and if not, why."""
-    tasks = summary.get("tasks", [])
-    ok = bool(tasks) and all(t.get("status") == "done" for t in tasks)
+class Retrieval(Struct, frozen=True, kw_only=True):
+    """One line of beacons.jsonl: one layout under one placement, did the retrieval succeed, and if not, why."""
+
+    layout: int
+    placement: str
+    beacons: int
+    ok: bool
+    ticks: int = 0
+    cause: str = ""
+    reason: str = ""
+    located_by: str | None = None
+    trace_digest: str = ""
+
+
+def outcome_of(summary: RunSummary, sc: Scenario, layout: int, p: Placement) -> Retrieval:
+    """How the retrieval of one run went, read from its summary."""
     fails = failures(summary, context_of(sc))
-    located = [e for e in summary.get("events", []) if e["kind"] == "located"]
-    return {
-        "layout": layout,
-        "placement": p.placement,
-        "beacons": p.beacons,
-        "ok": ok,
-        "ticks": int(summary.get("ticks", 0)),
-        "cause": fails[0]["cause"] if fails else "",
-        "reason": fails[0]["reason"] if fails else "",
-        "located_by": located[0].get("by") if located else None,
-        "trace_digest": summary.get("trace_digest", ""),
-    }
+    located = [e for e in summary.events if e.kind == "located"]
+    return Retrieval(
+        layout=layout,
+        placement=p.placement,
+        beacons=p.beacons,
+        ok=bool(summary.tasks) and all(t.status == "done" for t in summary.tasks),
+        ticks=summary.ticks,
+        cause=fails[0].cause if fails else "",
+        reason=fails[0].reason if fails else "",
+        located_by=located[0].by if located else None,
+        trace_digest=summary.trace_digest,
+    )
 
 
-def run_layout(seed: int, index: int, p: Placement, vision_range: float, max_ticks: int) -> dict[str, Any]:
+def run_layout(seed: int, index: int, p: Placement, vision_range: float, max_ticks: int) -> Retrieval:
     """Run one layout under one placement in this process (the in-process engine)."""
     from coop_actors.campaign.inproc import run_inproc
 
     sc = scenario_for(make_layout(seed, index), p, vision_range, max_ticks)
-    return outcome_of(msgspec.to_builtins(run_inproc(sc, seed + index)), sc, index, p)
+    return outcome_of(run_inproc(sc, seed + index), sc, index, p)
 
 
-def summarise_beacons(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One object per placement: beacons, placement, layouts, success_rate, its CI and the failure causes."""
-    out: list[dict[str, Any]] = []
+class PlacementSummary(Struct, frozen=True, kw_only=True):
+    """One placement over every layout: how often the retrieval succeeded (with its Wilson interval), and why not."""
+
+    beacons: int
+    placement: str
+    layouts: int
+    successes: int
+    success_rate: float
+    ci95: tuple[float, float]
+    median_ticks: float | None = None
+    causes: dict[str, int] = {}
+
+
+def summarise_beacons(results: list[Retrieval]) -> list[PlacementSummary]:
+    """One summary per placement that has results, in the order of PLACEMENTS."""
+    out: list[PlacementSummary] = []
     for p in PLACEMENTS:
-        rs = [r for r in results if r["placement"] == p.placement and r["beacons"] == p.beacons]
+        rs = [r for r in results if r.placement == p.placement and r.beacons == p.beacons]
         if not rs:
             continue
-        ok = sum(1 for r in rs if r["ok"])
+        ok = sum(1 for r in rs if r.ok)
         lo, hi = wilson(ok, len(rs))
-        causes = dict(Counter(r["cause"] for r in rs if not r["ok"]))
+        causes = Counter(r.cause for r in rs if not r.ok)
         out.append(
-            {
-                "beacons": p.beacons,
-                "placement": p.placement,
-                "layouts": len(rs),
-                "successes": ok,
-                "success_rate": round(ok / len(rs), 4),
-                "ci95": [round(lo, 4), round(hi, 4)],
-                "median_ticks": percentile([r["ticks"] for r in rs if r["ok"]], 50),
-                "causes": dict(sorted(causes.items(), key=lambda kv: -kv[1])),
-            }
+            PlacementSummary(
+                beacons=p.beacons,
+                placement=p.placement,
+                layouts=len(rs),
+                successes=ok,
+                success_rate=round(ok / len(rs), 4),
+                ci95=(round(lo, 4), round(hi, 4)),
+                median_ticks=percentile([r.ticks for r in rs if r.ok], 50),
+                causes=dict(sorted(causes.items(), key=lambda kv: -kv[1])),
+            )
         )
     return out

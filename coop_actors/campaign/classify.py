@@ -8,11 +8,13 @@ it stayed stuck), waiting_for_help (still waiting at the end), out_of_ticks.
 
 from __future__ import annotations
 
-from typing import Any
+from msgspec import Struct
 
 from coop_actors.campaign.context import RunContext, TaskWindow, cut_off_from, task_windows
+from protocol.messages import Event
+from protocol.summary import RunSummary
 
-__all__ = ["CAUSES", "classify_task", "failures"]
+__all__ = ["CAUSES", "TaskFailure", "classify_task", "failures"]
 
 CAUSES = (
     "killed",
@@ -30,67 +32,75 @@ CAUSES = (
 )
 
 
-def _help_cause(creature: str, window: TaskWindow, all_events: list[dict[str, Any]]) -> str:
+class TaskFailure(Struct, frozen=True, kw_only=True):
+    """A task that did not succeed: the task, the world's reason, the classified cause and its end tick."""
+
+    creature: str
+    kind: str
+    target: str
+    status: str
+    reason: str = ""
+    cause: str = ""
+    tick: int = 0
+
+
+def _help_cause(creature: str, window: TaskWindow, all_events: list[Event]) -> str:
     claimed = [
         e
         for e in all_events
-        if e["kind"] == "help_claimed" and e.get("other") == creature and window.start <= e["tick"] <= window.end
+        if e.kind == "help_claimed" and e.other == creature and window.start <= e.tick <= window.end
     ]
     return "stuck_without_help" if claimed else "help_never_arrived"
 
 
-def classify_task(window: TaskWindow, summary: dict[str, Any], ctx: RunContext) -> str:
+def classify_task(window: TaskWindow, summary: RunSummary, ctx: RunContext) -> str:
     """The cause of one failed task."""
     t = window.task
     creature = window.creature
-    status, reason = t.get("status"), t.get("reason") or ""
+    status, reason = t.status, t.reason
     if status == "killed" or reason == "killed":
         return "killed"
     if status == "ignored":
         return "ignored"
     if reason == "superseded":
         return "superseded"
-    all_events: list[dict[str, Any]] = summary.get("events", [])
-    evs = [e for e in all_events if e["creature"] == creature and window.start <= e["tick"] <= window.end]
-    kinds = {e["kind"] for e in evs}
+    all_events = summary.events
+    evs = [e for e in all_events if e.creature == creature and window.start <= e.tick <= window.end]
+    kinds = {e.kind for e in evs}
     if "brain_error" in kinds:
         return "brain_error"
     if reason in ("stuck_without_help", "help_never_arrived"):
         return _help_cause(creature, window, all_events)
-    if t.get("kind") != "move" and "located" not in kinds:
-        attempts = [window.start] + [e["tick"] for e in evs if e["kind"] == "locate_failed"]
+    if t.kind != "move" and "located" not in kinds:
+        attempts = [window.start] + [e.tick for e in evs if e.kind == "locate_failed"]
         if ctx.beacons and all(cut_off_from(ctx, creature, ctx.beacons, a) for a in attempts):
             return "cut_off_from_beacons"
-        obstructed = any(str(e.get("reason", "")).startswith("obstructed") for e in evs if e["kind"] == "locate_failed")
+        obstructed = any((e.reason or "").startswith("obstructed") for e in evs if e.kind == "locate_failed")
         if obstructed or reason == "no_beacon_line_of_sight":
             return "no_beacon_line_of_sight"
         return "target_never_located"
     if reason in ("no_beacon_line_of_sight", "target_never_located"):
         return reason
-    asked = [e["tick"] for e in evs if e["kind"] == "help_requested"]
+    asked = [e.tick for e in evs if e.kind == "help_requested"]
     if reason == "out_of_ticks" and asked:
-        ended = [e["tick"] for e in evs if e["kind"] in ("help_received", "help_withdrawn", "help_timeout")]
+        ended = [e.tick for e in evs if e.kind in ("help_received", "help_withdrawn", "help_timeout")]
         if not ended or max(ended) < max(asked):
             return "waiting_for_help"
     return reason or "out_of_ticks"
 
 
-def failures(summary: dict[str, Any], ctx: RunContext) -> list[dict[str, Any]]:
+def failures(summary: RunSummary, ctx: RunContext) -> list[TaskFailure]:
     """Each task that did not succeed, with the world's reason and the classified cause."""
-    out: list[dict[str, Any]] = []
-    for w in task_windows(summary):
-        if not w.failed:
-            continue
-        t = w.task
-        out.append(
-            {
-                "creature": t["creature"],
-                "kind": t["kind"],
-                "target": t["target"],
-                "status": t["status"],
-                "reason": t.get("reason", ""),
-                "cause": classify_task(w, summary, ctx),
-                "tick": w.end,
-            }
+    return [
+        TaskFailure(
+            creature=w.task.creature,
+            kind=w.task.kind,
+            target=w.task.target,
+            status=w.task.status,
+            reason=w.task.reason,
+            cause=classify_task(w, summary, ctx),
+            tick=w.end,
         )
-    return out
+        for w in task_windows(summary)
+        if w.failed
+    ]

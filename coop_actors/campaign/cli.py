@@ -14,12 +14,12 @@ VERBS = ("replay", "shrink", "beacons")
 
 CAMPAIGN_EPILOG = f"""{FAULT_GRAMMAR}
 
-The grid is loss x latency x dup (each a comma list; default: the scenario's own), every point with the
-same partitions and kills, every point run with every seed. Each run is a full fleet (`coop run`), with
-its own run id and router port. Results go to DIR/results.jsonl, one line per finished run, synced as it
-finishes; --resume skips runs whose key (scenario, faults, seed, tick limit) is already there. At the end:
-a table, DIR/summary.csv and PNG plots. Exit 0 when every run ran and no checker failed; 1 when a checker
-failed or the campaign was interrupted; 2 for bad arguments.
+The grid is loss x latency x dup x reorder (each a comma list; default: the scenario's own), every point
+with the same partitions, kills and per-kind faults (--kind), every point run with every seed. Each run is
+a full fleet (`coop run`), with its own run id and router port. Results go to DIR/results.jsonl, one line
+per finished run, synced as it finishes; --resume skips runs whose key (scenario, faults, seed, tick
+limit) is already there. At the end: a table, DIR/summary.csv and PNG plots. Exit 0 when every run ran
+and no checker failed; 1 when a checker failed or the campaign was interrupted; 2 for bad arguments.
 
 other verbs:
   coop faults replay DIR RUN     rerun one recorded run (RUN: its key, or its 0-based line in results.jsonl)
@@ -43,6 +43,12 @@ def campaign_parser() -> argparse.ArgumentParser:
     p.add_argument("--loss", default=None, help="comma list of RF loss probabilities, e.g. 0,0.1,0.2,0.4")
     p.add_argument("--latency", default=None, help="comma list of latencies in ticks, e.g. 1,1..3,2..8")
     p.add_argument("--dup", default=None, help="comma list of RF duplication probabilities")
+    p.add_argument(
+        "--reorder", default=None, help="comma list of RF reorder probabilities (a message held back, later ones first)"
+    )
+    p.add_argument(
+        "--kind", action="append", default=None, metavar="SPEC", help="see fault specs; every run has it (repeatable)"
+    )
     p.add_argument("--partition", action="append", default=None, metavar="SPEC", help="see fault specs (repeatable)")
     p.add_argument("--kill", action="append", default=None, metavar="SPEC", help="see fault specs (repeatable)")
     p.add_argument("--max-ticks", type=int, default=None, help="tick limit of every run (default: the scenario's)")
@@ -56,6 +62,12 @@ def campaign_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object per fault setting (table on stderr)")
     p.add_argument(
         "--spawn", choices=("fork", "exec"), default="fork", help="how each fleet starts its processes (see coop run)"
+    )
+    p.add_argument(
+        "--engine",
+        choices=("fleet", "inproc"),
+        default="fleet",
+        help="each run a real fleet (default), or the same code in one process (same digest; no traces)",
     )
     return p
 
@@ -74,8 +86,8 @@ def _shrink_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="coop faults shrink",
         description="Remove faults from a failing run's schedule while it still fails (a failed checker in common, or "
-        "the same task failing for the same cause): whole fault kinds, then partitions and kills one by one, then "
-        "loss towards 0. Prints the smallest reproduction command.",
+        "the same task failing for the same cause): whole fault kinds, then partitions, kills and per-kind faults one "
+        "by one, then loss, dup and reorder towards 0. Prints the smallest reproduction command.",
     )
     p.add_argument("dir", metavar="DIR")
     p.add_argument("run", metavar="RUN", help="run key, or 0-based line of DIR/results.jsonl")

@@ -8,15 +8,15 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
+import msgspec
 from rich.console import Console
 
 from coop_actors.campaign.context import context_of
 from coop_actors.campaign.plots import plot_beacons, plot_campaign
-from coop_actors.campaign.records import find_record, load_records, make_record, results_path
+from coop_actors.campaign.records import RunRecord, find_record, load_records, make_record, results_path
 from coop_actors.campaign.report import CampaignProgress, render_table
-from coop_actors.campaign.runner import default_workers, error_summary, run_campaign, run_fleet, run_timeout_for
+from coop_actors.campaign.runner import default_workers, run_campaign, run_fleet, run_timeout_for
 from coop_actors.campaign.settings import (
     RunSpec,
     Setting,
@@ -47,17 +47,25 @@ def _workers(n: int | None) -> int:
     return n or default_workers()
 
 
-def _report(records: list[dict[str, Any]], name: str, out: Path, as_json: bool) -> list[SettingSummary]:
+def _report(records: list[RunRecord], name: str, out: Path, as_json: bool) -> list[SettingSummary]:
     summaries = summarise(records)
     con = _console(as_json)
     con.print(render_table(summaries, f"{name}: {len(records)} runs"))
-    failing = [r for r in records if not r.get("ok")]
+    failing = sorted((r for r in records if not r.ok), key=lambda r: r.run_class != "bug")  # bugs first
+    bugs = sum(r.run_class == "bug" for r in records)
+    con.print(
+        f"{bugs} bug runs, {sum(r.run_class == 'fault-explained' for r in records)} fault-explained;"
+        " a bug is a safety violation or a task failing in a fair setting (no partition or kill in its way,"
+        " loss below 1)",
+        markup=False,
+        highlight=False,
+    )
     for r in failing[:5]:
-        why = ", ".join(f"{f['creature']} {f['cause']}" for f in r.get("failures", [])) or r.get("outcome")
-        checkers = ", ".join(f"{v['checker']}@{v['tick']}" for v in r.get("verdicts", []) if not v["ok"])
-        line = f"  failed {r['key']} ({r['setting']}, seed {r['seed']}): {why}"
+        why = ", ".join(f"{f.creature} {f.cause}" for f in r.failures) or r.outcome
+        checkers = ", ".join(f"{v.checker}@{v.tick}" for v in r.verdicts if not v.ok)
+        line = f"  {r.run_class} {r.key} ({r.setting}, seed {r.seed}): {why}"
         con.print(line + (f"; checkers {checkers}" if checkers else ""), markup=False, highlight=False)
-        con.print(f"    {r.get('reproduce')}", markup=False, highlight=False, soft_wrap=True)
+        con.print(f"    {r.reproduce}", markup=False, highlight=False, soft_wrap=True)
     if len(failing) > 5:
         con.print(f"  ... and {len(failing) - 5} more failing runs in results.jsonl", markup=False)
     if as_json:
@@ -89,15 +97,31 @@ def campaign(ns: argparse.Namespace) -> int:
         ns.partition,
         ns.kill,
         ns.max_ticks,
+        parse_list(ns.reorder, "--reorder", parse_probability) if ns.reorder is not None else None,
+        ns.kind,
     )
     workers = _workers(ns.workers)
     out = Path(ns.out)
     t0 = time.monotonic()
     with CampaignProgress(f"{sc.name}, {workers} workers") as prog:
         result = asyncio.run(
-            run_campaign(plan, sc, out, workers, ns.resume, ns.trace, ns.run_timeout, prog.start, prog.record, ns.spawn)
+            run_campaign(
+                plan,
+                sc,
+                out,
+                workers,
+                ns.resume,
+                ns.trace and ns.engine == "fleet",
+                ns.run_timeout,
+                prog.start,
+                prog.record,
+                ns.spawn,
+                ns.engine,
+            )
         )
     _report(result.records, sc.name, out, ns.json)
+    if result.unreadable:
+        sys.stderr.write(f"{results_path(out)}: {result.unreadable} lines are not a run record; skipped\n")
     took = time.monotonic() - t0
     sys.stderr.write(
         f"{result.ran} runs in {took:.0f} s ({60 * result.ran / took:.1f} runs/min), {result.skipped} already done\n"
@@ -110,48 +134,58 @@ def campaign(ns: argparse.Namespace) -> int:
             "run the same command with --resume to finish\n"
         )
         return EXIT_FAILED
-    return EXIT_FAILED if any(r.get("failed_checkers") for r in result.records) else EXIT_OK
+    return EXIT_FAILED if any(r.run_class == "bug" for r in result.records) else EXIT_OK
 
 
-def _recorded(ns: argparse.Namespace) -> tuple[dict[str, Any], Scenario]:
+def _recorded(ns: argparse.Namespace) -> tuple[RunRecord, Scenario]:
     from coop_actors.scenarios import resolve_scenario
 
     path = results_path(ns.dir)
     if not path.exists():
         raise ScenarioError(f"{ns.dir}: no results.jsonl")
     rec = find_record(load_records(path), ns.run)
-    return rec, resolve_scenario(rec["scenario"])
+    return rec, resolve_scenario(rec.scenario)
 
 
-def _rerun(rec: dict[str, Any], sc: Scenario, s: Setting) -> dict[str, Any]:
+def _rerun(rec: RunRecord, sc: Scenario, s: Setting) -> RunRecord:
     """Run one setting with the recorded run's scenario, seed and tick limit; returns its record."""
-    max_ticks = rec.get("max_ticks")
-    argv = coop_run_argv(rec["scenario"], s, int(rec["seed"]), max_ticks, base=sc.faults)
+    max_ticks = rec.max_ticks
+    argv = coop_run_argv(rec.scenario, s, rec.seed, max_ticks, base=sc.faults)
     res = asyncio.run(run_fleet(argv, run_timeout_for(max_ticks or sc.max_ticks)))
     # A shrunk setting is another run than the recorded one, so it gets a key of its own.
-    spec = RunSpec(s, int(rec["seed"]), run_key(rec["scenario"], s, int(rec["seed"]), max_ticks), 0)
-    summary = res.summary or error_summary(res, spec)
+    spec = RunSpec(s, rec.seed, run_key(rec.scenario, s, rec.seed, max_ticks), 0)
     ctx = context_of(sc, fault_plan(sc.faults, s), max_ticks)
-    return make_record(spec, rec["scenario"], max_ticks, summary, ctx, 0, res.exit_code, res.wall_s, res.stderr[-500:])
+    return make_record(
+        spec,
+        rec.scenario,
+        max_ticks,
+        res.summary,
+        ctx,
+        0,
+        res.exit_code,
+        res.wall_s,
+        res.stderr[-500:],
+        timed_out=res.timed_out,
+    )
 
 
 def replay(ns: argparse.Namespace) -> int:
     """``coop faults replay DIR RUN``: rerun a recorded run and compare trace digests."""
     rec, sc = _recorded(ns)
-    new = _rerun(rec, sc, Setting.from_json(rec["settings"]))
-    same = bool(new["trace_digest"]) and new["trace_digest"] == rec["trace_digest"]
+    new = _rerun(rec, sc, rec.settings)
+    same = bool(new.trace_digest) and new.trace_digest == rec.trace_digest
     if ns.json:
-        doc = {"key": rec["key"], "recorded": rec["trace_digest"], "replayed": new["trace_digest"], "match": same}
+        doc = {"key": rec.key, "recorded": rec.trace_digest, "replayed": new.trace_digest, "match": same}
         sys.stdout.write(json.dumps(doc) + "\n")
     else:
-        sys.stdout.write(f"run {rec['key']}  {rec['setting']}  seed {rec['seed']}\n")
-        sys.stdout.write(f"recorded digest {rec['trace_digest']}\nreplayed digest {new['trace_digest']}\n")
-        sys.stdout.write(("match" if same else "MISMATCH") + f"\nreproduce: {new['reproduce']}\n")
+        sys.stdout.write(f"run {rec.key}  {rec.setting}  seed {rec.seed}\n")
+        sys.stdout.write(f"recorded digest {rec.trace_digest}\nreplayed digest {new.trace_digest}\n")
+        sys.stdout.write(("match" if same else "MISMATCH") + f"\nreproduce: {new.reproduce}\n")
     return EXIT_OK if same else EXIT_FAILED
 
 
-def _why(r: dict[str, Any]) -> str:
-    parts = [f"{f['creature']} {f['cause']}" for f in r.get("failures", [])] + list(r.get("failed_checkers", []))
+def _why(r: RunRecord) -> str:
+    parts = [f"{f.creature} {f.cause}" for f in r.failures] + r.failed_checkers
     return ", ".join(parts) or "ok"
 
 
@@ -161,20 +195,20 @@ def shrink(ns: argparse.Namespace) -> int:
     from coop_actors.campaign.shrink import shrink as shrink_setting
 
     rec, sc = _recorded(ns)
-    if rec.get("ok"):
-        raise ScenarioError(f"run {rec['key']} did not fail: nothing to shrink")
-    original = Setting.from_json(rec["settings"])
+    if rec.ok:
+        raise ScenarioError(f"run {rec.key} did not fail: nothing to shrink")
+    original = rec.settings
     err = sys.stderr
-    err.write(f"shrinking {rec['key']} ({original.fault_count} faults): {_why(rec)}\n")
+    err.write(f"shrinking {rec.key} ({original.fault_count} faults): {_why(rec)}\n")
     again = _rerun(rec, sc, original)
     if not same_failure(rec, again):
         err.write(f"the run does not fail the same way when rerun ({_why(again)}): not shrinkable\n")
         return EXIT_FAILED
-    commands = {original: str(again["reproduce"])}
+    commands = {original: again.reproduce}
 
     def fails(s: Setting) -> bool:
         r = _rerun(rec, sc, s)
-        commands[s] = str(r["reproduce"])
+        commands[s] = r.reproduce
         verdict = same_failure(rec, r)
         err.write(f"  {'still fails' if verdict else 'passes    '}  {s.label}  ({_why(r)})\n")
         return verdict
@@ -183,7 +217,7 @@ def shrink(ns: argparse.Namespace) -> int:
     smallest = result.smallest
     if ns.json:
         doc = {
-            "key": rec["key"],
+            "key": rec.key,
             "original": commands[original],
             "smallest": commands[smallest],
             "faults_before": original.fault_count,
@@ -219,5 +253,5 @@ def beacons(ns: argparse.Namespace) -> int:
     sys.stderr.write(f"{len(results)} retrievals in {time.monotonic() - t0:.0f} s ({ns.engine})\n")
     if ns.json:
         for row in rows:
-            sys.stdout.write(json.dumps(row) + "\n")
+            sys.stdout.write(msgspec.json.encode(row).decode() + "\n")
     return EXIT_OK

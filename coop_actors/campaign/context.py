@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 from protocol.faults import FaultPlan, cut_by_partition
+from protocol.kinds import CreatureKind
+from protocol.messages import Event, TaskResult
 from protocol.scenario import Scenario
+from protocol.summary import RunSummary
 
 __all__ = ["RunContext", "TaskWindow", "context_of", "cut_off_from", "task_windows"]
 
@@ -17,7 +19,7 @@ class RunContext:
 
     plan: FaultPlan
     max_ticks: int
-    kinds: dict[str, str]  # creature name -> kind
+    kinds: dict[str, CreatureKind]  # creature name -> kind
     radius: float = 400.0
     speed: float = 5.0  # the slowest retriever's normal speed
     sleeps: tuple[tuple[int, str, bool], ...] = ()  # (tick, creature, asleep after it), from scheduled commands
@@ -47,42 +49,41 @@ class TaskWindow:
     """One task of the summary with the ticks it ran over."""
 
     index: int
-    task: dict[str, Any]
+    task: TaskResult
     start: int
     end: int
 
     @property
     def creature(self) -> str:
-        return str(self.task["creature"])
+        return self.task.creature
 
     @property
     def failed(self) -> bool:
-        return self.task.get("status") != "done"
+        return self.task.status != "done"
 
 
-def _opens(ev: dict[str, Any], task: dict[str, Any]) -> bool:
-    if ev["kind"] == "command_ignored":
+def _opens(ev: Event, task: TaskResult) -> bool:
+    if ev.kind == "command_ignored":
         return True
-    if ev["kind"] != "task_started":
+    if ev.kind != "task_started":
         return False
-    if task.get("kind") == "move":
-        return f"{ev.get('x')},{ev.get('y')}" == task.get("target")
-    return bool(ev.get("object") == task.get("target"))
+    if task.kind == "move":
+        return f"{ev.x},{ev.y}" == task.target
+    return ev.object == task.target
 
 
-def task_windows(summary: dict[str, Any]) -> list[TaskWindow]:
+def task_windows(summary: RunSummary) -> list[TaskWindow]:
     """Each task with its start (its task_started or command_ignored event) and end tick."""
-    events = summary.get("events", [])
     used: set[int] = set()
     out: list[TaskWindow] = []
-    for i, t in enumerate(summary.get("tasks", [])):
+    for i, t in enumerate(summary.tasks):
         start = 0
-        for j, ev in enumerate(events):
-            if j not in used and ev.get("creature") == t.get("creature") and _opens(ev, t):
+        for j, ev in enumerate(summary.events):
+            if j not in used and ev.creature == t.creature and _opens(ev, t):
                 used.add(j)
-                start = int(ev["tick"])
+                start = ev.tick
                 break
-        out.append(TaskWindow(i, t, start, start + int(t.get("ticks", 0))))
+        out.append(TaskWindow(i, t, start, start + t.ticks))
     return out
 
 

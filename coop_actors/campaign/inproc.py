@@ -4,23 +4,24 @@ The tick loop is the world service's (``world_service.driver``); only the port d
 tick t runs each creature's budgeted loop on it, and every RF message sent at t is heard by all
 before t + 1 (the manifest guarantees that in a fleet). Same seed, same digest as ``coop run``
 (an integration test holds it to that); it exists so that experiments of hundreds of runs
-(``coop faults beacons``) take minutes. Process faults need the launcher, so a plan with kills is refused.
+(``coop faults beacons``) take minutes. Kills and restarts drop and renew a creature's loop.
 """
 
 from __future__ import annotations
 
 import asyncio
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Literal
 
 import msgspec
 
+from coop_actors.audit import audited
+from coop_actors.audit.transcript import Decision, Transcript
 from coop_actors.behaviours import persona_from_spec
 from coop_actors.loop import CreatureLoop
-from protocol.codec import observation_in, rf_codec
-from protocol.errors import CoopError
-from protocol.messages import Hello, RfMsg, Tick, WorldFrame
+from protocol.codec import rf_codec
+from protocol.messages import Hello, Observation, RfMsg, Tick, WorldFrame
 from protocol.scenario import Scenario
 from protocol.summary import RunSummary, Timing
 from protocol.transport.clock import Waker
@@ -43,27 +44,55 @@ class _NoWait:
 
 
 class _Loops:
-    """The port: a published tick runs every creature it names; their RF is heard by all."""
+    """The port: a published tick runs every creature it has an observation for, on its own; their RF is heard by all.
 
-    def __init__(self, core: WorldCore, loops: dict[str, CreatureLoop]) -> None:
+    A kill drops a creature's loop (what it sent is still heard, what was sent to it is lost, as in a
+    fleet); a restart gives it a fresh loop of the new incarnation, which says hello at once.
+    """
+
+    def __init__(self, core: WorldCore, seed: int, transcript: Transcript | None) -> None:
         self.core = core
-        self.loops = loops
+        self.seed = seed
+        sc = core.sc
+        self.loops = {c.name: self._loop(c.name, 1) for c in sc.creatures}
+        self.tr = transcript
 
-    def publish_tick(self, tick: Tick) -> None:
+    def _loop(self, name: str, inc: int) -> CreatureLoop:
+        c = self.core.sc.creature(name)
+        return CreatureLoop(persona_from_spec(c, RUN_ID, inc, self.seed), c.budget, self.core.sc.faults, self.seed)
+
+    def publish_tick(self, tick: Tick, obs: Mapping[str, Observation]) -> None:
         heard: list[RfMsg] = []
-        for name in tick.roster:
-            out = self.loops[name].step(tick, observation_in(tick, name), 0)
-            heard.extend(rf_codec.decode(data, RUN_ID) for _, data in out.rf)
+        tr = self.tr
+        for name, o in obs.items():
+            creature = self.loops[name]
+            out = creature.step(tick, o, creature.missing(tick))  # 0 unless the manifest names what was never sent
+            sent = [rf_codec.decode(data, RUN_ID) for _, data in out.rf]
+            heard.extend(sent)
             self.core.on_act(out.act)
+            if tr is not None:
+                tr.obs[(name, tick.tick)] = o
+                tr.add_act(out.act)
+                tr.rf.extend(sent)
+                if out.faults is not None:
+                    tr.decisions.extend(Decision(name, out.act.inc, item) for item in out.faults.items)
         for msg in heard:
             for loop in self.loops.values():
                 loop.receive(msg)
 
     def publish_frame(self, frame: WorldFrame) -> None:
-        pass
+        if self.tr is not None:
+            self.tr.frames[frame.tick] = frame
 
     async def proc(self, action: Literal["kill", "restart"], creature: str, inc: int) -> None:
-        raise AssertionError("kills are refused before an in-process run starts")
+        if action == "kill":
+            del self.loops[creature]
+            return
+        self.loops[creature] = self._loop(creature, inc)
+        kind = self.core.sc.creature(creature).kind
+        self.core.on_hello(Hello(run=RUN_ID, sender=creature, inc=inc, seq=0, tick=0, kind=kind, pid=0))
+        if self.tr is not None:
+            self.tr.restarts[(creature, inc)] = self.core.tick
 
     def expect_acts(self, remaining: Callable[[], int]) -> int:
         return remaining()
@@ -72,21 +101,22 @@ class _Loops:
         pass
 
 
-def run_inproc(sc: Scenario, seed: int) -> RunSummary:
-    """Run scenario sc with seed to its end in this process; returns the world's summary."""
-    if sc.faults.kills:
-        raise CoopError("an in-process run cannot kill processes: use a fleet (coop run) for kills")
+def run_inproc(sc: Scenario, seed: int, transcript: Transcript | None = None) -> RunSummary:
+    """Run scenario sc with seed to its end in this process; returns the world's summary, audited.
+
+    Every frame, act, observation, RF message and injector decision goes into the transcript (a
+    fresh one unless given), and the ground-truth checkers read it.
+    """
+    tr = transcript if transcript is not None else Transcript(sc, seed)
     core = WorldCore(sc, seed, RUN_ID)
-    loops = {
-        c.name: CreatureLoop(persona_from_spec(c, RUN_ID, 1, seed), c.budget, sc.faults, seed) for c in sc.creatures
-    }
     for c in sc.creatures:
         core.on_hello(Hello(run=RUN_ID, sender=c.name, inc=1, seq=0, tick=0, kind=c.kind, pid=0))
     clock = _NoWait()
     pacing = Pacing(sc.timing.tick_deadline_ms / 1000.0, sc.timing.startup_timeout_s)
     started = clock.now()
-    outcome, _ = asyncio.run(run_lockstep(core, _Loops(core, loops), clock, pacing, Stop()))
+    outcome, _ = asyncio.run(run_lockstep(core, _Loops(core, seed, tr), clock, pacing, Stop()))
+    core.end(outcome)  # the world's own RF ledger, as a fleet's world audits it at the end
     run_s = clock.now() - started
     timing = Timing(ticks_per_s=round(core.state.tick / run_s, 1) if run_s > 0 else None, run_s=round(run_s, 4))
     summary = core.summary(outcome, timing, rejected=0)
-    return msgspec.structs.replace(summary, engine="inproc")
+    return audited(msgspec.structs.replace(summary, engine="inproc"), tr)

@@ -5,9 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from coop_actors.campaign.beacons import PlacementSummary
+from coop_actors.campaign.records import RunRecord
+from coop_actors.campaign.settings import Setting
 from coop_actors.campaign.stats import SettingSummary, wilson
 
-__all__ = ["plot_campaign"]
+__all__ = ["plot_beacons", "plot_campaign"]
 
 
 def _plt() -> Any:
@@ -19,11 +22,11 @@ def _plt() -> Any:
     return plt
 
 
-def _series_label(settings: dict[str, Any]) -> str:
-    lo, hi = settings.get("latency", [1, 1])
+def _series_label(settings: Setting) -> str:
+    lo, hi = settings.latency
     parts = [f"latency {lo}" if lo == hi else f"latency {lo}..{hi}"]
-    if settings.get("dup"):
-        parts.append(f"dup {settings['dup']:g}")
+    if settings.dup:
+        parts.append(f"dup {settings.dup:g}")
     return ", ".join(parts)
 
 
@@ -35,8 +38,8 @@ def success_vs_loss(summaries: list[SettingSummary], path: Path, title: str) -> 
     for s in summaries:
         lines.setdefault(_series_label(s.settings), []).append(s)
     for label, group in lines.items():
-        group = sorted(group, key=lambda s: float(s.settings.get("loss", 0.0)))
-        xs = [float(s.settings.get("loss", 0.0)) for s in group]
+        group = sorted(group, key=lambda s: s.settings.loss)
+        xs = [s.settings.loss for s in group]
         ys = [s.success_rate for s in group]
         cis = [wilson(s.successes, s.runs) for s in group]
         err = [
@@ -77,32 +80,24 @@ def ticks_distribution(summaries: list[SettingSummary], path: Path, title: str) 
     plt.close(fig)
 
 
-def failure_strip(records: list[dict[str, Any]], summaries: list[SettingSummary], path: Path, title: str) -> None:
-    """One row per setting, one mark per seed: success, task failure, or a checker failure."""
+def failure_strip(records: list[RunRecord], summaries: list[SettingSummary], path: Path, title: str) -> None:
+    """One row per setting, one mark per seed: success, a bug (safety or a fair-setting failure), or fault-explained."""
     plt = _plt()
     labels = [s.label for s in summaries]
     row = {label: i for i, label in enumerate(labels)}
     fig, ax = plt.subplots(figsize=(9, max(2.5, 0.45 * len(labels) + 1.5)))
     marks = {
         "succeeded": ("o", "tab:green"),
-        "task failed": ("x", "tab:red"),
-        "checker failed": ("^", "tab:orange"),
-        "run error": ("s", "black"),
+        "bug": ("^", "tab:red"),
+        "fault-explained": ("x", "tab:gray"),
     }
     points: dict[str, tuple[list[int], list[int]]] = {k: ([], []) for k in marks}
     for r in records:
-        if r.get("setting") not in row:
+        if r.setting not in row:
             continue
-        if r.get("outcome") in ("error", "startup_failed", "harness_timeout"):
-            what = "run error"
-        elif r.get("failed_checkers"):
-            what = "checker failed"
-        elif not r.get("ok"):
-            what = "task failed"
-        else:
-            what = "succeeded"
-        points[what][0].append(int(r["seed"]))
-        points[what][1].append(row[str(r["setting"])])
+        what = {"ok": "succeeded", "bug": "bug"}.get(r.run_class, "fault-explained")
+        points[what][0].append(r.seed)
+        points[what][1].append(row[r.setting])
     for what, (xs, ys) in points.items():
         if xs:
             m, c = marks[what]
@@ -119,9 +114,7 @@ def failure_strip(records: list[dict[str, Any]], summaries: list[SettingSummary]
     plt.close(fig)
 
 
-def plot_campaign(
-    records: list[dict[str, Any]], summaries: list[SettingSummary], out_dir: Path, name: str
-) -> list[Path]:
+def plot_campaign(records: list[RunRecord], summaries: list[SettingSummary], out_dir: Path, name: str) -> list[Path]:
     """Write the three campaign plots into out_dir; returns their paths."""
     paths = [out_dir / "success_vs_loss.png", out_dir / "ticks_to_finish.png", out_dir / "failures_by_run.png"]
     success_vs_loss(summaries, paths[0], f"{name}: success rate vs RF loss")
@@ -130,17 +123,17 @@ def plot_campaign(
     return paths
 
 
-def plot_beacons(rows: list[dict[str, Any]], path: Path, title: str) -> Path:
+def plot_beacons(rows: list[PlacementSummary], path: Path, title: str) -> Path:
     """Retrieval success per beacon placement with Wilson 95 % bars, and the paper's claim as a 0.5 line."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
-    labels = [f"{r['beacons']} {r['placement']}" for r in rows]
-    rates = [float(r["success_rate"]) for r in rows]
+    labels = [f"{r.beacons} {r.placement}" for r in rows]
+    rates = [r.success_rate for r in rows]
     err = [
-        [max(0.0, y - r["ci95"][0]) for y, r in zip(rates, rows, strict=True)],
-        [max(0.0, r["ci95"][1] - y) for y, r in zip(rates, rows, strict=True)],
+        [max(0.0, r.success_rate - r.ci95[0]) for r in rows],
+        [max(0.0, r.ci95[1] - r.success_rate) for r in rows],
     ]
-    colours = ["tab:red" if r["placement"] == "diagonal" else "tab:blue" for r in rows]
+    colours = ["tab:red" if r.placement == "diagonal" else "tab:blue" for r in rows]
     ax.bar(range(len(rows)), rates, yerr=err, capsize=4, color=colours, alpha=0.8)
     ax.axhline(0.5, color="black", linestyle="--", linewidth=1, label="paper: over half with two diagonal beacons")
     ax.legend(loc="upper left", fontsize=8)

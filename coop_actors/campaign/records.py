@@ -2,40 +2,93 @@
 
 from __future__ import annotations
 
-import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Literal
 
-from coop_actors.campaign.checks import check_run, failed_verdicts
-from coop_actors.campaign.classify import failures
-from coop_actors.campaign.context import RunContext
-from coop_actors.campaign.settings import RunSpec
+import msgspec
+from msgspec import Struct
+
+from coop_actors.campaign.checks import Verdict, check_run, failed_verdicts
+from coop_actors.campaign.classify import TaskFailure, failures
+from coop_actors.campaign.context import RunContext, task_windows
+from coop_actors.campaign.fairness import RunClass, classify_run
+from coop_actors.campaign.settings import RunSpec, Setting
 from protocol.errors import CoopError
+from protocol.messages import TaskResult
+from protocol.summary import Outcome, RunSummary, Timing
 
 __all__ = [
     "COUNTERS",
+    "CounterTotals",
+    "RecordOutcome",
+    "Results",
+    "RunRecord",
     "append_record",
     "find_record",
     "load_records",
     "make_record",
+    "read_results",
     "repair_tail",
     "results_path",
 ]
 
-COUNTERS = (
-    "rf_sent",
-    "rf_delivered",
-    "rf_dropped",
-    "rf_duplicated",
-    "rf_missing",
-    "rf_late",
-    "missed_ticks",
-    "ops_overruns",
-    "state_overruns",
-    "rf_overruns",
-    "rejected",
-)
+# How a recorded run ended: as its summary says, or the campaign stopped it after its wall-clock limit.
+RecordOutcome = Literal[Outcome, "harness_timeout"]
+
+
+class CounterTotals(Struct, frozen=True):
+    """Every creature's counters of one run, summed."""
+
+    rf_sent: int = 0
+    rf_delivered: int = 0
+    rf_dropped: int = 0
+    rf_duplicated: int = 0
+    rf_missing: int = 0
+    rf_late: int = 0
+    missed_ticks: int = 0
+    ops_overruns: int = 0
+    state_overruns: int = 0
+    rf_overruns: int = 0
+    rejected: int = 0
+
+
+COUNTERS: tuple[str, ...] = CounterTotals.__struct_fields__
+
+
+class RunRecord(Struct, frozen=True, kw_only=True, omit_defaults=True):
+    """One line of results.jsonl: a finished run, checked and classified (trace, error: only when there is one)."""
+
+    key: str
+    index: int
+    plan_index: int
+    scenario: str
+    setting: str  # the setting's label
+    settings: Setting
+    seed: int
+    max_ticks: int | None
+    run_id: str
+    outcome: RecordOutcome
+    ok: bool
+    ticks: int
+    tasks: list[TaskResult]
+    failures: list[TaskFailure]
+    failed_checkers: list[str]
+    verdicts: list[Verdict]
+    counters: CounterTotals
+    help_requests: int
+    locate_hops: list[int]
+    trace_digest: str
+    reproduce: str
+    exit_code: int | None
+    wall_s: float
+    timing: Timing = Timing()
+    trace: str | None = None
+    error: str = ""
+    run_class: RunClass = "ok"  # ok, bug or fault-explained (coop_actors.campaign.fairness states the rule)
+    why: str = ""  # what made it a bug, or what explains it
+    reproducible: bool = True  # False when a creature acted on a tick with messages missing (a wall-clock fallback)
 
 
 def results_path(out_dir: str | Path) -> Path:
@@ -43,21 +96,37 @@ def results_path(out_dir: str | Path) -> Path:
     return Path(out_dir) / "results.jsonl"
 
 
-def load_records(path: Path) -> list[dict[str, Any]]:
-    """Every complete record in the file; a line torn by a kill mid-write is skipped."""
+@dataclass(frozen=True, slots=True)
+class Results:
+    """What a results file holds: its records, and how many lines were none (torn by a kill, or not a record)."""
+
+    records: list[RunRecord]
+    unreadable: int = 0
+
+
+_DECODER = msgspec.json.Decoder(RunRecord)
+_ENCODER = msgspec.json.Encoder()
+
+
+def read_results(path: Path) -> Results:
+    """Every complete record in the file; a line torn by a kill mid-write, or not a record, is skipped and counted."""
     if not path.exists():
-        return []
-    out: list[dict[str, Any]] = []
-    for line in path.read_text().splitlines():
+        return Results([])
+    records: list[RunRecord] = []
+    unreadable = 0
+    for line in path.read_bytes().splitlines():
         if not line.strip():
             continue
         try:
-            rec = json.loads(line)
-        except ValueError:
-            continue
-        if isinstance(rec, dict) and "key" in rec:
-            out.append(rec)
-    return out
+            records.append(_DECODER.decode(line))
+        except msgspec.DecodeError:
+            unreadable += 1
+    return Results(records, unreadable)
+
+
+def load_records(path: Path) -> list[RunRecord]:
+    """Every complete record in the file (see read_results)."""
+    return read_results(path).records
 
 
 def repair_tail(path: Path) -> None:
@@ -70,78 +139,85 @@ def repair_tail(path: Path) -> None:
             f.truncate(data.rfind(b"\n") + 1)
 
 
-def append_record(path: Path, record: dict[str, Any]) -> None:
+def append_record(path: Path, record: RunRecord) -> None:
     """Append one record as one line and sync it to disk before returning."""
-    line = json.dumps(record, separators=(",", ":")) + "\n"
-    with open(path, "a", encoding="utf-8") as f:
+    line = _ENCODER.encode(record) + b"\n"
+    with open(path, "ab") as f:
         f.write(line)
         f.flush()
         os.fsync(f.fileno())
 
 
-def find_record(records: list[dict[str, Any]], run: str) -> dict[str, Any]:
+def find_record(records: list[RunRecord], run: str) -> RunRecord:
     """A record by its key, or by its index (0-based line of results.jsonl)."""
     for r in records:
-        if r.get("key") == run:
+        if r.key == run:
             return r
     if run.isdigit() and int(run) < len(records):
         return records[int(run)]
     raise CoopError(f"no run {run!r}: give a run key or an index 0..{len(records) - 1}")
 
 
-def _summed(counters: dict[str, dict[str, Any]]) -> dict[str, int]:
-    return {k: sum(int(c.get(k, 0)) for c in counters.values()) for k in COUNTERS}
+def _summed(summary: RunSummary) -> CounterTotals:
+    tallies = summary.counters.values()
+    return CounterTotals(**{k: sum(getattr(c, k) for c in tallies) for k in COUNTERS})
 
 
 def make_record(
     spec: RunSpec,
     scenario: str,
     max_ticks: int | None,
-    summary: dict[str, Any],
+    summary: RunSummary | None,
     ctx: RunContext,
     index: int,
     exit_code: int | None = None,
     wall_s: float = 0.0,
     error: str = "",
-) -> dict[str, Any]:
-    """The results.jsonl line for one finished run."""
-    verdicts = check_run(summary, ctx) if summary.get("events") is not None else []
+    timed_out: bool = False,
+) -> RunRecord:
+    """The results.jsonl line for one finished run (summary None: it gave none, it crashed or timed out)."""
+    if summary is None:
+        summary = RunSummary(run_id="", seed=spec.seed)
+        outcome: RecordOutcome = "harness_timeout" if timed_out else "error"
+    else:
+        outcome = summary.outcome
+    verdicts = check_run(summary, ctx)
     bad = failed_verdicts(verdicts)
     fails = failures(summary, ctx)
-    events = summary.get("events", [])
-    outcome = str(summary.get("outcome", "error"))
+    events = summary.events
     # A run without tasks (a swarm) ends at its tick limit: that is success when no checker failed.
     ok = outcome in ("done", "max_ticks") and not fails and not bad
-    rec: dict[str, Any] = {
-        "key": spec.key,
-        "index": index,
-        "plan_index": spec.index,
-        "scenario": scenario,
-        "setting": spec.setting.label,
-        "settings": spec.setting.to_json(),
-        "seed": spec.seed,
-        "max_ticks": max_ticks,
-        "run_id": summary.get("run_id", ""),
-        "outcome": outcome,
-        "ok": ok,
-        "ticks": int(summary.get("ticks", 0)),
-        "tasks": summary.get("tasks", []),
-        "failures": fails,
-        "failed_checkers": [v.checker for v in bad],
-        "verdicts": [v.to_json() for v in verdicts],
-        "counters": _summed(summary.get("counters", {})),
-        "help_requests": sum(1 for e in events if e["kind"] == "help_requested"),
-        "locate_hops": [int(e["hops"]) for e in events if e["kind"] == "located" and e.get("hops") is not None],
-        "trace_digest": summary.get("trace_digest", ""),
-        "reproduce": summary.get("reproduce", ""),
-        "exit_code": exit_code,
-        "wall_s": round(wall_s, 2),
-        "timing": {
-            k: v for k, v in (summary.get("timing") or {}).items() if k in ("startup_s", "run_s", "ticks_per_s")
-        },
-    }
-    if summary.get("trace"):
-        rec["trace"] = summary["trace"]
-    if error:
-        rec["error"] = error
-    return rec
+    windows = {(w.creature, w.end): w for w in task_windows(summary)}
+    run_class, why = classify_run(ok, outcome, verdicts, fails, windows, ctx)
+    lockstep = summary.checks.audit.get("lockstep")
+    return RunRecord(
+        key=spec.key,
+        index=index,
+        plan_index=spec.index,
+        scenario=scenario,
+        setting=spec.setting.label,
+        settings=spec.setting,
+        seed=spec.seed,
+        max_ticks=max_ticks,
+        run_id=summary.run_id,
+        outcome=outcome,
+        ok=ok,
+        ticks=summary.ticks,
+        tasks=summary.tasks,
+        failures=fails,
+        failed_checkers=[v.checker for v in bad],
+        verdicts=verdicts,
+        counters=_summed(summary),
+        help_requests=sum(1 for e in events if e.kind == "help_requested"),
+        locate_hops=[e.hops for e in events if e.kind == "located" and e.hops is not None],
+        trace_digest=summary.trace_digest,
+        reproduce=summary.reproduce,
+        exit_code=exit_code,
+        wall_s=round(wall_s, 2),
+        timing=summary.timing,
+        trace=summary.trace or None,
+        error=error,
+        run_class=run_class,
+        why=why,
+        reproducible=lockstep is None or lockstep.count == 0,
+    )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 from types import TracebackType
-from typing import Any
+from typing import Protocol
 
 from rich.console import Console
 from rich.markup import escape
@@ -21,7 +21,14 @@ from rich.table import Table
 
 from coop_actors.campaign.stats import SettingSummary, wilson
 
-__all__ = ["CampaignProgress", "render_table"]
+__all__ = ["CampaignProgress", "Finished", "render_table"]
+
+
+class Finished(Protocol):
+    """What the progress bar reads of a finished run (a campaign's record, a beacon retrieval): did it succeed."""
+
+    @property
+    def ok(self) -> bool: ...
 
 
 class CampaignProgress:
@@ -55,9 +62,9 @@ class CampaignProgress:
         """Called once the campaign knows how many runs it has and how many were already done."""
         self.task = self.progress.add_task(self.description, total=total, completed=done, failures=0)
 
-    def record(self, rec: dict[str, Any]) -> None:
+    def record(self, rec: Finished) -> None:
         """Called after each run is recorded."""
-        self.failures += int(not rec.get("ok"))
+        self.failures += int(not rec.ok)
         if self.task is not None:
             self.progress.update(self.task, advance=1, failures=self.failures)
 
@@ -77,6 +84,8 @@ def render_table(summaries: list[SettingSummary], title: str) -> Table:
         ("setting", "left"),
         ("runs", "right"),
         ("success (95% CI)", "right"),
+        ("bugs", "right"),
+        ("fault-explained", "right"),
         ("median ticks", "right"),
         ("p90 ticks", "right"),
         ("msgs sent", "right"),
@@ -94,6 +103,8 @@ def render_table(summaries: list[SettingSummary], title: str) -> Table:
             escape(s.label),
             str(s.runs),
             escape(f"{s.success_rate:.2f} [{lo:.2f}, {hi:.2f}]"),
+            f"[bold red]{s.bugs}[/]" if s.bugs else "0",
+            str(s.explained),
             _fmt(d["median_ticks"]),
             _fmt(d["p90_ticks"]),
             _fmt(d["rf_sent_mean"], 1),

@@ -12,27 +12,44 @@ import asyncio
 import contextlib
 import fcntl
 import json
+import multiprocessing
 import os
+import shlex
 import signal
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Literal
+
+import msgspec
 
 from coop_actors.campaign.context import RunContext, context_of
-from coop_actors.campaign.records import append_record, load_records, make_record, repair_tail, results_path
-from coop_actors.campaign.settings import Plan, RunSpec, Setting, coop_run_argv, fault_plan, python_coop
+from coop_actors.campaign.records import (
+    RunRecord,
+    append_record,
+    load_records,
+    make_record,
+    read_results,
+    repair_tail,
+    results_path,
+)
+from coop_actors.campaign.settings import Plan, Setting, coop_run_argv, fault_plan, python_coop
 from coop_actors.forkserver import die_with_parent
 from coop_actors.spawners import SpawnMode
 from protocol.errors import ScenarioError
+from protocol.faults import FaultPlan
 from protocol.scenario import Scenario
+from protocol.summary import RunSummary
+
+Engine = Literal["fleet", "inproc"]
 
 __all__ = [
     "CampaignResult",
+    "Engine",
     "RunResult",
     "default_workers",
-    "error_summary",
     "run_campaign",
     "run_fleet",
     "run_timeout_for",
@@ -65,21 +82,24 @@ class RunResult:
     """What one ``coop run`` subprocess gave back."""
 
     exit_code: int | None
-    summary: dict[str, Any] | None
+    summary: RunSummary | None  # None: the run printed no summary that decodes
     stderr: str
     wall_s: float
     timed_out: bool = False
     interrupted: bool = False
 
 
-def _last_json(out: bytes) -> dict[str, Any] | None:
-    for line in reversed(out.decode(errors="replace").splitlines()):
-        if line.startswith("{"):
+_SUMMARY = msgspec.json.Decoder(RunSummary)
+
+
+def _last_summary(out: bytes) -> RunSummary | None:
+    """The summary on the last line of ``coop run --json`` that looks like one (None: none, or it does not decode)."""
+    for line in reversed(out.splitlines()):
+        if line.startswith(b"{"):
             try:
-                doc = json.loads(line)
-            except ValueError:
+                return _SUMMARY.decode(line)
+            except msgspec.DecodeError:
                 return None
-            return doc if isinstance(doc, dict) else None
     return None
 
 
@@ -126,8 +146,8 @@ async def run_fleet(
     if stopper is not None:
         stopper.cancel()
     out, err = comm.result()
-    summary = _last_json(out)
-    if summary is not None and summary.get("outcome") == "interrupted" and not timed_out:
+    summary = _last_summary(out)
+    if summary is not None and summary.outcome == "interrupted" and not timed_out:
         interrupted = True
     return RunResult(
         proc.returncode, summary, err.decode(errors="replace")[-2000:], time.monotonic() - t0, timed_out, interrupted
@@ -143,23 +163,11 @@ class CampaignResult:
     ran: int = 0
     failed: int = 0
     interrupted: bool = False
-    records: list[dict[str, Any]] = field(default_factory=list)  # this campaign's records, in plan order
+    records: list[RunRecord] = field(default_factory=list)  # this campaign's records, in plan order
+    unreadable: int = 0  # lines of results.jsonl that were not a record when the campaign started
 
 
-Progress = Callable[[dict[str, Any]], None]
-
-
-def error_summary(res: RunResult, spec: RunSpec) -> dict[str, Any]:
-    """The summary recorded for a run that gave none (it crashed or timed out)."""
-    return {
-        "seed": spec.seed,
-        "outcome": "harness_timeout" if res.timed_out else "error",
-        "ticks": 0,
-        "tasks": [],
-        "counters": {},
-        "events": [],
-        "trace_digest": "",
-    }
+Progress = Callable[[RunRecord], None]
 
 
 async def run_campaign(
@@ -173,21 +181,27 @@ async def run_campaign(
     on_start: Callable[[int, int], None] | None = None,
     on_record: Progress | None = None,
     spawn: SpawnMode = "fork",
+    engine: Engine = "fleet",
 ) -> CampaignResult:
-    """Run every run of the plan not yet in out_dir/results.jsonl, `workers` fleets at a time."""
+    """Run every run of the plan not yet in out_dir/results.jsonl, `workers` fleets at a time.
+
+    With engine "inproc", each run is the in-process engine in a pool of `workers` processes: the
+    fleet's own code with the fleet's digest, minutes for thousands of runs (traces are not written).
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     with _lock(out_dir):
         path = results_path(out_dir)
         repair_tail(path)
-        existing = load_records(path)
+        found = read_results(path)
+        existing = found.records
         if existing and not resume:
             raise ScenarioError(
                 f"--out {out_dir}: results.jsonl already has {len(existing)} runs; add --resume or pick a new --out"
             )
         (out_dir / "campaign.json").write_text(json.dumps(_describe(plan), indent=1) + "\n")
-        done = {r["key"] for r in existing}
+        done = {r.key for r in existing}
         todo = [r for r in plan.runs if r.key not in done]
-        result = CampaignResult(planned=len(plan.runs), skipped=len(plan.runs) - len(todo))
+        result = CampaignResult(planned=len(plan.runs), skipped=len(plan.runs) - len(todo), unreadable=found.unreadable)
         if on_start is not None:
             on_start(len(plan.runs), result.skipped)
         contexts: dict[Setting, RunContext] = {
@@ -201,6 +215,7 @@ async def run_campaign(
         queue = list(reversed(todo))
         lines = len(existing)
         traces = out_dir / "traces"
+        pool = _pool(workers) if engine == "inproc" else None
 
         async def worker() -> None:
             nonlocal lines
@@ -211,26 +226,31 @@ async def run_campaign(
                     traces.mkdir(exist_ok=True)
                     mcap = str(traces / f"{spec.key}.mcap")
                 argv = coop_run_argv(plan.scenario, spec.setting, spec.seed, plan.max_ticks, mcap, sc.faults)
-                res = await run_fleet(argv, timeout, stop, spawn)
+                if pool is not None:
+                    res = await _run_inproc(pool, sc, fault_plan(sc.faults, spec.setting), spec.seed, plan.max_ticks)
+                    if res.summary is not None:  # the fleet that reproduces it, digest for digest
+                        res.summary = msgspec.structs.replace(res.summary, reproduce=shlex.join(["coop", "run", *argv]))
+                else:
+                    res = await run_fleet(argv, timeout, stop, spawn)
                 if res.interrupted:
                     continue  # not finished: a resumption runs it again
-                summary = res.summary or error_summary(res, spec)
                 error = "" if res.summary else (res.stderr or f"coop run exited {res.exit_code} without a summary")
                 rec = make_record(
                     spec,
                     plan.scenario,
                     plan.max_ticks,
-                    summary,
+                    res.summary,
                     contexts[spec.setting],
                     lines,
                     res.exit_code,
                     res.wall_s,
                     error,
+                    timed_out=res.timed_out,
                 )
                 append_record(path, rec)
                 lines += 1
                 result.ran += 1
-                result.failed += int(not rec["ok"])
+                result.failed += int(not rec.ok)
                 if on_record is not None:
                     on_record(rec)
 
@@ -239,11 +259,44 @@ async def run_campaign(
         finally:
             for sig in (signal.SIGINT, signal.SIGTERM):
                 loop.remove_signal_handler(sig)
+            if pool is not None:
+                pool.shutdown(cancel_futures=True)
         result.interrupted = stop.is_set() and bool(queue or result.ran + result.skipped < result.planned)
         keys = {r.key: r.index for r in plan.runs}
-        mine = [r for r in load_records(path) if r["key"] in keys]
-        result.records = sorted({r["key"]: r for r in mine}.values(), key=lambda r: keys[r["key"]])
+        mine = [r for r in load_records(path) if r.key in keys]
+        result.records = sorted({r.key: r for r in mine}.values(), key=lambda r: keys[r.key])
         return result
+
+
+def _pool(workers: int) -> ProcessPoolExecutor:
+    # Spawned, not forked: the campaign process may hold Zenoh's runtime, which does not survive a fork.
+    return ProcessPoolExecutor(max(1, workers), mp_context=multiprocessing.get_context("spawn"))
+
+
+def _inproc(sc: Scenario, plan: FaultPlan, seed: int, max_ticks: int | None) -> RunSummary:
+    """One run in a pool process (module level, so it pickles)."""
+    import logging
+
+    import structlog
+
+    from coop_actors.campaign.inproc import run_inproc
+
+    structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.ERROR))
+    changes: dict[str, Any] = {"faults": plan}
+    if max_ticks is not None:
+        changes["max_ticks"] = max_ticks
+    return run_inproc(msgspec.structs.replace(sc, **changes), seed)
+
+
+async def _run_inproc(
+    pool: ProcessPoolExecutor, sc: Scenario, plan: FaultPlan, seed: int, max_ticks: int | None
+) -> RunResult:
+    t0 = time.monotonic()
+    try:
+        summary = await asyncio.get_running_loop().run_in_executor(pool, _inproc, sc, plan, seed, max_ticks)
+    except Exception as exc:  # a run that raises is recorded as an error, never lost
+        return RunResult(None, None, f"{type(exc).__name__}: {exc}", time.monotonic() - t0)
+    return RunResult(0, summary, "", time.monotonic() - t0)
 
 
 def _lock(out_dir: Path) -> IO[bytes]:

@@ -14,7 +14,17 @@ import msgspec
 
 from protocol.errors import ScenarioError
 from protocol.faults import FaultPlan
-from protocol.notation import check_names, format_range, normal_kill, normal_partition, parse_kill, parse_partition
+from protocol.notation import (
+    check_names,
+    format_probability,
+    format_range,
+    normal_kill,
+    normal_kind,
+    normal_partition,
+    parse_kill,
+    parse_kinds,
+    parse_partition,
+)
 from protocol.scenario import Scenario
 
 __all__ = [
@@ -32,13 +42,18 @@ __all__ = [
 
 @dataclass(frozen=True, slots=True)
 class Setting:
-    """One point of the fault grid: link faults plus a schedule of partitions and kills (canonical specs)."""
+    """One point of the fault grid: link faults, per-kind faults, and a schedule of partitions and kills.
+
+    Partitions, kills and kinds are canonical specs (``protocol.notation``), so equal settings are equal.
+    """
 
     loss: float = 0.0
     latency: tuple[int, int] = (1, 1)
     dup: float = 0.0
     partitions: tuple[str, ...] = ()
     kills: tuple[str, ...] = ()
+    reorder: float = 0.0
+    kinds: tuple[str, ...] = ()  # KIND:key=value,... faults one message kind has on top of the link's
 
     @property
     def label(self) -> str:
@@ -46,31 +61,28 @@ class Setting:
         parts = [f"loss={self.loss:g}", f"lat={format_range(*self.latency)}"]
         if self.dup:
             parts.append(f"dup={self.dup:g}")
+        if self.reorder:
+            parts.append(f"reorder={self.reorder:g}")
+        parts += [f"kind={k}" for k in self.kinds]
         parts += [f"part={p}" for p in self.partitions]
         parts += [f"kill={k}" for k in self.kills]
         return " ".join(parts)
 
     def to_json(self) -> dict[str, Any]:
-        """The setting as a JSON object (as stored in results.jsonl)."""
-        return {
+        """The setting as a JSON object, what run keys hash (reorder and kinds only when set, so a setting
+        without them keeps the key it had before they existed)."""
+        doc: dict[str, Any] = {
             "loss": self.loss,
             "latency": list(self.latency),
             "dup": self.dup,
             "partitions": list(self.partitions),
             "kills": list(self.kills),
         }
-
-    @classmethod
-    def from_json(cls, d: dict[str, Any]) -> Setting:
-        """The inverse of to_json."""
-        lo, hi = d.get("latency", (1, 1))
-        return cls(
-            loss=float(d.get("loss", 0.0)),
-            latency=(int(lo), int(hi)),
-            dup=float(d.get("dup", 0.0)),
-            partitions=tuple(d.get("partitions", ())),
-            kills=tuple(d.get("kills", ())),
-        )
+        if self.reorder:
+            doc["reorder"] = self.reorder
+        if self.kinds:
+            doc["kinds"] = list(self.kinds)
+        return doc
 
     @property
     def fault_count(self) -> int:
@@ -79,6 +91,8 @@ class Setting:
             int(self.loss > 0)
             + int(self.latency != (1, 1))
             + int(self.dup > 0)
+            + int(self.reorder > 0)
+            + len(self.kinds)
             + len(self.partitions)
             + len(self.kills)
         )
@@ -135,19 +149,27 @@ def campaign_plan(
     partitions: list[str] | None = None,
     kills: list[str] | None = None,
     max_ticks: int | None = None,
+    reorders: list[float] | None = None,
+    kinds: list[str] | None = None,
 ) -> Plan:
-    """The cross product loss x latency x dup (each defaulting to the scenario's own) with one schedule, x seeds."""
+    """The cross product loss x latency x dup x reorder (each defaulting to the scenario's own), x seeds.
+
+    Every point has the same partitions, kills and per-kind faults (kinds: ``--kind`` specs, one per kind).
+    """
     parts = tuple(normal_partition(p) for p in partitions or [])
     ks = tuple(normal_kill(k) for k in kills or [])
+    parse_kinds(kinds or [])  # refuses a bad spec, or a kind given twice, before anything runs
+    kind_specs = tuple(normal_kind(k) for k in kinds or [])
     check_names([parse_partition(p) for p in parts], [parse_kill(k) for k in ks], (c.name for c in sc.creatures))
     if max_ticks is not None and max_ticks < 1:
         raise ScenarioError(f"--max-ticks: {max_ticks} must be >= 1")
     settings = [
-        Setting(loss=loss, latency=lat, dup=dup, partitions=parts, kills=ks)
-        for loss, lat, dup in itertools.product(
+        Setting(loss=loss, latency=lat, dup=dup, partitions=parts, kills=ks, reorder=reorder, kinds=kind_specs)
+        for loss, lat, dup, reorder in itertools.product(
             losses if losses is not None else [sc.faults.loss],
             latencies if latencies is not None else [sc.faults.latency],
             dups if dups is not None else [sc.faults.dup],
+            reorders if reorders is not None else [sc.faults.reorder],
         )
     ]
     digest = _digest(sc)
@@ -159,12 +181,18 @@ def campaign_plan(
 
 
 def fault_plan(base: FaultPlan, s: Setting) -> FaultPlan:
-    """The FaultPlan a run of this setting has: the scenario's plan with the setting's faults applied."""
+    """The FaultPlan a run of this setting has: the scenario's plan with the setting's faults applied.
+
+    A kind the setting names gets the setting's faults instead of the scenario's own for it (as ``coop run
+    --kind`` does); the scenario's other kinds keep theirs.
+    """
     return msgspec.structs.replace(
         base,
         loss=s.loss,
         latency=s.latency,
         dup=s.dup,
+        reorder=s.reorder,
+        kinds={**base.kinds, **parse_kinds(s.kinds)},
         partitions=[*base.partitions, *(parse_partition(p) for p in s.partitions)],
         kills=[*base.kills, *(parse_kill(k) for k in s.kills)],
     )
@@ -178,14 +206,21 @@ def coop_run_argv(
     trace: str | None = None,
     base: FaultPlan | None = None,
 ) -> list[str]:
-    """The options of ``coop run`` for one run; with base, link faults equal to the scenario's own are left out."""
+    """The options of ``coop run`` for one run; with base, link faults equal to the scenario's own are left out.
+
+    Probabilities are spelled so that they read back exactly, so the run is the one the setting names.
+    """
     argv = [scenario, "--seed", str(seed)]
     if base is None or s.loss != base.loss:
-        argv += ["--loss", f"{s.loss:g}"]
+        argv += ["--loss", format_probability(s.loss)]
     if base is None or s.latency != tuple(base.latency):
         argv += ["--latency", format_range(*s.latency)]
     if base is None or s.dup != base.dup:
-        argv += ["--dup", f"{s.dup:g}"]
+        argv += ["--dup", format_probability(s.dup)]
+    if base is None or s.reorder != base.reorder:
+        argv += ["--reorder", format_probability(s.reorder)]
+    for k in s.kinds:
+        argv += ["--kind", k]
     for p in s.partitions:
         argv += ["--partition", p]
     for k in s.kills:

@@ -1,7 +1,8 @@
 """Shrinking a failing run's fault schedule (pure: the runner is a function given to it).
 
-Order: drop whole fault kinds (loss, latency, dup, partitions, kills); then partitions and kills one by
-one; then loss (and dup) towards 0 and latency towards its lower end. A candidate is kept when it
+Order: drop whole fault kinds (loss, latency, dup, reorder, per-kind faults, partitions, kills); then
+partitions, kills and per-kind faults one by one; then loss, dup and reorder towards 0 and latency towards
+its lower end. A candidate is kept when it
 still fails the same way; runs are deterministic, so each candidate is tried once.
 """
 
@@ -11,6 +12,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from coop_actors.campaign.records import RunRecord
 from coop_actors.campaign.settings import Setting
 
 __all__ = ["ShrinkResult", "Step", "same_failure", "shrink"]
@@ -41,15 +43,18 @@ class ShrinkResult:
         return len(self.steps)
 
 
-def _task_ids(rec: dict[str, Any]) -> set[tuple[str, str, str, str]]:
-    return {(f["creature"], f["kind"], f["target"], f.get("cause", "")) for f in rec.get("failures", [])}
+def _task_ids(rec: RunRecord) -> set[tuple[str, str, str, str]]:
+    return {(f.creature, f.kind, f.target, f.cause) for f in rec.failures}
 
 
-def same_failure(original: dict[str, Any], candidate: dict[str, Any]) -> bool:
-    """Whether a candidate fails like the original: a failed checker in common, or a task failing for the same cause."""
+def same_failure(original: RunRecord, candidate: RunRecord) -> bool:
+    """Whether a candidate fails like the original: in the same class (bug or fault-explained), and with a
+    failed checker in common or a task failing for the same cause."""
+    if original.run_class != candidate.run_class:
+        return False  # a bug must stay a bug while it shrinks: faults that explain it would hide it
     # The cause is part of it: a schedule that fails the task differently (say, stuck instead of cut off)
     # is another failure, and shrinking towards it would lose the one being chased.
-    if set(original.get("failed_checkers", [])) & set(candidate.get("failed_checkers", [])):
+    if set(original.failed_checkers) & set(candidate.failed_checkers):
         return True
     return bool(_task_ids(original) & _task_ids(candidate))
 
@@ -79,6 +84,8 @@ def shrink(setting: Setting, fails: Callable[[Setting], bool], max_runs: int = 4
         ("loss", {"loss": 0.0}),
         ("latency", {"latency": (1, 1)}),
         ("dup", {"dup": 0.0}),
+        ("reorder", {"reorder": 0.0}),
+        ("kind faults", {"kinds": ()}),
         ("partitions", {"partitions": ()}),
         ("kills", {"kills": ()}),
     ]
@@ -91,14 +98,19 @@ def shrink(setting: Setting, fails: Callable[[Setting], bool], max_runs: int = 4
     for k in list(result.smallest.kills):
         if len(result.smallest.kills) > 1:
             attempt(f"drop kill {k}", replace(result.smallest, kills=tuple(x for x in result.smallest.kills if x != k)))
-    while result.smallest.loss > 0.0 and len(tried) < max_runs:
-        ladder = _towards_zero(result.smallest.loss)
-        if not any(attempt(f"loss {v:g}", replace(result.smallest, loss=v)) for v in ladder):
-            break
-    while result.smallest.dup > 0.0 and len(tried) < max_runs:
-        ladder = _towards_zero(result.smallest.dup)
-        if not any(attempt(f"dup {v:g}", replace(result.smallest, dup=v)) for v in ladder):
-            break
+    for k in list(result.smallest.kinds):
+        if len(result.smallest.kinds) > 1:
+            attempt(f"drop kind {k}", replace(result.smallest, kinds=tuple(x for x in result.smallest.kinds if x != k)))
+    probabilities: list[tuple[str, Callable[[Setting], float], Callable[[Setting, float], Setting]]] = [
+        ("loss", lambda s: s.loss, lambda s, v: replace(s, loss=v)),
+        ("dup", lambda s: s.dup, lambda s, v: replace(s, dup=v)),
+        ("reorder", lambda s: s.reorder, lambda s, v: replace(s, reorder=v)),
+    ]
+    for name, get, put in probabilities:
+        while get(result.smallest) > 0.0 and len(tried) < max_runs:
+            ladder = _towards_zero(get(result.smallest))
+            if not any(attempt(f"{name} {v:g}", put(result.smallest, v)) for v in ladder):
+                break
     lo, hi = result.smallest.latency
     for cand_hi in sorted({lo, (lo + hi) // 2}):
         if cand_hi < hi and attempt(f"latency {lo}..{cand_hi}", replace(result.smallest, latency=(lo, cand_hi))):

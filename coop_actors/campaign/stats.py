@@ -10,6 +10,9 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from coop_actors.campaign.records import RunRecord
+from coop_actors.campaign.settings import Setting
+
 __all__ = ["CSV_FIELDS", "SettingSummary", "percentile", "summarise", "summary_csv", "wilson"]
 
 
@@ -44,11 +47,14 @@ class SettingSummary:
     """One fault setting over all its seeds."""
 
     label: str
-    settings: dict[str, Any]
+    settings: Setting
     runs: int = 0
     successes: int = 0
     task_failures: int = 0
     violations: int = 0
+    bugs: int = 0  # failing runs the co-op is to blame for (coop_actors.campaign.fairness)
+    explained: int = 0  # failing runs its faults explain
+    unreproducible: int = 0
     ticks_ok: list[int] = field(default_factory=list)
     rf_sent: list[int] = field(default_factory=list)
     rf_lost: list[int] = field(default_factory=list)
@@ -70,7 +76,7 @@ class SettingSummary:
         lo, hi = wilson(self.successes, self.runs)
         return {
             "setting": self.label,
-            **self.settings,
+            **self.settings.to_json(),
             "runs": self.runs,
             "successes": self.successes,
             "failures": self.failures,
@@ -78,6 +84,9 @@ class SettingSummary:
             "ci95": [round(lo, 4), round(hi, 4)],
             "task_failures": self.task_failures,
             "checker_failures": self.violations,
+            "bugs": self.bugs,
+            "fault_explained": self.explained,
+            "not_reproducible": self.unreproducible,
             "median_ticks": percentile(self.ticks_ok, 50),
             "p90_ticks": percentile(self.ticks_ok, 90),
             "rf_sent_mean": _round(_mean(self.rf_sent)),
@@ -93,30 +102,31 @@ def _round(x: float | None, nd: int = 2) -> float | None:
     return None if x is None else round(x, nd)
 
 
-def summarise(records: Iterable[dict[str, Any]]) -> list[SettingSummary]:
+def summarise(records: Iterable[RunRecord]) -> list[SettingSummary]:
     """Group run records by setting (in first-seen order) and summarise each group."""
     groups: dict[str, SettingSummary] = {}
     for r in records:
-        label = str(r.get("setting", ""))
-        s = groups.get(label)
+        s = groups.get(r.setting)
         if s is None:
-            s = groups[label] = SettingSummary(label, dict(r.get("settings", {})))
+            s = groups[r.setting] = SettingSummary(r.setting, r.settings)
         s.runs += 1
-        if r.get("ok"):
+        if r.ok:
             s.successes += 1
-            s.ticks_ok.append(int(r.get("ticks", 0)))
-        if r.get("failures"):
+            s.ticks_ok.append(r.ticks)
+        if r.failures:
             s.task_failures += 1
-        if r.get("failed_checkers"):
+        s.bugs += r.run_class == "bug"
+        s.explained += r.run_class == "fault-explained"
+        s.unreproducible += not r.reproducible
+        if r.failed_checkers:
             s.violations += 1
-            s.checkers.update(r["failed_checkers"])
-        counters = r.get("counters", {})
-        s.rf_sent.append(int(counters.get("rf_sent", 0)))
-        s.rf_lost.append(int(counters.get("rf_dropped", 0)) + int(counters.get("rf_missing", 0)))
-        s.help_requests.append(int(r.get("help_requests", 0)))
-        s.hops.extend(float(h) for h in r.get("locate_hops", []))
-        s.causes.update(f["cause"] for f in r.get("failures", []))
-        if r.get("outcome") in ("error", "startup_failed", "harness_timeout"):
+            s.checkers.update(r.failed_checkers)
+        s.rf_sent.append(r.counters.rf_sent)
+        s.rf_lost.append(r.counters.rf_dropped + r.counters.rf_missing)
+        s.help_requests.append(r.help_requests)
+        s.hops.extend(float(h) for h in r.locate_hops)
+        s.causes.update(f.cause for f in r.failures)
+        if r.outcome in ("error", "startup_failed", "harness_timeout"):
             s.causes["run_error"] += 1
     return list(groups.values())
 
@@ -136,6 +146,9 @@ CSV_FIELDS = (
     "ci95_hi",
     "task_failures",
     "checker_failures",
+    "bugs",
+    "fault_explained",
+    "not_reproducible",
     "median_ticks",
     "p90_ticks",
     "rf_sent_mean",
@@ -154,13 +167,13 @@ def summary_csv(summaries: Iterable[SettingSummary]) -> str:
     w.writeheader()
     for s in summaries:
         d = s.to_json()
-        lat = d.get("latency", [1, 1])
+        lo, hi = s.settings.latency
         w.writerow(
             {
                 **{k: d.get(k) for k in CSV_FIELDS if k in d},
-                "latency": f"{lat[0]}..{lat[1]}",
-                "partitions": ";".join(d.get("partitions", [])),
-                "kills": ";".join(d.get("kills", [])),
+                "latency": f"{lo}..{hi}",
+                "partitions": ";".join(s.settings.partitions),
+                "kills": ";".join(s.settings.kills),
                 "ci95_lo": d["ci95"][0],
                 "ci95_hi": d["ci95"][1],
                 "causes": ";".join(f"{k}={v}" for k, v in d["causes"].items()),

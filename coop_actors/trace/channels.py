@@ -7,7 +7,7 @@ from typing import Any
 
 import msgspec
 
-from protocol.codec import act_codec, obs_codec, observation_in, proc_codec, rf_codec, tick_codec, trace_codec
+from protocol.codec import act_codec, obs_codec, proc_codec, rf_codec, tick_codec, trace_codec
 from protocol.errors import DecodeError
 from protocol.keys import Keys
 from protocol.messages import (
@@ -29,19 +29,16 @@ from protocol.messages import (
     ProcDone,
     ProcRequest,
     RunEnd,
-    SentCount,
     Tick,
     Verdicts,
     WorldFrame,
 )
-from protocol.wire import Name
 
 __all__ = [
     "RF_TYPES",
     "SCENE_TOPIC",
     "TICK_NS",
     "TOPIC_TYPES",
-    "TraceTick",
     "decode_key",
     "decoder_for",
     "group_of",
@@ -51,7 +48,6 @@ __all__ = [
     "tag_of",
     "tick_of_time",
     "topic_of",
-    "trace_tick",
 ]
 
 # One tick is one millisecond of trace time, so Foxglove's timeline reads in ticks and stays deterministic.
@@ -71,42 +67,13 @@ RF_TYPES: tuple[type[Msg], ...] = (
 )
 
 
-class TraceTick(Msg, frozen=True, tag="tick"):
-    """A Tick as the trace holds it: each observation decoded, since JSON cannot carry the wire's msgpack."""
-
-    sent: list[SentCount] = []
-    roster: list[Name] = []
-    obs: dict[str, Observation] = {}
-
-
-def trace_tick(tick: Tick) -> tuple[TraceTick, int]:
-    """The trace form of a wire Tick, and how many of its observations could not be decoded (left out)."""
-    obs: dict[str, Observation] = {}
-    bad = 0
-    for name in tick.obs:
-        try:
-            obs[name] = observation_in(tick, name)
-        except DecodeError:
-            bad += 1
-    return TraceTick(
-        run=tick.run,
-        sender=tick.sender,
-        inc=tick.inc,
-        seq=tick.seq,
-        tick=tick.tick,
-        sent=tick.sent,
-        roster=tick.roster,
-        obs=obs,
-    ), bad
-
-
 def tag_of(cls: type[Any]) -> str:
     """The struct tag of a message type (its kind on the wire)."""
     return str(cls.__struct_config__.tag)
 
 
 TOPIC_TYPES: dict[str, type[Msg]] = {
-    "/world/tick": TraceTick,
+    "/world/tick": Tick,
     "/world/run_end": RunEnd,
     "/world/obs": Observation,
     "/world/frame": WorldFrame,
@@ -120,7 +87,6 @@ TOPIC_TYPES: dict[str, type[Msg]] = {
     **{f"/rf/{tag_of(c)}": c for c in RF_TYPES},
 }
 _TOPIC_OF_TYPE: dict[type[Any], str] = {cls: topic for topic, cls in TOPIC_TYPES.items()}
-_TOPIC_OF_TYPE[Tick] = "/world/tick"  # the wire form, before the writer decodes its observations
 
 
 def topic_of(msg: Msg) -> str:
@@ -177,6 +143,10 @@ def decode_key(keys: Keys, key: str, data: bytes) -> Msg | None:
         msg = tick_codec.decode(data, run)
     elif head == "world" and len(parts) == 3 and parts[1] == "obs":
         msg = obs_codec.decode(data, run)
+        if msg.to is None:
+            msg = msgspec.structs.replace(msg, to=parts[2])  # the key names whose observation it is
+        elif msg.to != parts[2]:
+            raise DecodeError("wrong_receiver", f"obs: observation for {msg.to!r} published under key of {parts[2]!r}")
     elif head == "act" and len(parts) == 2:
         msg = act_codec.decode(data, run, parts[1])
     elif head == "rf" and len(parts) == 3:

@@ -10,6 +10,7 @@ from coop_actors.trace.channels import tag_of
 from coop_actors.trace.load import acts, acts_of, fault_messages, frames, msg_id, rf_messages, run_meta
 from coop_actors.trace.reader import TraceError, TraceReader
 from coop_actors.trace.rows import Row, addressee, cause_of, rf_row
+from protocol.errors import CoopError
 from protocol.messages import (
     Act,
     Event,
@@ -65,7 +66,25 @@ def why(reader: TraceReader, creature: str, tick: int | None = None) -> dict[str
         "chains": _chains_back(creature, msgs, rf),
         "delivered_last": [str(i) for i in now.delivered],
         "counters": msgspec.to_builtins(now.counters),
+        "violations": _violations(reader, creature),
     }
+
+
+def _violations(reader: TraceReader, creature: str) -> list[Row]:
+    """Every ground-truth checker's violation that names the creature, with its tick and message ids."""
+    from coop_actors.audit import audit
+    from coop_actors.audit.from_trace import transcript_of
+
+    try:
+        found = audit(transcript_of(reader.path))
+    except CoopError:
+        return []  # a trace without its scenario cannot be checked
+    return [
+        {"checker": name, "tick": v.tick, "detail": v.detail, "messages": [str(m) for m in v.messages]}
+        for name, vs in found.items()
+        for v in vs
+        if creature in v.creatures or not v.creatures
+    ]
 
 
 def _open_requests(creature: str, msgs: dict[str, RfMsg]) -> list[Row]:

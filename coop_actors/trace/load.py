@@ -9,7 +9,7 @@ from typing import Any
 import msgspec
 from msgspec import Struct
 
-from coop_actors.trace.channels import RF_TYPES, SCENE_TOPIC, TOPIC_TYPES, TraceTick, tick_of_time
+from coop_actors.trace.channels import RF_TYPES, SCENE_TOPIC, TOPIC_TYPES, tick_of_time
 from coop_actors.trace.reader import TraceReader
 from coop_actors.trace.stats import TraceStats
 from protocol.faults import FaultPlan
@@ -181,11 +181,21 @@ def acts_of(reader: TraceReader, creature: str, ticks: tuple[int, int] | None = 
                 yield t, m
 
 
+class _TickWithObservations(Struct):
+    """A tick as traces recorded it before observations had keys of their own: every creature's, inside."""
+
+    obs: dict[str, Observation] = {}
+
+
 def observations_with_commands(
     reader: TraceReader,
     ticks: tuple[int, int] | None = None,
 ) -> Iterator[tuple[int, Observation]]:
-    """Observations that carry operator commands (the only place commands reach the bus), in ticks or alone."""
+    """Observations that carry operator commands (the only place commands reach the bus).
+
+    Each is on the observation channel; a trace recorded before observations had keys of
+    their own holds them inside its ticks, and they are read from there.
+    """
     for topic, t, data in reader.messages(["/world/tick", "/world/obs"], ticks):
         if b'"commands":' not in data:
             continue
@@ -194,7 +204,7 @@ def observations_with_commands(
             if m is not None:
                 yield t, m
             continue
-        tick = _decode(TraceTick, data)
+        tick = _decode(_TickWithObservations, data)
         for o in tick.obs.values() if tick is not None else ():
             if o.commands:
                 yield t, o

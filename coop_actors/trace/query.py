@@ -20,7 +20,7 @@ from coop_actors.trace.load import (
 )
 from coop_actors.trace.reader import TraceReader
 from coop_actors.trace.rows import Row, descendants, rf_row
-from coop_actors.trace.stats import DROPPED
+from coop_actors.trace.stats import DROPPED, REORDERED
 from protocol.messages import Msg
 
 __all__ = ["info", "show"]
@@ -95,7 +95,12 @@ def show(
             ident = f"{sender}.{inc}.{seq}"
             if cause == "deliver" or (chain is not None and ident not in chain):
                 continue
-            when = f" due {due}" if due else f" (sent t={sent_tick})"
+            if not due:
+                when = f" (sent t={sent_tick})"
+            elif cause in REORDERED:
+                when = f" held back: sent t={sent_tick}, due {due}"
+            else:
+                when = f" due {due}"
             rows.append(
                 {
                     "tick": fd.tick,

@@ -1,4 +1,8 @@
-"""The recorder process: one Zenoh client session subscribed to the whole run, writing every message to MCAP."""
+"""The recorder process: one Zenoh client session subscribed to the whole run, writing every message to MCAP.
+
+It observes and never acts, so it alone besides the world hears every creature's observation
+(``world/obs/<name>``), and records each on the trace's ``/world/obs`` channel.
+"""
 
 from __future__ import annotations
 
@@ -90,7 +94,6 @@ class _Recorder:
             "rejected": self.bus.rejects.total,
             "rejected_by": dict(self.bus.rejects.by_reason),
             "write_failed": self.failed,
-            "bad_observations": self.writer.bad_observations,
             "span_s": round(span, 4),
             "messages_per_s": round(self.received / span, 1) if span > 0 else None,
         }

@@ -9,10 +9,13 @@ from msgspec import Struct
 
 from protocol.messages import Act, Counters, FaultDecisions, Msg, RunEnd, WorldFrame
 
-__all__ = ["DELIVERED", "DROPPED", "LastCounters", "TraceStats", "link_name"]
+__all__ = ["DELIVERED", "DROPPED", "REORDERED", "LastCounters", "TraceStats", "link_name"]
 
+# The injector's decision causes (protocol.faults.Decision): dropped ones, delivered ones, and the
+# delivered ones that were held back so that later messages from their sender could overtake them.
 DROPPED = ("loss", "partition")
-DELIVERED = ("deliver", "duplicate")
+REORDERED = ("reorder", "duplicate+reorder")
+DELIVERED = ("deliver", "duplicate", *REORDERED)
 
 
 def link_name(sender: str, receiver: str) -> str:

@@ -124,6 +124,11 @@ def _why(out: Out, _args: argparse.Namespace) -> None:
             _w(f"  {'  ' * i}t={row['tick']} {row['text']}")
     if out["delivered_last"]:
         _w("delivered at its last act: " + ", ".join(out["delivered_last"]))
+    found = out.get("violations", [])
+    _w("checker violations naming it:" if found else "checker violations naming it: none")
+    for v in found:
+        ids = f" [{' '.join(v['messages'])}]" if v["messages"] else ""
+        _w(f"  t={v['tick']:<6} {v['checker']}: {v['detail']}{ids}")
 
 
 def _diff(out: Out, _args: argparse.Namespace) -> None:

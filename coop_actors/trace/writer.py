@@ -18,11 +18,10 @@ from coop_actors.trace.channels import (
     log_time,
     schema_bytes,
     topic_of,
-    trace_tick,
 )
 from coop_actors.trace.foxglove import SCENE_SCHEMA_NAME, SCENE_UPDATE_SCHEMA, SceneBuilder
 from coop_actors.trace.stats import TraceStats
-from protocol.messages import Msg, Tick, WorldFrame
+from protocol.messages import Msg, WorldFrame
 
 __all__ = ["CHUNK_SIZE", "FLUSH_S", "PROFILE", "TraceWriter", "best_compression"]
 
@@ -82,7 +81,6 @@ class TraceWriter:
         self._newest = 0
         self.stats = TraceStats()
         self.finished = False
-        self.bad_observations = 0
         self.channels: dict[str, int] = {}
         # Every channel up front: the first chunk then names them all, which lets a reader of a cut file skip chunks.
         for topic, cls in TOPIC_TYPES.items():
@@ -110,9 +108,6 @@ class TraceWriter:
 
     def add(self, msg: Msg) -> None:
         """Write one message (and the scene of a world frame)."""
-        if isinstance(msg, Tick):
-            msg, bad = trace_tick(msg)
-            self.bad_observations += bad
         topic = topic_of(msg)
         t = self._time(msg.tick)
         self._put(topic, t, msg.seq, msgspec.json.encode(msg))

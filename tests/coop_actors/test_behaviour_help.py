@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
+
 from coop_actors.behaviours import Mark, Memory, Rescue, Task, decide
+from coop_actors.behaviours.tunables import HELP_CLEAR, RETRIEVE_SPEED
 from protocol.messages import (
     HelpCancel,
     HelpClaim,
@@ -99,23 +102,25 @@ def test_a_silent_helper_is_detected_by_timeout_and_help_is_requested_again(kit)
     assert [(m.episode, m.tick) for m in net.sent(HelpRequest, "R1")] == [(1, 0), (2, timeout.tick)]
 
 
-def test_a_helper_hears_nothing_back_and_the_request_is_rebroadcast_then_the_task_fails(kit):
+def test_a_requester_nobody_answers_rebroadcasts_then_steps_aside_and_keeps_its_task(kit):
     r1 = _stuck_requester(kit)
     beacon = kit.Creature(kit.persona("B1", kind="beacon"))
     net = kit.Net([beacon, r1], vision=_cylinder_seer)
     net.run(170)
     assert [m.tick for m in net.sent(HelpRequest, "R1")] == [0, 40, 80, 120]
-    [failed] = net.events("task_failed", "R1")
-    assert (failed.reason, failed.tick) == ("stuck_without_help", 160)
+    assert net.events("task_failed", "R1") == []  # Table 2 has no failure row: it never gives up
+    [detour] = net.events("detour", "R1")
+    assert detour.tick == 160
     assert [m.episode for m in net.sent(HelpCancel, "R1")] == [1]
+    assert r1.memory.task is not None and r1.memory.detour == (detour.x, detour.y)
 
 
-def test_a_whole_rescue_moves_the_obstacle_and_frees_the_requester(kit):
+def test_a_whole_rescue_moves_the_obstacle_clear_of_the_spot_and_frees_the_requester(kit):
     r1 = _stuck_requester(kit)
     h1 = kit.Creature(kit.persona("H1"), x=80, y=0)
     beacon = kit.Creature(kit.persona("B1", kind="beacon"))
     net = kit.Net([beacon, h1, r1], vision=_cylinder_seer, move=True)
-    for _ in range(30):
+    for _ in range(60):
         outs = net.step()
         arm = outs["H1"].arm
         if arm is not None and arm.grasp is not None:
@@ -126,12 +131,15 @@ def test_a_whole_rescue_moves_the_obstacle_and_frees_the_requester(kit):
             r1.ping = None  # the obstacle is on its way out of R1's path
     kinds = [e.kind for out in h1.outputs for e in out.events]
     assert kinds == ["help_claimed", "located", "help_done"]
-    [done] = net.sent(HelpDone, "H1")
+    done = net.sent(HelpDone, "H1")[0]
     assert (done.to, done.episode, done.success, done.object) == ("R1", 1, True, "Tri4")
     assert r1.memory.rescue is None and h1.memory.task is None and h1.holding is None
     plans = [out.plan for out in h1.outputs]
     assert plans.index("grab-object") < plans.index("turning-for-home") < plans.index("heading-home")
-    assert plans.index("heading-home") < plans.index("done") and abs(h1.x - 80) < 5
+    # It heard the request 44 units from the blocked spot: it tows the obstacle HELP_CLEAR from it, not home.
+    [req] = net.sent(HelpRequest, "R1")
+    assert plans.index("heading-home") < plans.index("done")
+    assert math.dist((h1.x, h1.y), (req.x, req.y)) >= HELP_CLEAR - RETRIEVE_SPEED
 
 
 def test_a_helper_sends_heartbeats_while_it_works(kit):

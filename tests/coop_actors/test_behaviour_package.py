@@ -3,18 +3,15 @@
 from __future__ import annotations
 
 import ast
-import importlib
 from pathlib import Path
 
 import coop_actors.behaviours as behaviours
-import coop_actors.behaviours.types as types_face
 
 PACKAGE = Path(behaviours.__file__).parent
-ROOMS = ("tunables", "persona", "memory", "context")
-FACES = ("coop_actors.behaviours", "coop_actors.behaviours.types")
+FACES = ("coop_actors.behaviours",)
 
 
-def test_no_behaviours_module_imports_the_package_or_the_types_face() -> None:
+def test_no_behaviours_module_imports_the_package() -> None:
     bad = []
     for path in sorted(PACKAGE.glob("*.py")):
         if path.name == "__init__.py":
@@ -34,10 +31,3 @@ def test_no_behaviours_module_imports_the_package_or_the_types_face() -> None:
 def test_the_package_exports_each_public_name_once_and_each_exists() -> None:
     assert len(behaviours.__all__) == len(set(behaviours.__all__))
     assert all(hasattr(behaviours, n) for n in behaviours.__all__)
-
-
-def test_the_types_face_still_offers_every_name_of_the_rooms() -> None:
-    names = [n for room in ROOMS for n in importlib.import_module(f"coop_actors.behaviours.{room}").__all__]
-    assert len(names) == len(set(names))
-    assert sorted(types_face.__all__) == sorted(names)
-    assert all(hasattr(types_face, n) for n in names)

@@ -4,54 +4,59 @@ from __future__ import annotations
 
 from typing import Any
 
+import msgspec
 import pytest
 
 from coop_actors.campaign.checks import Verdict, bounds_for, check_run
-from coop_actors.campaign.classify import classify_task, failures
+from coop_actors.campaign.classify import TaskFailure, classify_task, failures
 from coop_actors.campaign.context import RunContext, task_windows
 from protocol.faults import FaultPlan, Partition
+from protocol.kinds import CreatureKind, EventKind
+from protocol.messages import Event, TaskResult
+from protocol.summary import CheckResult, Checks, Finding, ProcessInfo, RunSummary
 
-KINDS = {"b1": "beacon", "b2": "beacon", "r1": "retriever", "r2": "retriever", "r3": "retriever"}
+KINDS: dict[str, CreatureKind] = {
+    "b1": "beacon",
+    "b2": "beacon",
+    "r1": "retriever",
+    "r2": "retriever",
+    "r3": "retriever",
+}
 
 
 def ctx(plan: FaultPlan | None = None, sleeps: tuple[tuple[int, str, bool], ...] = ()) -> RunContext:
     return RunContext(plan=plan or FaultPlan(), max_ticks=3000, kinds=KINDS, radius=400, speed=5, sleeps=sleeps)
 
 
-def ev(tick: int, kind: str, creature: str = "r3", **kw: Any) -> dict[str, Any]:
-    return {"tick": tick, "kind": kind, "creature": creature, **kw}
+def ev(tick: int, kind: EventKind, creature: str = "r3", **kw: Any) -> Event:
+    return Event(tick=tick, kind=kind, creature=creature, **kw)
 
 
-def retrieve(status: str = "done", ticks: int = 100, reason: str = "", creature: str = "r3") -> dict[str, Any]:
-    return {
-        "creature": creature,
-        "kind": "retrieve",
-        "target": "Cyl1",
-        "status": status,
-        "ticks": ticks,
-        "reason": reason,
-    }
+def retrieve(status: str = "done", ticks: int = 100, reason: str = "", creature: str = "r3") -> TaskResult:
+    return TaskResult(creature=creature, kind="retrieve", target="Cyl1", status=status, ticks=ticks, reason=reason)
 
 
 def summary(
-    events: list[dict[str, Any]] | None = None,
-    tasks: list[dict[str, Any]] | None = None,
+    events: list[Event] | None = None,
+    tasks: list[TaskResult] | None = None,
     ticks: int = 200,
-    safety: list[dict[str, Any]] | None = None,
-    rf: list[dict[str, Any]] | None = None,
-    processes: list[dict[str, Any]] | None = None,
-) -> dict[str, Any]:
-    return {
-        "ticks": ticks,
-        "outcome": "done",
-        "events": events or [],
-        "tasks": tasks or [],
-        "checks": {"safety": {"violations": safety or []}, "rf_delivery": {"violations": rf or []}},
-        "processes": processes or [],
-    }
+    safety: list[Finding] | None = None,
+    rf: list[Finding] | None = None,
+    processes: list[ProcessInfo] | None = None,
+) -> RunSummary:
+    return RunSummary(
+        run_id="t1",
+        seed=1,
+        ticks=ticks,
+        outcome="done",
+        events=events or [],
+        tasks=tasks or [],
+        checks=Checks(safety=CheckResult(violations=safety or []), rf_delivery=CheckResult(violations=rf or [])),
+        processes=processes or [],
+    )
 
 
-def verdict(s: dict[str, Any], name: str, c: RunContext | None = None) -> Verdict:
+def verdict(s: RunSummary, name: str, c: RunContext | None = None) -> Verdict:
     [v] = [v for v in check_run(s, c or ctx()) if v.checker == name]
     return v
 
@@ -64,29 +69,25 @@ def test_a_clean_run_passes_every_checker() -> None:
 
 @pytest.mark.parametrize("checker", ["one_holder", "no_overlap", "inside_area"])
 def test_a_world_safety_violation_fails_its_checker_at_the_first_tick(checker: str) -> None:
-    bad = summary(
-        safety=[{"checker": checker, "tick": 30, "detail": "b"}, {"checker": checker, "tick": 12, "detail": "a"}]
-    )
+    bad = summary(safety=[Finding(checker, 30, "b"), Finding(checker, 12, "a")])
     v = verdict(bad, checker)
     assert (v.ok, v.tick, v.detail, v.count) == (False, 12, "a", 2)
     assert verdict(summary(), checker).ok
 
 
 def test_a_message_delivered_that_the_injector_dropped_fails_rf_delivery() -> None:
-    bad = summary(rf=[{"checker": "rf_delivery", "tick": 7, "detail": "r1.1.3 to b1 at 7 but dropped by the injector"}])
+    bad = summary(rf=[Finding("rf_delivery", 7, "r1.1.3 to b1 at 7 but dropped by the injector")])
     assert not verdict(bad, "rf_delivery").ok and verdict(bad, "rf_delivery").tick == 7
     assert verdict(summary(), "rf_delivery").ok
 
 
 def test_a_process_that_exits_non_zero_fails_no_exception_but_a_scheduled_sigkill_does_not() -> None:
-    killed = {"name": "r2.1", "role": "creature", "pid": 9, "exit_code": -9}
-    scheduled = summary(
-        [ev(50, "killed", "r2")], processes=[killed, {"name": "r2.2", "role": "creature", "exit_code": 0}]
-    )
+    killed = ProcessInfo("r2.1", "creature", 9, exit_code=-9)
+    scheduled = summary([ev(50, "killed", "r2")], processes=[killed, ProcessInfo("r2.2", "creature", 10, exit_code=0)])
     assert verdict(scheduled, "no_exception").ok
     unscheduled = summary(processes=[killed])
     assert "signal 9" in verdict(unscheduled, "no_exception").detail
-    crashed = summary(processes=[{"name": "world", "role": "world", "pid": 3, "exit_code": 1}])
+    crashed = summary(processes=[ProcessInfo("world", "world", 3, exit_code=1)])
     assert "exit code 1" in verdict(crashed, "no_exception").detail
 
 
@@ -142,14 +143,24 @@ def test_a_task_still_pending_long_after_the_last_fault_fails_task_ends() -> Non
 
 
 def test_a_verdict_in_json_names_checker_tick_and_detail_only_when_it_failed() -> None:
-    assert Verdict("help_wait", "liveness", True).to_json() == {"checker": "help_wait", "kind": "liveness", "ok": True}
-    assert Verdict("help_wait", "liveness", False, 9, "x", 1).to_json()["tick"] == 9
+    passed = Verdict("help_wait", "liveness", True)
+    assert msgspec.to_builtins(passed) == {"checker": "help_wait", "kind": "liveness", "ok": True}
+    failed = Verdict("help_wait", "liveness", False, 9, "x", 1)
+    assert msgspec.to_builtins(failed) == {
+        "checker": "help_wait",
+        "kind": "liveness",
+        "ok": False,
+        "tick": 9,
+        "detail": "x",
+        "count": 1,
+    }
+    assert msgspec.json.decode(msgspec.json.encode(failed), type=Verdict) == failed
 
 
 # ---------------------------------------------------------------- classification
 
 
-def one_failure(events: list[dict[str, Any]], task: dict[str, Any], c: RunContext | None = None) -> str:
+def one_failure(events: list[Event], task: TaskResult, c: RunContext | None = None) -> str:
     s = summary([ev(1, "task_started", object="Cyl1", reason="retrieve"), *events], [task], ticks=1000)
     [w] = task_windows(s)
     return classify_task(w, s, c or ctx())
@@ -192,8 +203,17 @@ def test_failures_list_only_failed_tasks_with_reason_cause_and_end_tick() -> Non
         [ev(1, "task_started", object="Cyl1", reason="retrieve"), ev(1, "task_started", "r1", reason="move", x=1, y=2)],
         [
             retrieve("failed", 99, "target_never_located"),
-            {**retrieve(), "creature": "r1", "kind": "move", "target": "1,2"},
+            TaskResult(creature="r1", kind="move", target="1,2", status="done", ticks=100),
         ],
     )
-    [f] = failures(s, ctx())
-    assert (f["creature"], f["cause"], f["tick"]) == ("r3", "target_never_located", 100)
+    assert failures(s, ctx()) == [
+        TaskFailure(
+            creature="r3",
+            kind="retrieve",
+            target="Cyl1",
+            status="failed",
+            reason="target_never_located",
+            cause="target_never_located",
+            tick=100,
+        )
+    ]

@@ -8,13 +8,14 @@ import json
 import math
 import tomllib
 from pathlib import Path
-from typing import Any
 
 import pytest
 
 from coop_actors.campaign.beacons import (
     PLACEMENTS,
     Placement,
+    PlacementSummary,
+    Retrieval,
     beacon_sites,
     make_layout,
     rim_sites,
@@ -23,7 +24,9 @@ from coop_actors.campaign.beacons import (
     summarise_beacons,
     to_toml,
 )
+from coop_actors.campaign.classify import TaskFailure
 from coop_actors.campaign.plots import plot_beacons, plot_campaign
+from coop_actors.campaign.records import CounterTotals, RunRecord
 from coop_actors.campaign.settings import Setting
 from coop_actors.campaign.shrink import same_failure, shrink
 from coop_actors.campaign.stats import percentile, summarise, summary_csv, wilson
@@ -52,22 +55,43 @@ def test_percentiles_interpolate_between_ranks() -> None:
     assert percentile([], 50) is None
 
 
-def rec(setting: str, seed: int, ok: bool, ticks: int = 100, **kw: Any) -> dict[str, Any]:
-    settings = {"loss": float(setting), "latency": [1, 1], "dup": 0.0, "partitions": [], "kills": []}
-    return {
-        "key": f"{setting}-{seed}",
-        "setting": f"loss={setting}",
-        "settings": settings,
-        "seed": seed,
-        "ok": ok,
-        "outcome": "done" if ok else "failed",
-        "ticks": ticks,
-        "counters": {"rf_sent": 10, "rf_dropped": 4, "rf_missing": 1},
-        "help_requests": 2,
-        "locate_hops": [1, 2],
-        "failures": [] if ok else [{"creature": "r3", "kind": "retrieve", "target": "C", "cause": "killed"}],
-        "failed_checkers": kw.get("checkers", []),
-    }
+KILLED = TaskFailure(creature="r3", kind="retrieve", target="C", status="killed", reason="killed", cause="killed")
+
+
+def rec(
+    loss: str,
+    seed: int,
+    ok: bool,
+    ticks: int = 100,
+    failures: list[TaskFailure] | None = None,
+    checkers: list[str] | None = None,
+) -> RunRecord:
+    """A run of the paper scenario at this loss: 10 messages sent, 5 deliveries lost, 2 help requests."""
+    return RunRecord(
+        key=f"{loss}-{seed}",
+        index=seed,
+        plan_index=seed,
+        scenario="paper",
+        setting=f"loss={loss}",
+        settings=Setting(loss=float(loss)),
+        seed=seed,
+        max_ticks=None,
+        run_id=f"run{seed}",
+        outcome="done" if ok else "failed",
+        ok=ok,
+        ticks=ticks,
+        tasks=[],
+        failures=failures if failures is not None else ([] if ok else [KILLED]),
+        failed_checkers=checkers or [],
+        verdicts=[],
+        counters=CounterTotals(rf_sent=10, rf_dropped=4, rf_missing=1),
+        help_requests=2,
+        locate_hops=[1, 2],
+        trace_digest="d",
+        reproduce=f"coop run paper --seed {seed}",
+        exit_code=0,
+        wall_s=1.0,
+    )
 
 
 RECORDS = [rec("0", 1, True, 240), rec("0", 2, True, 260), rec("0.3", 1, True, 300), rec("0.3", 2, False, 900)]
@@ -84,7 +108,7 @@ def test_records_are_summarised_per_setting_with_rates_ticks_messages_and_causes
 
 
 def test_a_checker_failure_counts_against_success_and_is_named() -> None:
-    [s] = summarise([rec("0", 1, False, checkers=["rf_delivery"])])
+    [s] = summarise([rec("0", 1, False, failures=[], checkers=["rf_delivery"])])
     assert s.violations == 1 and dict(s.checkers) == {"rf_delivery": 1}
 
 
@@ -103,7 +127,9 @@ def test_the_json_of_a_setting_carries_its_settings_success_rate_runs_and_failur
 
 def test_campaign_and_beacon_plots_are_written_as_png(tmp_path: Path) -> None:
     paths = plot_campaign(RECORDS, summarise(RECORDS), tmp_path, "paper")
-    rows = [{"beacons": 2, "placement": "diagonal", "success_rate": 0.6, "ci95": [0.5, 0.7]}]
+    rows = [
+        PlacementSummary(beacons=2, placement="diagonal", layouts=10, successes=6, success_rate=0.6, ci95=(0.5, 0.7))
+    ]
     paths.append(plot_beacons(rows, tmp_path / "beacons.png", "t"))
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", p
@@ -153,12 +179,13 @@ def test_shrinking_a_failure_that_needs_everything_returns_the_original_within_i
 
 
 def test_the_same_failure_is_a_shared_checker_or_the_same_task_failing_for_the_same_cause() -> None:
-    cut = {"creature": "r3", "kind": "retrieve", "target": "C", "cause": "cut_off_from_beacons"}
-    original = {"failures": [cut], "failed_checkers": ["task_ends"]}
-    assert same_failure(original, {"failures": [cut], "failed_checkers": []})
-    assert same_failure(original, {"failures": [], "failed_checkers": ["task_ends"]})
-    assert not same_failure(original, {"failures": [{**cut, "cause": "stuck_without_help"}], "failed_checkers": []})
-    assert not same_failure(original, {"failures": [], "failed_checkers": []})
+    cut = TaskFailure(creature="r3", kind="retrieve", target="C", status="failed", cause="cut_off_from_beacons")
+    stuck = TaskFailure(creature="r3", kind="retrieve", target="C", status="failed", cause="stuck_without_help")
+    original = rec("0.3", 1, False, failures=[cut], checkers=["task_ends"])
+    assert same_failure(original, rec("0.3", 2, False, failures=[cut]))
+    assert same_failure(original, rec("0.3", 2, False, failures=[], checkers=["task_ends"]))
+    assert not same_failure(original, rec("0.3", 2, False, failures=[stuck]))
+    assert not same_failure(original, rec("0.3", 2, True))
 
 
 # ---------------------------------------------------------------- beacon layouts
@@ -197,10 +224,11 @@ def test_a_layout_written_as_toml_reads_back_as_the_same_scenario() -> None:
 
 def test_beacon_results_are_summarised_per_placement_in_the_papers_order() -> None:
     results = [
-        {"layout": i, "placement": p.placement, "beacons": p.beacons, "ok": i % 2 == 0, "ticks": 100, "cause": "x"}
+        Retrieval(layout=i, placement=p.placement, beacons=p.beacons, ok=i % 2 == 0, ticks=100, cause="x")
         for i in range(4)
         for p in PLACEMENTS
     ]
     rows = summarise_beacons(results)
-    assert [(r["beacons"], r["placement"]) for r in rows] == [(p.beacons, p.placement) for p in PLACEMENTS]
-    assert all(r["layouts"] == 4 and r["success_rate"] == 0.5 and r["causes"] == {"x": 2} for r in rows)
+    assert [(r.beacons, r.placement) for r in rows] == [(p.beacons, p.placement) for p in PLACEMENTS]
+    assert all(r.layouts == 4 and r.success_rate == 0.5 and r.causes == {"x": 2} for r in rows)
+    assert rows[0].ci95 == (round(wilson(2, 4)[0], 4), round(wilson(2, 4)[1], 4))

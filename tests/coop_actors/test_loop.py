@@ -1,17 +1,21 @@
-"""The budgeted control loop: reception, the injector, delivery order and the three budgets."""
+"""The budgeted control loop: reception, the injector, delivery order and the four budgets."""
 
 from __future__ import annotations
 
 import msgspec
+import pytest
 
 from coop_actors.behaviours import Persona
+from coop_actors.behaviours.tunables import KEEP_SEEN, RF_BYTES_PER_OP
+from coop_actors.campaign.inproc import run_inproc
 from coop_actors.loop import CreatureLoop
-from protocol.codec import encode
+from coop_actors.scenarios import resolve_scenario
 from protocol.faults import FaultPlan, decide
 from protocol.messages import Chirp, HelpRequest, MsgId, Observation, SentCount, Tick
 from protocol.scenario import Budget
 
 RUN = "loop-1"
+OVERRUNS = ("ops_overruns", "plan_degraded", "inbox_deferred", "state_overruns", "state_trims", "rf_deferred")
 
 
 def persona(name: str = "w1", kind: str = "wanderer") -> Persona:
@@ -81,20 +85,90 @@ def test_rf_beyond_the_byte_budget_is_deferred_to_the_next_tick_in_order_and_cou
     p = Persona(run=RUN, name="r3", kind="retriever", inc=1, seed=3, radius=16.0)
     loop = CreatureLoop(p, Budget(rf_bytes=120), FaultPlan(), seed=3)
     msgs = [HelpRequest(run=RUN, sender="r3", inc=1, seq=i, tick=1, episode=i, x=1, y=2) for i in range(3)]
-    first = loop._send(1, msgs)
+    first, _, _ = loop._send(1, msgs)
     assert 0 < len(first) < 3
     assert loop.counters().rf_deferred == 3 - len(first)
-    later = loop._send(2, []) + loop._send(3, [])
+    later = loop._send(2, [])[0] + loop._send(3, [])[0]
     sent = [msgspec.msgpack.decode(data, type=HelpRequest) for _, data in first + later]
     assert [m.seq for m in sent] == [0, 1, 2]
     assert all(m.tick > 1 for m in sent[len(first) :]), "a deferred message says when it really went out"
     assert all(len(data) <= 120 for _, data in first)
 
 
-def test_a_memory_beyond_the_state_budget_is_trimmed_and_counted_never_raised() -> None:
+def test_a_memory_beyond_the_state_budget_is_trimmed_below_it_and_every_dropped_message_counted() -> None:
     loop = CreatureLoop(persona("r1", "retriever"), Budget(state_bytes=1024), FaultPlan(), seed=3)
-    big = msgspec.structs.replace(loop.memory, deferred=[chirp("w2", i, 1) for i in range(200)])
+    ids = [MsgId("w2", 1, i) for i in range(200)]
+    big = msgspec.structs.replace(loop.memory, seen=ids, deferred=[chirp("w2", i, 1) for i in range(200)])
     trimmed, size = loop._fit_state(big)
-    assert size == len(encode(trimmed))
-    assert size < len(encode(big))
-    assert loop.counters().state_overruns == 1
+    assert size == loop._state_size(trimmed) <= 1024  # its bytes, less the run id of each waiting message
+    # The newest ids stay (a duplicate copy comes within a latency of the first); the oldest waiting messages go.
+    assert trimmed.seen == ids[-KEEP_SEEN:]
+    assert trimmed.deferred == big.deferred[len(big.deferred) - len(trimmed.deferred) :]
+    c = loop.counters()
+    assert (c.state_overruns, c.inbox_dropped) == (1, 200 - len(trimmed.deferred))
+    assert c.state_trims >= 2  # the duplicate ids went first, then the oldest waiting messages
+    assert loop._fit_state(big) == (trimmed, size)  # the same memory is trimmed the same way
+
+
+def test_a_memory_within_the_state_budget_is_kept_as_it_is() -> None:
+    loop = CreatureLoop(persona("r1", "retriever"), Budget(), FaultPlan(), seed=3)
+    mem = msgspec.structs.replace(loop.memory, seen=[MsgId("w2", 1, i) for i in range(200)])
+    assert loop._fit_state(mem)[0] is mem and loop.counters().state_trims == 0
+
+
+def test_frames_the_ops_left_cannot_carry_wait_in_the_outbox_but_the_first_always_goes() -> None:
+    p = Persona(run=RUN, name="r3", kind="retriever", inc=1, seed=3, radius=16.0)
+    loop = CreatureLoop(p, Budget(), FaultPlan(), seed=3)
+    msgs = [HelpRequest(run=RUN, sender="r3", inc=1, seq=i, tick=1, episode=i, x=1, y=2) for i in range(3)]
+    first, ops, cut = loop._send(1, msgs, ops=0)
+    assert len(first) == 1 and cut and ops == (len(first[0][1]) - loop._run_bytes) // RF_BYTES_PER_OP
+    assert loop.counters().rf_deferred == 2
+    rest, _, cut = loop._send(2, [], ops=1000)
+    assert len(rest) == 2 and not cut
+    assert [msgspec.msgpack.decode(d, type=HelpRequest).seq for _, d in first + rest] == [0, 1, 2]
+
+
+def test_messages_beyond_the_inbox_budget_wait_for_later_ticks_and_are_counted() -> None:
+    loop = CreatureLoop(persona("r1", "retriever"), Budget(inbox=2), FaultPlan(), seed=3)
+    for seq in range(5):
+        loop.receive(chirp("w2", seq, 1))
+    out = loop.step(tick(2), obs(2))
+    assert len(out.act.delivered) == 5  # delivered when due, as the checker expects; handled two a tick
+    assert [m.seq for m in loop.memory.deferred] == [2, 3, 4]
+    loop.step(tick(3), obs(3))
+    loop.step(tick(4), obs(4))
+    assert loop.memory.deferred == [] and loop.counters().inbox_deferred == 3 + 1
+
+
+def test_a_tick_the_ops_cannot_carry_is_degraded_and_counted_never_raised() -> None:
+    loop = CreatureLoop(persona("r1", "retriever"), Budget(ops=1), FaultPlan(), seed=3)
+    out = loop.step(tick(1), obs(1))
+    c = loop.counters()
+    assert out.act.plan == "over-budget" and (c.ops_overruns, c.plan_degraded) == (1, 1)
+
+
+def test_no_budget_counts_the_run_id_so_a_run_behaves_the_same_under_any_id() -> None:
+    sizes = []
+    for run in ("r", "a-run-id-as-long-as-a-run-id-may-be-40ch"):
+        p = Persona(run=run, name="r3", kind="retriever", inc=1, seed=3, radius=16.0)
+        loop = CreatureLoop(p, Budget(rf_bytes=120, state_bytes=1024), FaultPlan(), seed=3)
+        waiting = [Chirp(run=run, sender="w2", inc=1, seq=i, tick=1, x=i, y=0) for i in range(40)]
+        memory, size = loop._fit_state(msgspec.structs.replace(loop.memory, deferred=waiting))
+        msgs = [HelpRequest(run=run, sender="r3", inc=1, seq=i, tick=1, episode=i, x=1, y=2) for i in range(3)]
+        sent, ops, _ = loop._send(1, msgs, ops=20)
+        sizes.append((size, len(memory.deferred), len(sent), ops, loop.counters().state_trims))
+    assert sizes[0] == sizes[1]
+
+
+@pytest.mark.parametrize("faults", [False, True])
+def test_the_tight_budget_scenario_runs_degraded_but_alive_in_process(faults: bool) -> None:
+    sc = resolve_scenario("tight-budget")
+    if faults:
+        sc = msgspec.structs.replace(sc, faults=msgspec.structs.replace(sc.faults, loss=0.2, latency=(1, 3), dup=0.1))
+    run = run_inproc(sc, 1)
+    assert run.outcome == "done" and [(t.creature, t.status) for t in run.tasks] == [("r3", "done"), ("r1", "done")]
+    assert [e for e in run.events if e.kind == "brain_error"] == []
+    assert run.checks.safety.violations == [] and run.checks.rf_delivery.violations == []
+    total = {k: sum(getattr(c, k) for c in run.counters.values()) for k in OVERRUNS}
+    assert all(total[k] > 0 for k in OVERRUNS), total  # every budget bound somewhere
+    assert run_inproc(sc, 1).trace_digest == run.trace_digest  # the same seed, the same run

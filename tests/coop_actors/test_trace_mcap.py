@@ -23,7 +23,7 @@ from protocol.codec import encode
 from protocol.errors import DecodeError
 from protocol.faults import FaultPlan
 from protocol.keys import Keys
-from protocol.messages import WorldFrame
+from protocol.messages import Observation, WorldFrame
 from protocol.transport import RejectCounter
 
 OPTS = SynthOptions(ticks=60, faults=FaultPlan(loss=0.3), locate_every=9, help_every=25)
@@ -84,6 +84,7 @@ def test_every_message_validates_against_its_channels_json_schema(trace: tuple[P
             seen.add(channel.topic)
     assert {
         "/world/tick",
+        "/world/obs",
         "/world/frame",
         "/act/act",
         "/trace/faults",
@@ -197,6 +198,25 @@ def test_every_key_of_the_run_decodes_with_its_topic_codec_and_others_are_ignore
         assert got == m
     assert decode_key(keys, keys.alive("r1"), b"") is None
     assert decode_key(keys, keys.cmd, b"\x80") is None
+
+
+def test_an_observation_is_recorded_for_the_creature_its_key_names_and_refused_under_another_key() -> None:
+    keys = Keys(OPTS.run_id)
+    obs = Observation(run=OPTS.run_id, sender="world", inc=0, seq=4, tick=4, x=1, y=2, heading=0, speed=0)
+    got = decode_key(keys, keys.obs("r2"), encode(obs))
+    assert isinstance(got, Observation) and got.to == "r2"
+    with pytest.raises(DecodeError) as err:
+        decode_key(keys, keys.obs("r1"), encode(msgspec.structs.replace(obs, to="r2")))
+    assert err.value.reason == "wrong_receiver"
+
+
+def test_a_recorded_tick_holds_no_observation(trace: tuple[Path, int]) -> None:
+    path, _ = trace
+    with TraceReader(str(path)) as r:
+        ticks = [msgspec.json.decode(d) for _topic, _t, d in r.messages(["/world/tick"])]
+        owners = {msgspec.json.decode(d)["to"] for _topic, _t, d in r.messages(["/world/obs"])}
+    assert ticks and all(set(t) <= {"type", "run", "sender", "inc", "seq", "tick", "sent", "roster"} for t in ticks)
+    assert owners == {c.name for c in synthetic_scenario(OPTS).creatures}
 
 
 def test_a_bad_payload_is_counted_and_logged_and_never_stops_the_recorder(tmp_path: Path) -> None:

@@ -20,7 +20,6 @@ from coop_actors.trace.reader import TraceReader
 from coop_actors.trace.render import render
 from coop_actors.trace.rows import descendants
 from coop_actors.trace.writer import TraceWriter
-from protocol.codec import encode
 from protocol.faults import FaultPlan
 from protocol.messages import (
     Act,
@@ -204,14 +203,27 @@ def test_show_filters_by_creature_kind_and_ticks(hand: TraceReader) -> None:
     assert [r["tick"] for r in show(hand)["rows"]] == sorted(r["tick"] for r in show(hand)["rows"])
 
 
-def test_show_lists_an_operator_command_once_though_the_world_sent_its_tick_twice(tmp_path: Path) -> None:
+def test_show_lists_an_operator_command_once_though_the_world_sent_its_observation_twice(tmp_path: Path) -> None:
     cmd = Retrieve(**env("operator", 7, 3, 0), creature="r3", object="Block2")
-    obs = Observation(**env("world", 3, 3, 0), x=0, y=0, heading=0, speed=0, commands=[cmd])
-    tick = Tick(**env("world", 3, 3, 0), roster=list(NAMES), obs={"r3": msgspec.Raw(encode(obs))})
-    with TraceReader(str(write(tmp_path / "cmd.mcap", [tick, tick, frame(3)]))) as r:
+    obs = Observation(**env("world", 3, 3, 0), x=0, y=0, heading=0, speed=0, commands=[cmd], to="r3")
+    tick = Tick(**env("world", 3, 3, 0), roster=list(NAMES))
+    with TraceReader(str(write(tmp_path / "cmd.mcap", [obs, tick, obs, tick, frame(3)]))) as r:
         rows = show(r, kind="command")["rows"]
     assert [(row["tick"], row["to"]) for row in rows] == [(3, "r3")]
     assert "retrieve" in rows[0]["text"] and "object=Block2" in rows[0]["text"]
+
+
+def test_show_lists_the_commands_of_a_trace_recorded_when_ticks_carried_every_observation(tmp_path: Path) -> None:
+    cmd = Retrieve(**env("operator", 7, 3, 0), creature="r3", object="Block2")
+    obs = Observation(**env("world", 3, 3, 0), x=0, y=0, heading=0, speed=0, commands=[cmd])
+    old_tick = {**msgspec.to_builtins(Tick(**env("world", 3, 3, 0), roster=list(NAMES))), "obs": {"r3": obs}}
+    w = TraceWriter(str(tmp_path / "old.mcap"))
+    w.write_run(RUN, 1, "hand", "{}")
+    w.add_raw("/world/tick", 3, 3, msgspec.json.encode(old_tick))
+    w.finish()
+    with TraceReader(str(tmp_path / "old.mcap")) as r:
+        rows = show(r, kind="command")["rows"]
+    assert [(row["tick"], row["to"]) for row in rows] == [(3, "r3")]
 
 
 def test_diff_of_a_trace_with_itself_finds_no_divergence(hand: TraceReader) -> None:

@@ -159,29 +159,25 @@ def synthetic_traffic(o: SynthOptions) -> Iterator[tuple[str, Msg]]:
     order = 0
     for t in range(1, o.ticks + 1):
         sent = [SentCount(n, 1, bodies[n].seq) for n in names if bodies[n].seq]
-        obs = (
-            {
-                n: msgspec.Raw(
-                    encode(
-                        Observation(
-                            **env,
-                            sender="world",
-                            seq=t,
-                            tick=t,
-                            x=round(bodies[n].x),
-                            y=round(bodies[n].y),
-                            heading=round(bodies[n].heading) % 360,
-                            speed=5,
-                        )
-                    )
+        if o.observations:
+            # Like the world service: each creature's observation on its own key, then the tick all hear.
+            for n in names:
+                b = bodies[n]
+                yield (
+                    n,
+                    Observation(
+                        **env,
+                        sender="world",
+                        seq=t,
+                        tick=t,
+                        x=round(b.x),
+                        y=round(b.y),
+                        heading=round(b.heading) % 360,
+                        speed=5,
+                        to=n,
+                    ),
                 )
-                for n in names
-            }
-            if o.observations
-            else {}
-        )
-        # Like the world service: every creature's observation travels inside the tick.
-        yield "world", Tick(**env, sender="world", seq=t, tick=t, sent=sent, roster=names, obs=obs)
+        yield "world", Tick(**env, sender="world", seq=t, tick=t, sent=sent, roster=names)
         world_events: list[Event] = []
         fresh: list[RfMsg] = []
         for i, n in enumerate(names):

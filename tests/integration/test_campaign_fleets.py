@@ -12,8 +12,10 @@ import msgspec
 import pytest
 from fleet import COOP, coop, wait_for
 
+from coop_actors.audit import CHECKERS
 from coop_actors.campaign.beacons import Placement, make_layout, scenario_data, to_toml
 from coop_actors.campaign.inproc import run_inproc
+from coop_actors.campaign.records import read_results
 from coop_actors.scenarios import resolve_scenario
 from protocol.faults import FaultPlan
 
@@ -45,7 +47,13 @@ def test_a_four_run_campaign_writes_four_checked_lines_a_summary_and_plots(campa
     assert {(r["settings"]["loss"], r["seed"]) for r in records} == {(0.0, 1), (0.0, 2), (0.3, 1), (0.3, 2)}
     assert len({r["run_id"] for r in records}) == 4, "every run is its own fleet"
     for r in records:
-        assert len(r["verdicts"]) == 9 and r["trace_digest"] and r["reproduce"].startswith("coop run paper --seed")
+        # The world's and the liveness checkers (9), then the nine ground-truth ones read from the trace.
+        checkers = [v["checker"] for v in r["verdicts"]]
+        assert len(checkers) == 18 and {c.name for c in CHECKERS} <= set(checkers)
+        assert r["trace_digest"] and r["reproduce"].startswith("coop run paper --seed")
+    typed = read_results(out / "results.jsonl")
+    assert typed.unreadable == 0 and [r.key for r in typed.records] == [r["key"] for r in records]
+    assert all(r.run_class == ("ok" if r.ok else "bug") and r.reproducible for r in typed.records)
     per_setting = [json.loads(line) for line in proc.stdout.splitlines()]
     assert [(s["loss"], s["runs"]) for s in per_setting] == [(0.0, 2), (0.3, 2)]
     assert all({"success_rate", "failures", "ci95", "latency"} <= set(s) for s in per_setting)

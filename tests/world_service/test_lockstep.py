@@ -4,19 +4,20 @@ from __future__ import annotations
 
 import heapq
 import itertools
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any, Literal
 
 import msgspec
 
 from coop_actors.behaviours import persona_from_spec
 from coop_actors.loop import CreatureLoop
-from protocol.codec import observation_in, rf_codec
-from protocol.messages import Hello, RfMsg, Tick, WorldFrame
+from protocol.codec import encode, rf_codec
+from protocol.messages import Hello, Observation, Retrieve, RfMsg, Tick, WorldFrame
 from protocol.scenario import Scenario, parse_scenario
 from protocol.transport.clock import Waker
 from world_service.driver import RESEND_S, Pacing, Stop, run_lockstep
 from world_service.lockstep import WorldCore
+from world_service.sensing import observe
 
 RUN = "lockstep-test"
 DEADLINE_S = 5.0
@@ -66,23 +67,25 @@ class Port:
             c.name: CreatureLoop(persona_from_spec(c, RUN, 1, seed), c.budget, sc.faults, seed) for c in sc.creatures
         }
         self.silent: set[str] = set()  # never answer
-        self.lose_first: set[str] = set()  # the first copy of each tick is lost on the way to them
-        self.publishes: list[tuple[int, list[str], float]] = []
+        self.lose_first: set[str] = set()  # the first copy of each observation is lost on the way to them
+        self.publishes: list[tuple[int, list[str], float]] = []  # (tick, whose observations went with it, when)
+        self.ticks: list[Tick] = []
         self.procs: list[tuple[str, str, int]] = []
         self.frames: list[WorldFrame] = []
         self.hello_after_s: float | None = 0.5  # a restarted creature says hello this long after its restart
         self.act_order: Callable[[list[str]], list[str]] = lambda names: names
 
-    def publish_tick(self, tick: Tick) -> None:
-        targets = sorted(tick.obs)
+    def publish_tick(self, tick: Tick, obs: Mapping[str, Observation]) -> None:
+        targets = sorted(obs)
         self.publishes.append((tick.tick, targets, self.clock.now()))
+        self.ticks.append(tick)
         heard: list[RfMsg] = []
         for name in self.act_order(targets):
             if name in self.silent:
                 continue
             if name in self.lose_first and sum(1 for t, ns, _ in self.publishes if t == tick.tick and name in ns) == 1:
                 continue
-            out = self.loops[name].step(tick, observation_in(tick, name), 0)
+            out = self.loops[name].step(tick, obs[name], 0)
             heard.extend(rf_codec.decode(data, RUN) for _, data in out.rf)
             self.core.on_act(out.act)
         for msg in heard:
@@ -132,7 +135,7 @@ async def test_a_silent_creature_costs_the_deadline_each_tick_and_is_counted_as_
     assert core.members["w2"].missed == 3
     assert core.members["w1"].missed == 0
     assert clock.now() == DEADLINE_S * 3
-    # Within each tick the silent creature, and only it, is sent the tick again every RESEND_S.
+    # Within each tick the silent creature, and only it, is sent its observation again every RESEND_S.
     first = [at for t, names, at in port.publishes if t == 1]
     assert [names for t, names, _ in port.publishes if t == 1][1:] == [["w2"]] * (len(first) - 1)
     gaps = [b - a for a, b in itertools.pairwise(first)]
@@ -203,3 +206,39 @@ async def test_the_order_in_which_acts_arrive_changes_nothing() -> None:
         await run_lockstep(core, port, clock, pacing, Stop())
         digests.append((core.digest.hexdigest(), msgspec.json.encode(core.events)))
     assert digests[0] == digests[1]
+
+
+TICK_FIELDS = {"type", "run", "sender", "inc", "seq", "tick", "sent", "roster"}
+
+
+def test_the_tick_every_creature_hears_carries_no_observation_and_each_target_gets_its_own() -> None:
+    core, _port, _clock, _pacing = start(scenario(n=3))
+    t = core.open_tick()
+    cmd = Retrieve(run=RUN, sender="operator", inc=0, seq=0, tick=t, creature="w2", object="x")
+    tick, obs = core.tick_message(t, {"w2": [cmd]}, core.roster())
+    assert set(msgspec.msgpack.decode(encode(tick))) <= TICK_FIELDS
+    assert not any(isinstance(v, Observation) for v in msgspec.structs.asdict(tick).values())
+    assert tick.roster == ["w1", "w2", "w3"] and tick.tick == t
+    assert sorted(obs) == ["w1", "w2", "w3"]
+    for name, o in obs.items():
+        own = observe(core.state, name, run=RUN, tick=t, commands=[cmd] if name == "w2" else [])
+        assert o == msgspec.structs.replace(own, to=name)
+    assert [len(o.commands) for _, o in sorted(obs.items())] == [0, 1, 0]  # a command reaches its creature alone
+    assert len({(o.x, o.y) for o in obs.values()}) == 3
+
+
+def test_a_resend_is_the_same_public_tick_with_the_observations_of_those_still_waited_for_only() -> None:
+    core, _port, _clock, _pacing = start(scenario(n=3))
+    t = core.open_tick()
+    first, _ = core.tick_message(t, {}, core.roster())
+    again, obs = core.tick_message(t, {}, ["w3"])
+    assert list(obs) == ["w3"] and obs["w3"].to == "w3"
+    assert again == first  # the tick itself is the same for everybody, sent again
+
+
+async def test_every_tick_of_a_run_is_public_and_a_resend_goes_with_the_waited_for_observation_only() -> None:
+    core, port, clock, pacing = start(scenario(n=3, max_ticks=4))
+    port.lose_first = {"w2"}
+    await run_lockstep(core, port, clock, pacing, Stop())
+    assert [(t, names) for t, names, _ in port.publishes][:2] == [(1, ["w1", "w2", "w3"]), (1, ["w2"])]
+    assert all(set(msgspec.msgpack.decode(encode(tick))) <= TICK_FIELDS for tick in port.ticks)

@@ -1,0 +1,183 @@
+"""Planted bugs: each a one-line edit of one function of the co-op, the world or the loop, applied while a run goes.
+
+A mutant is applied by recompiling the named function from its source with the edit made, so
+it is the same kind of mistake a person would make in that line. The edit must match the source
+exactly once: a refactor that moves the line makes the mutant fail loudly, never silently pass.
+"""
+
+from __future__ import annotations
+import __future__
+
+import importlib
+import inspect
+import textwrap
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["MUTANTS", "Mutant"]
+
+
+@dataclass(frozen=True, slots=True)
+class Mutant:
+    """One planted bug: where, the edit, and the checker that should catch it."""
+
+    name: str
+    where: str  # "module:function" or "module:Class.method"
+    old: str
+    new: str
+    checker: str
+    why: str
+
+    @contextmanager
+    def applied(self) -> Iterator[None]:
+        """Swap the mutated function in for the duration of the block."""
+        module_name, qual = self.where.split(":")
+        module = importlib.import_module(module_name)
+        owner: Any = module
+        *path, attr = qual.split(".")
+        for part in path:
+            owner = getattr(owner, part)
+        original = getattr(owner, attr)
+        source = textwrap.dedent(inspect.getsource(original))
+        if source.count(self.old) != 1:
+            raise AssertionError(f"mutant {self.name}: {self.old!r} is not in {self.where} exactly once")
+        code = compile(
+            source.replace(self.old, self.new),
+            f"<mutant {self.name}>",
+            "exec",
+            flags=__future__.annotations.compiler_flag,
+            dont_inherit=True,
+        )
+        scope: dict[str, Any] = {}
+        exec(code, module.__dict__, scope)
+        setattr(owner, attr, scope[attr])
+        try:
+            yield
+        finally:
+            setattr(owner, attr, original)
+
+
+MUTANTS: tuple[Mutant, ...] = (
+    Mutant(
+        "help_confirms_every_claimer",
+        "coop_actors.behaviours.help:on_claim",
+        "if r.helper is None:",
+        "if True:",
+        "help",
+        "help arbitration: the requester confirms each claimer instead of the first one",
+    ),
+    Mutant(
+        "helper_ignores_whom_confirm_names",
+        "coop_actors.behaviours.help:on_confirm",
+        "if msg.helper != ctx.me:\n        return",
+        "if False:\n        return",
+        "help",
+        "help arbitration: a claimer starts helping on any confirm of its episode, even one naming another",
+    ),
+    Mutant(
+        "helper_ignores_requester_gone",
+        "coop_actors.behaviours.help:maintain",
+        "if task.helping not in ctx.roster:",
+        "if False:",
+        "incarnations",
+        "incarnations: a helper keeps helping a requester that died, into its next incarnation",
+    ),
+    Mutant(
+        "locate_forgets_visited",
+        "coop_actors.behaviours.locate:next_hop",
+        "if name not in visited:",
+        "if True:",
+        "locate",
+        "locate loop-freedom: the next hop is the next creature in the roster, visited or not",
+    ),
+    Mutant(
+        "locate_answers_the_origin",
+        "coop_actors.behaviours.locate:_finish",
+        "to=relay.upstream,",
+        "to=relay.origin,",
+        "locate",
+        "locate: a relay answers the thread's origin directly instead of the hop that asked it",
+    ),
+    Mutant(
+        "locate_retries_every_tick",
+        "coop_actors.behaviours.locate:maintain",
+        "ctx.now - relay.sent_tick < HOP_TIMEOUT",
+        "ctx.now - relay.sent_tick < 1",
+        "locate",
+        "retries: a hop is asked again every tick instead of after its timeout",
+    ),
+    Mutant(
+        "brain_handles_duplicates",
+        "coop_actors.behaviours.brain:_handle_inbox",
+        "if mid in seen:",
+        "if False:",
+        "duplicates",
+        "duplicate handling: a second copy of a message is handled like the first",
+    ),
+    Mutant(
+        "done_when_grasped",
+        "coop_actors.behaviours.retrieval:_retrieve",
+        "if task.grasped and distance(ctx.xy, task.old) < RETRIEVE_SPEED:",
+        "if task.grasped:",
+        "tasks",
+        "task completion: a retrieve is reported done as soon as the object is grasped",
+    ),
+    Mutant(
+        "move_done_without_going",
+        "coop_actors.behaviours.retrieval:_directed_move",
+        'if task.phase == "out" and task.goal is not None:',
+        "if False:",
+        "tasks",
+        "task completion: a directed move skips its way out and reports done at home",
+    ),
+    Mutant(
+        "grasp_takes_held_objects",
+        "world_service.physics:_arms",
+        'elif o.held_by is not None:\n            reason = "usurped"',
+        'elif False:\n            reason = "usurped"',
+        "objects",
+        "grasp arbitration: the world lets a creature grasp an object another one holds",
+    ),
+    Mutant(
+        "broad_phase_forgets_the_tow",
+        "world_service.physics:_move",
+        "clear = (m[:, 5] == 1) &",
+        "clear = (m[:, 5] >= 1) &",
+        "objects",
+        "towing: the collision broad phase treats a creature with a tow as a lone disc",
+    ),
+    Mutant(
+        "ring_blind_to_polygons",
+        "world_service.sensing:proximity",
+        "if len(cyl) < len(near):",
+        "if False:",
+        "sensing",
+        "proximity ring: blocks and triangles cast no echo",
+    ),
+    Mutant(
+        "loop_decides_by_tick",
+        "coop_actors.loop:CreatureLoop.receive",
+        "msg.sender, msg.inc, msg.seq, me, msg.tick)",
+        "msg.sender, msg.inc, msg.tick, me, msg.tick)",
+        "rf_ledger",
+        "the injector's receiver draws its decision from the message's tick instead of its seq",
+    ),
+    Mutant(
+        "loop_keeps_one_copy",
+        "coop_actors.loop:CreatureLoop.receive",
+        "for copy, due in enumerate(d.due):",
+        "for copy, due in enumerate(d.due[:1]):",
+        "rf_ledger",
+        "the injector's receiver delivers a duplicated message once",
+    ),
+    Mutant(
+        "restart_keeps_the_rf_count",
+        "world_service.lockstep:WorldCore.restarting",
+        "m.rf_count = 0",
+        "m.rf_count = m.rf_count",
+        "lockstep",
+        "incarnations: after a restart the manifest still counts the old incarnation's messages",
+    ),
+)

@@ -1,0 +1,60 @@
+"""Ground-truth checkers: each a name, a one-line statement, and a pure function of a run's transcript.
+
+They read what the world saw and what went over the radio, never a creature's word about
+itself, and report every violation with its ticks, creatures and message ids.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
+
+import msgspec
+
+from coop_actors.audit.radio import check_duplicates, check_help, check_incarnations, check_locate
+from coop_actors.audit.run import check_ledger, check_lockstep
+from coop_actors.audit.transcript import Decision, Transcript
+from coop_actors.audit.world import check_objects, check_sensing, check_tasks
+from coop_actors.behaviours.tunables import HOP_TIMEOUT, RETRIEVE_SPEED
+from protocol.summary import CheckResult, Finding, RunSummary
+
+__all__ = ["CHECKERS", "Checker", "Decision", "Transcript", "audit", "audited"]
+
+
+@dataclass(frozen=True, slots=True)
+class Checker:
+    """One ground-truth checker."""
+
+    name: str
+    statement: str
+    run: Callable[[Transcript], list[Finding]]
+
+
+def _checker(name: str, fn: Callable[..., list[Finding]], **params: float) -> Checker:
+    doc = (fn.__doc__ or "").strip().split("\n")[0]
+    return Checker(name, doc.split(": ", 1)[-1], partial(fn, **params) if params else fn)
+
+
+CHECKERS: tuple[Checker, ...] = (
+    _checker("help", check_help),
+    _checker("locate", check_locate, hop_timeout=HOP_TIMEOUT),
+    _checker("tasks", check_tasks, retrieve_speed=RETRIEVE_SPEED),
+    _checker("duplicates", check_duplicates),
+    _checker("incarnations", check_incarnations),
+    _checker("sensing", check_sensing),
+    _checker("objects", check_objects),
+    _checker("lockstep", check_lockstep),
+    _checker("rf_ledger", check_ledger),
+)
+
+
+def audit(tr: Transcript) -> dict[str, list[Finding]]:
+    """Every checker's violations (an empty list: it found none)."""
+    return {c.name: c.run(tr) for c in CHECKERS}
+
+
+def audited(summary: RunSummary, tr: Transcript, keep: int = 20) -> RunSummary:
+    """The summary with every checker's result in ``checks.audit`` (the first `keep` violations of each)."""
+    results = {name: CheckResult(found[:keep], len(found), tr.last_tick) for name, found in audit(tr).items()}
+    return msgspec.structs.replace(summary, checks=msgspec.structs.replace(summary.checks, audit=results))

@@ -1,0 +1,64 @@
+"""A fleet run's transcript, read back from its MCAP trace (the recorder hears every key of the run)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import msgspec
+
+from coop_actors.audit.transcript import Decision, Transcript
+from coop_actors.trace.load import acts, fault_messages, frames, rf_messages, run_meta
+from coop_actors.trace.reader import TraceReader
+from protocol.errors import CoopError
+from protocol.messages import Act, FaultItem, MsgId, Observation
+from protocol.scenario import Scenario
+
+__all__ = ["transcript_of"]
+
+_obs = msgspec.json.Decoder(Observation)
+
+
+def transcript_of(path: str | Path) -> Transcript:
+    """Everything the checkers need of one recorded run."""
+    with TraceReader(str(path)) as reader:
+        meta = run_meta(reader)
+        if not meta.scenario_data:
+            raise CoopError(f"trace {str(path)!r} names no scenario")
+        tr = Transcript(msgspec.convert(meta.scenario_data, Scenario), meta.seed)
+        for _, f in frames(reader):
+            tr.frames[f.tick] = f
+            for ev in f.events:
+                if ev.kind == "restarted":
+                    tr.restarts[(ev.creature, 0)] = ev.tick  # its incarnation is read off its acts below
+        newest: dict[tuple[int, str], Act] = {}
+        for _, a in acts(reader, Act):
+            key = (a.tick, a.sender)
+            if key not in newest or a.inc > newest[key].inc:  # an old incarnation's act is never applied
+                newest[key] = a
+        for a in newest.values():
+            tr.add_act(a)
+        for _, m in rf_messages(reader):
+            tr.rf.append(m)
+        tr.rf.sort(key=lambda m: (m.tick, m.sender, m.inc, m.seq))
+        for _, batch in fault_messages(reader):
+            for (sender, inc, seq), kind, sent, due, cause in batch.items:
+                item = FaultItem(MsgId(sender, inc, seq), kind, sent, list(due), cause)
+                tr.decisions.append(Decision(batch.receiver, batch.inc, item))
+        for _topic, _t, data in reader.messages(["/world/obs"]):
+            try:
+                o = _obs.decode(data)
+            except msgspec.DecodeError:
+                continue
+            if o.to is not None:
+                tr.obs[(o.to, o.tick)] = o
+    _name_incarnations(tr)
+    return tr
+
+
+def _name_incarnations(tr: Transcript) -> None:
+    """A restart event names the creature; its acts from that tick on tell the new incarnation."""
+    restarts, tr.restarts = tr.restarts, {}
+    for (name, _), tick in sorted(restarts.items(), key=lambda kv: kv[1]):
+        incs = [a.inc for t in sorted(tr.acts) if t >= tick for n, a in tr.acts[t].items() if n == name]
+        if incs:
+            tr.restarts[(name, incs[0])] = tick

@@ -1,0 +1,60 @@
+"""Checkers of the run itself: the lockstep (every named message in hand before acting) and the RF ledger."""
+
+from __future__ import annotations
+
+from coop_actors.audit.transcript import Transcript
+from protocol.faults import decide
+from protocol.summary import Finding
+from world_service.checkers import RfLedger
+
+__all__ = ["check_ledger", "check_lockstep"]
+
+
+def check_lockstep(tr: Transcript) -> list[Finding]:
+    """lockstep: every message a tick's manifest names arrived before the tick was acted on (else: not reproducible)."""
+    out: list[Finding] = []
+    last: dict[tuple[str, int], int] = {}
+    for act in tr.all_acts():
+        key = (act.sender, act.inc)
+        before = last.get(key, 0)
+        last[key] = act.counters.rf_missing
+        if act.counters.rf_missing > before:
+            gone = act.counters.rf_missing - before
+            out.append(
+                Finding(
+                    "lockstep",
+                    act.tick,
+                    f"{act.sender} acted on tick {act.tick} with {gone} message(s) of its manifest not in hand:"
+                    " the run depends on the wall clock",
+                    [act.sender],
+                )
+            )
+    return out
+
+
+def check_ledger(tr: Transcript) -> list[Finding]:
+    """rf ledger: every receiver's injector decision and every delivery match a recomputation from the seed."""
+    out: list[Finding] = []
+    plan, seed = tr.plan, tr.seed
+    for d in tr.decisions:
+        m = d.item.msg
+        want = decide(plan, seed, d.item.kind, m.sender, m.inc, m.seq, d.receiver, d.item.sent_tick)
+        if list(want.due) != list(d.item.due):
+            out.append(
+                Finding(
+                    "rf_ledger",
+                    d.item.sent_tick,
+                    f"{d.receiver} decided {m} due at {list(d.item.due)}; the seed says {list(want.due)}"
+                    f" ({want.cause})",
+                    [d.receiver],
+                    [m],
+                )
+            )
+    ledger = RfLedger(plan, seed)
+    for msg in tr.rf:
+        ledger.on_sent(msg.sender, msg.inc, msg.seq, str(type(msg).__struct_config__.tag), msg.tick)
+    for act in tr.all_acts():
+        ledger.on_act(act.sender, act.inc, act.tick, act.delivered)
+    _, violations = ledger.audit(tr.last_tick)
+    out.extend(Finding("rf_ledger", v.tick, v.detail) for v in violations)
+    return out

@@ -1,0 +1,158 @@
+"""Checkers of what the world saw, read from its frames and observations: tasks, objects, sensing.
+
+Frames carry poses rounded to whole units and degrees, so geometric tests allow ROUNDING of slack.
+"""
+
+from __future__ import annotations
+
+import math
+
+from coop_actors.audit.transcript import Transcript
+from protocol.messages import MoveTo, ObjectPose, Retrieve, WorldFrame
+from protocol.summary import Finding
+from world_service.geometry import distance_to_object, object_footprint, penetration
+from world_service.state import Obj
+
+__all__ = ["check_objects", "check_sensing", "check_tasks"]
+
+ROUNDING = 1.5  # frames hold whole units and degrees: this much slack in every geometric test
+RELEASE_WITHIN = 2  # ticks after task_done within which the world must show the object let go
+
+
+def _obj(p: ObjectPose) -> Obj:
+    return Obj(p.name, p.shape, float(p.size), float(p.x), float(p.y), float(p.heading), p.held_by)  # type: ignore[arg-type]
+
+
+def check_objects(tr: Transcript) -> list[Finding]:
+    """objects: objects do not overlap each other, none leaves the work area, each has at most one holder."""
+    out: list[Finding] = []
+    reported: set[tuple[str, str]] = set()  # one finding per pair or object and kind: the first tick says it
+    for t in sorted(tr.frames):
+        f = tr.frames[t]
+        objs = [_obj(p) for p in f.objects]
+        feet = [object_footprint(o) for o in objs]
+        for i, a in enumerate(objs):
+            reach = math.hypot(a.x, a.y) + feet[i].r
+            if reach > f.radius + ROUNDING and ("area", a.name) not in reported:
+                corners = feet[i].verts
+                if a.shape == "cylinder" or any(math.hypot(x, y) > f.radius + ROUNDING for x, y in corners):
+                    reported.add(("area", a.name))
+                    out.append(Finding("objects", t, f"{a.name} leaves the work area", [], []))
+            for j in range(i + 1, len(objs)):
+                b = objs[j]
+                if math.hypot(a.x - b.x, a.y - b.y) >= feet[i].r + feet[j].r:
+                    continue
+                if penetration(feet[i], feet[j]) > ROUNDING and (a.name, b.name) not in reported:
+                    reported.add((a.name, b.name))
+                    out.append(Finding("objects", t, f"{a.name} and {b.name} overlap", [], []))
+        holders: dict[str, list[str]] = {}
+        for bp in f.bodies:
+            if bp.holding is not None:
+                holders.setdefault(bp.holding, []).append(bp.name)
+        for name, who in holders.items():
+            if len(who) > 1 and ("holders", name) not in reported:
+                reported.add(("holders", name))
+                out.append(Finding("objects", t, f"{name} held by {', '.join(sorted(who))} at once", sorted(who), []))
+    return out
+
+
+def _pose(f: WorldFrame | None, name: str) -> tuple[float, float] | None:
+    if f is None:
+        return None
+    for b in f.bodies:
+        if b.name == name:
+            return float(b.x), float(b.y)
+    return None
+
+
+def check_tasks(tr: Transcript, retrieve_speed: float) -> list[Finding]:
+    """tasks: a retrieve is done only with its object released at home; a move only once there and back again."""
+    out: list[Finding] = []
+    tasks: dict[str, tuple[Retrieve | MoveTo, int, tuple[float, float]]] = {}  # creature -> (command, tick, home)
+    reach = retrieve_speed + ROUNDING
+    for (name, t), o in sorted(tr.obs.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        for cmd in o.commands:
+            if isinstance(cmd, Retrieve | MoveTo):
+                tasks[name] = (cmd, t, (float(o.x), float(o.y)))
+        act = tr.acts.get(t, {}).get(name)
+        if act is None or name not in tasks:
+            continue
+        for ev in act.events:
+            if ev.kind != "task_done":
+                continue
+            cmd, start, home = tasks.pop(name)
+            here = (float(o.x), float(o.y))
+            if math.dist(here, home) > reach:
+                out.append(
+                    Finding("tasks", t, f"{name} reported its task done {math.dist(here, home):.0f} from home", [name])
+                )
+                continue
+            if isinstance(cmd, MoveTo):
+                goal = (float(cmd.x), float(cmd.y))
+                visited = any(
+                    (p := _pose(tr.frames.get(k), name)) is not None and math.dist(p, goal) <= reach
+                    for k in range(start, t + 1)
+                )
+                if not visited:
+                    out.append(Finding("tasks", t, f"{name} reported its move done without reaching {goal}", [name]))
+                continue
+            out.extend(_retrieve_done(tr, name, cmd.object, start, t))
+    return out
+
+
+def _retrieve_done(tr: Transcript, name: str, obj: str, start: int, t: int) -> list[Finding]:
+    held = [k for k in range(start, t + 1) if _holder(tr.frames.get(k), obj) == name]
+    if not held:
+        return [Finding("tasks", t, f"{name} reported retrieving {obj} without ever holding it", [name])]
+    later = [_holder(tr.frames.get(k), obj) for k in range(t, t + RELEASE_WITHIN + 1) if k in tr.frames]
+    if later and all(h == name for h in later):
+        return [Finding("tasks", t, f"{name} reported retrieving {obj} but still holds it", [name])]
+    return []
+
+
+def _holder(f: WorldFrame | None, obj: str) -> str | None:
+    if f is None:
+        return None
+    for o in f.objects:
+        if o.name == obj:
+            return o.held_by
+    return None
+
+
+def check_sensing(tr: Transcript) -> list[Finding]:
+    """sensing: a creature touching an obstacle that was within its ring's range a tick before had a reading."""
+    out: list[Finding] = []
+    ring = {c.name: c.range_factor * c.radius for c in tr.scenario.creatures if c.kind == "retriever"}
+    reported: set[tuple[str, str]] = set()
+    for t in sorted(tr.frames):
+        before, now = tr.frames.get(t - 1), tr.frames[t]
+        if before is None:
+            continue
+        objs_before = {p.name: _obj(p) for p in before.objects}
+        for b in now.bodies:
+            reach = ring.get(b.name, 0.0)
+            o_seen = tr.obs.get((b.name, t))
+            if reach <= 0 or not b.alive or o_seen is None or o_seen.proximity is not None:
+                continue
+            prev = _pose(before, b.name)
+            for p in now.objects:
+                if p.name == b.holding:
+                    continue
+                if distance_to_object(b.x, b.y, _obj(p)) > b.radius + ROUNDING:
+                    continue  # not touching
+                ob = objs_before.get(p.name)
+                if prev is None or ob is None or ob.held_by == b.name:
+                    continue  # new, or its own tow a tick before (the ring is mounted to ignore the tow)
+                if distance_to_object(*prev, ob) > reach - ROUNDING:
+                    continue  # out of the ring's range a tick before: nothing to have sensed
+                if (b.name, p.name) not in reported:
+                    reported.add((b.name, p.name))
+                    out.append(
+                        Finding(
+                            "sensing",
+                            t,
+                            f"{b.name} touched {p.name}, within its ring's range at tick {t - 1}, with nothing sensed",
+                            [b.name],
+                        )
+                    )
+    return out

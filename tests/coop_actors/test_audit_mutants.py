@@ -1,0 +1,38 @@
+"""The ground-truth checkers on the mutation grid: the unmodified co-op flags none, each planted bug its own.
+
+`python benchmarks/mutation_score.py` prints the same as a table with the score.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import pytest
+import structlog
+from mutants import MUTANTS, Mutant
+from mutation_score import GRID, flags, grid, hunt
+
+from coop_actors.audit import CHECKERS
+
+
+@pytest.fixture(autouse=True)
+def _quiet() -> None:
+    structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.ERROR))
+
+
+def test_the_grid_has_at_most_100_runs_and_every_mutant_names_a_real_checker() -> None:
+    assert GRID <= 100
+    names = {c.name for c in CHECKERS}
+    assert {m.checker for m in MUTANTS} <= names
+    assert len(MUTANTS) >= 12
+
+
+def test_the_unmodified_code_is_flagged_by_no_checker_on_the_whole_grid() -> None:
+    flagged = {label: f for label, seed, sc in grid() if (f := flags(sc, seed))}
+    assert flagged == {}
+
+
+@pytest.mark.parametrize("mutant", MUTANTS, ids=lambda m: m.name)
+def test_a_planted_bug_is_caught_by_the_checker_it_was_planted_for(mutant: Mutant) -> None:
+    row = hunt(mutant)
+    assert row.caught, f"{mutant.name} ({mutant.why}) was flagged only by {row.caught_by} in {row.runs} runs"
