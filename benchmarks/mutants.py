@@ -119,7 +119,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "done_when_grasped",
         "coop_actors.behaviours.retrieval:_retrieve",
-        "if task.grasped and distance(ctx.xy, task.old) < RETRIEVE_SPEED:",
+        "if task.grasped and turned and distance(ctx.xy, task.old) < RETRIEVE_SPEED:",
         "if task.grasped:",
         "tasks",
         "task completion: a retrieve is reported done as soon as the object is grasped",

@@ -1,11 +1,15 @@
-"""The world: geometry, physics and sensing as pure functions, and the service shell around them.
+"""The world: geometry, physics and sensing as pure functions, the lockstep core, and the service shell.
 
-The pure core is exported here; the process shell is `world_service.service` (it needs Zenoh).
+Exported here: the pure core, the lockstep core ``WorldCore`` (no clock, bus or log) and its one
+tick loop ``run_lockstep`` (on an injected clock). The process shell is ``world_service.service``
+(it needs Zenoh), so importing this package opens no session and starts no thread.
 """
 
 from world_service.checkers import RfLedger, Violation, safety_violations
+from world_service.driver import LockstepPort, Pacing, Stop, run_lockstep
 from world_service.geometry import cc_radius, object_geometry
 from world_service.interventions import InterventionError, apply_intervention, check_command_target
+from world_service.lockstep import WorldCore
 from world_service.physics import step
 from world_service.sensing import identify_at, locate, observe, proximity
 from world_service.state import (
@@ -32,10 +36,14 @@ __all__ = [
     "Body",
     "BodyKind",
     "InterventionError",
+    "LockstepPort",
     "Obj",
+    "Pacing",
     "RfLedger",
     "Shape",
+    "Stop",
     "Violation",
+    "WorldCore",
     "WorldState",
     "apply_intervention",
     "body",
@@ -54,6 +62,7 @@ __all__ = [
     "replace_body",
     "replace_obj",
     "replace_objects",
+    "run_lockstep",
     "safety_violations",
     "set_alive",
     "step",

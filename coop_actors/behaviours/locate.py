@@ -306,7 +306,9 @@ def maintain(ctx: Ctx) -> None:
         relay = _find(ctx, r.key)
         if relay is None:
             continue
-        if ctx.now - relay.started > RELAY_TTL or ctx.now < relay.started:
+        if relay.upstream is not None and relay.upstream not in ctx.roster:
+            _drop(ctx, relay.key)  # whoever asked is gone (dead, or restarting as another incarnation)
+        elif ctx.now - relay.started > RELAY_TTL or ctx.now < relay.started:
             _finish(ctx, relay, False, relay.object, reason="timeout")
         elif relay.state == "waiting" and relay.to is not None:
             gone = relay.to not in ctx.roster

@@ -105,10 +105,10 @@ def apply_outcomes(ctx: Ctx) -> None:
         if task.kind == "help" and task.object is None:
             # The helper cannot tell what the obstacle is: say so and go idle.
             help.end_task(ctx, "help_done", reason="not_identified")
-        elif counts and task.locate_fails + 1 >= LOCATE_ATTEMPTS:
-            obstructed = out.reason.startswith("obstructed")
-            reason = "no_beacon_line_of_sight" if obstructed else "target_never_located"
-            help.end_task(ctx, "task_failed", reason=reason)
+        elif counts and task.locate_fails + 1 >= LOCATE_ATTEMPTS and not out.reason.startswith("obstructed"):
+            # No beacon saw it anywhere: it is gone (an operator removed it). An obstructed view is
+            # different: things move, so the creature keeps asking (Table 2's "still trying").
+            help.end_task(ctx, "task_failed", reason="target_never_located")
         else:
             ctx.set_task(locate_fails=task.locate_fails + int(counts), next_locate=ctx.now + LOCATE_RETRY_EVERY)
 
@@ -285,7 +285,10 @@ def _retrieve(ctx: Ctx, task: Task, ping: Ping | None) -> None:
         return
     if not _check(ctx, ping):
         return
-    if task.grasped and distance(ctx.xy, task.old) < RETRIEVE_SPEED:
+    # A helper is done only after turning for its clear home (row 3 sets it): grasping the obstacle
+    # from where it heard the request would otherwise let it go where it stood.
+    turned = task.kind != "help" or task.target == task.old
+    if task.grasped and turned and distance(ctx.xy, task.old) < RETRIEVE_SPEED:
         ctx.plan = "done"
         if task.kind == "help":
             if not task.done_sent:

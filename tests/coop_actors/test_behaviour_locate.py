@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import itertools
+
 from coop_actors.behaviours import Memory, decide
 from coop_actors.behaviours.locate import next_hop
+from coop_actors.behaviours.tunables import LOCATE_RETRY_EVERY
 from protocol.messages import LocateReply, LocateRequest, MsgId, SenseRequest, VisionResult
 
 
@@ -104,14 +107,17 @@ def test_a_task_fails_after_four_definite_failures(kit):
     assert ann.memory.task is None
 
 
-def test_an_obstructed_view_fails_the_task_for_want_of_line_of_sight(kit):
+def test_an_obstructed_view_keeps_the_creature_asking_at_its_retry_interval_and_never_fails_the_task(kit):
     ann = kit.Creature(kit.persona("Ann"))
     cat = kit.Creature(kit.persona("Cat", kind="beacon"))
     ann.commands = [kit.retrieve("Ann", "Cyl1")]
     net = kit.Net([ann, cat], vision=_sees({"Cat": {"Cyl1": CYL_HIDDEN}}))
-    net.run(110)
-    [failed] = net.events("task_failed", "Ann")
-    assert failed.reason == "no_beacon_line_of_sight"
+    net.run(300)
+    assert net.events("task_failed", "Ann") == []  # things move: an obstructed view may clear
+    fails = net.events("locate_failed", "Ann")
+    assert len(fails) >= 5 and all(f.reason.startswith("obstructed") for f in fails)
+    gaps = [b.tick - a.tick for a, b in itertools.pairwise(fails)]
+    assert min(gaps) >= LOCATE_RETRY_EVERY
 
 
 def _request(kit, seq=0, cause=None, to="Cat", sender="Ann", **kw):
