@@ -8,9 +8,12 @@ from __future__ import annotations
 import argparse
 import asyncio
 import os
-from typing import Any
+from collections.abc import Coroutine
+from typing import Any, TypeVar
 
 from coop_actors.exits import EXIT_FAILED, EXIT_OK, Handler
+
+T = TypeVar("T")
 
 __all__ = ["ROLE_COMMANDS", "add_record_parser", "add_role_parsers", "preload"]
 
@@ -59,6 +62,20 @@ def add_record_parser(sub: Any) -> None:
     rec.add_argument("--no-scene", action="store_true", help="do not write the foxglove.SceneUpdate channel")
 
 
+def _run(main: Coroutine[Any, Any, T], suffix: str) -> T:
+    """Run a process's main coroutine; with COOP_PROFILE=PATH, under cProfile, its stats in PATH + suffix."""
+    path = os.environ.get("COOP_PROFILE")
+    if not path:
+        return asyncio.run(main)
+    import cProfile
+
+    prof = cProfile.Profile()
+    try:
+        return prof.runcall(asyncio.run, main)
+    finally:
+        prof.dump_stats(path + suffix)
+
+
 def _load_resolved(path: str) -> Any:
     import msgspec
 
@@ -86,14 +103,7 @@ def _cmd_creature(args: argparse.Namespace) -> int:
     )
     structlog.contextvars.bind_contextvars(run=args.run_id, creature=args.name)
 
-    if os.environ.get("COOP_PROFILE"):
-        import cProfile
-
-        prof = cProfile.Profile()
-        prof.runcall(asyncio.run, run_creature(opts, sc))
-        prof.dump_stats(os.environ["COOP_PROFILE"] + "." + args.name)
-    else:
-        asyncio.run(run_creature(opts, sc))
+    _run(run_creature(opts, sc), "." + args.name)
     return EXIT_OK
 
 
@@ -112,14 +122,7 @@ def _cmd_world(args: argparse.Namespace) -> int:
         peer=args.peer,
     )
 
-    if os.environ.get("COOP_PROFILE"):
-        import cProfile
-
-        prof = cProfile.Profile()
-        outcome = prof.runcall(asyncio.run, run_world(opts, sc))
-        prof.dump_stats(os.environ["COOP_PROFILE"])
-    else:
-        outcome = asyncio.run(run_world(opts, sc))
+    outcome = _run(run_world(opts, sc), "")
     return EXIT_OK if outcome != "startup_failed" else EXIT_FAILED
 
 
