@@ -207,7 +207,8 @@ def _print_summary(summary: RunSummary) -> None:
         out.write(
             f"  {name:>4}: rf sent {c.rf_sent} delivered {c.rf_delivered} dropped {c.rf_dropped} "
             f"duplicated {c.rf_duplicated} overruns {c.ops_overruns + c.state_overruns + c.rf_overruns} "
-            f"missed ticks {c.missed_ticks} rejected {c.rejected}\n"
+            f"missed ticks {c.missed_ticks} rejected {c.rejected}"
+            f" degraded {c.plan_degraded} trims {c.state_trims} inbox waited {c.inbox_deferred}\n"
         )
     notable = [e for e in summary.events if e.kind != "encounter"]
     if notable:

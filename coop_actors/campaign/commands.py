@@ -7,6 +7,7 @@ import asyncio
 import json
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import msgspec
@@ -92,7 +93,7 @@ def campaign(ns: argparse.Namespace) -> int:
         sc,
         parse_seeds(ns.seeds),
         parse_list(ns.loss, "--loss", parse_probability) if ns.loss is not None else None,
-        parse_list(ns.latency, "--latency", parse_range) if ns.latency is not None else None,
+        parse_list(ns.latency, "--latency", partial(parse_range, maximum=1000)) if ns.latency is not None else None,
         parse_list(ns.dup, "--dup", parse_probability) if ns.dup is not None else None,
         ns.partition,
         ns.kill,

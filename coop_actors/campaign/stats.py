@@ -136,6 +136,8 @@ CSV_FIELDS = (
     "loss",
     "latency",
     "dup",
+    "reorder",
+    "kinds",
     "partitions",
     "kills",
     "runs",
@@ -172,6 +174,8 @@ def summary_csv(summaries: Iterable[SettingSummary]) -> str:
             {
                 **{k: d.get(k) for k in CSV_FIELDS if k in d},
                 "latency": f"{lo}..{hi}",
+                "reorder": s.settings.reorder,
+                "kinds": ";".join(s.settings.kinds),
                 "partitions": ";".join(s.settings.partitions),
                 "kills": ";".join(s.settings.kills),
                 "ci95_lo": d["ci95"][0],
