@@ -219,6 +219,16 @@ def _print_summary(summary: RunSummary) -> None:
                 f"{k}={v}" for k, v in fields.items() if k not in ("tick", "kind", "creature") and v is not None
             )
             out.write(f"    t={e.tick:<5} {e.creature:>8} {e.kind} {extra}\n")
+    audit = summary.checks.audit
+    if audit:
+        failed = {name: r for name, r in audit.items() if r.count}
+        out.write(f"checkers: {len(audit) - len(failed)} of {len(audit)} ground-truth checkers found nothing\n")
+        for name, r in failed.items():
+            first = r.violations[0] if r.violations else None
+            where = f" first at t={first.tick}: {first.detail}" if first is not None else ""
+            out.write(f"  {name}: {r.count} violations;{where}\n")
+    else:
+        out.write("checkers: not run (no trace to read; see --no-trace)\n")
     out.write(f"trace digest {summary.trace_digest}\n")
     if summary.trace:
         out.write(f"trace file {summary.trace}\n")
