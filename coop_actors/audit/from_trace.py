@@ -10,12 +10,13 @@ from coop_actors.audit.transcript import Decision, Transcript
 from coop_actors.trace.load import acts, fault_messages, frames, rf_messages, run_meta
 from coop_actors.trace.reader import TraceReader
 from protocol.errors import CoopError
-from protocol.messages import Act, FaultItem, MsgId, Observation
+from protocol.messages import Act, FaultItem, MsgId, Observation, Tick
 from protocol.scenario import Scenario
 
 __all__ = ["transcript_of"]
 
 _obs = msgspec.json.Decoder(Observation)
+_tick = msgspec.json.Decoder(Tick)
 
 
 def transcript_of(path: str | Path) -> Transcript:
@@ -25,11 +26,10 @@ def transcript_of(path: str | Path) -> Transcript:
         if not meta.scenario_data:
             raise CoopError(f"trace {str(path)!r} names no scenario")
         tr = Transcript(msgspec.convert(meta.scenario_data, Scenario), meta.seed)
+        restarted: list[tuple[str, int]] = []  # (creature, tick): the new incarnation is read off its acts below
         for _, f in frames(reader):
             tr.frames[f.tick] = f
-            for ev in f.events:
-                if ev.kind == "restarted":
-                    tr.restarts[(ev.creature, 0)] = ev.tick  # its incarnation is read off its acts below
+            restarted.extend((ev.creature, ev.tick) for ev in f.events if ev.kind == "restarted")
         newest: dict[tuple[int, str], Act] = {}
         for _, a in acts(reader, Act):
             key = (a.tick, a.sender)
@@ -37,9 +37,19 @@ def transcript_of(path: str | Path) -> Transcript:
                 newest[key] = a
         for a in newest.values():
             tr.add_act(a)
+        seen: set[MsgId] = set()
         for _, m in rf_messages(reader):
-            tr.rf.append(m)
+            mid = MsgId(m.sender, m.inc, m.seq)
+            if mid not in seen:  # the bus may repeat a message; it was sent once
+                seen.add(mid)
+                tr.rf.append(m)
         tr.rf.sort(key=lambda m: (m.tick, m.sender, m.inc, m.seq))
+        for _topic, _t, data in reader.messages(["/world/tick"]):
+            try:
+                tick = _tick.decode(data)
+            except msgspec.DecodeError:
+                continue
+            tr.rosters.setdefault(tick.tick, list(tick.roster))
         for _, batch in fault_messages(reader):
             for (sender, inc, seq), kind, sent, due, cause in batch.items:
                 item = FaultItem(MsgId(sender, inc, seq), kind, sent, list(due), cause)
@@ -51,14 +61,13 @@ def transcript_of(path: str | Path) -> Transcript:
                 continue
             if o.to is not None:
                 tr.obs[(o.to, o.tick)] = o
-    _name_incarnations(tr)
+    _name_incarnations(tr, restarted)
     return tr
 
 
-def _name_incarnations(tr: Transcript) -> None:
-    """A restart event names the creature; its acts from that tick on tell the new incarnation."""
-    restarts, tr.restarts = tr.restarts, {}
-    for (name, _), tick in sorted(restarts.items(), key=lambda kv: kv[1]):
+def _name_incarnations(tr: Transcript, restarted: list[tuple[str, int]]) -> None:
+    """A restart event names the creature; its first act from that tick on tells the new incarnation."""
+    for name, tick in sorted(restarted, key=lambda r: r[1]):
         incs = [a.inc for t in sorted(tr.acts) if t >= tick for n, a in tr.acts[t].items() if n == name]
         if incs:
             tr.restarts[(name, incs[0])] = tick

@@ -117,7 +117,7 @@ def check_locate(tr: Transcript, hop_timeout: int) -> list[Finding]:
                     )
                 )
     for (sender, cause), rs in replies.items():
-        if len(rs) > 1:
+        if len(rs) > 1 and len(delivered.get((sender, cause), [])) <= 1:  # twice after two copies: duplicates
             out.append(
                 Finding(
                     "locate",
@@ -131,10 +131,12 @@ def check_locate(tr: Transcript, hop_timeout: int) -> list[Finding]:
 
 
 def _alive(tr: Transcript, name: str, t: int) -> bool:
+    """Whether name was on tick t's roster (killed, crashed or not yet back: off it), as its creatures saw it."""
+    roster = tr.rosters.get(t)
+    if roster is not None:
+        return name in roster
     f = tr.frames.get(t)
-    if f is None:
-        return True
-    return any(b.name == name and b.alive for b in f.bodies)
+    return f is None or any(b.name == name and b.alive for b in f.bodies)
 
 
 def check_duplicates(tr: Transcript) -> list[Finding]:
@@ -150,7 +152,7 @@ def check_duplicates(tr: Transcript) -> list[Finding]:
         replies = seen[(m.sender, str(kind), cause)]
         replies.append(msg_id(m))
         copies = delivered.get((m.sender, cause), [])
-        if len(replies) > 1 and len(copies) > 1 and isinstance(m, LocateReply):
+        if len(replies) == 2 and len(copies) > 1 and isinstance(m, LocateReply):  # one finding per request
             out.append(
                 Finding(
                     "duplicates",

@@ -42,6 +42,7 @@ class Transcript:
     decisions: list[Decision] = field(default_factory=list)
     obs: dict[tuple[str, int], Observation] = field(default_factory=dict)  # (creature, tick) -> what it sensed
     restarts: dict[tuple[str, int], int] = field(default_factory=dict)  # (creature, new inc) -> tick it restarted
+    rosters: dict[int, list[str]] = field(default_factory=dict)  # tick -> the creatures its tick message named
 
     @property
     def plan(self) -> FaultPlan:

@@ -80,6 +80,8 @@ def check_tasks(tr: Transcript, retrieve_speed: float) -> list[Finding]:
         for ev in act.events:
             if ev.kind != "task_done":
                 continue
+            if name not in tasks:
+                continue  # a second done for one task: the first one closed it
             cmd, start, home = tasks.pop(name)
             here = (float(o.x), float(o.y))
             if math.dist(here, home) > reach:
@@ -105,7 +107,7 @@ def _retrieve_done(tr: Transcript, name: str, obj: str, start: int, t: int) -> l
     if not held:
         return [Finding("tasks", t, f"{name} reported retrieving {obj} without ever holding it", [name])]
     later = [_holder(tr.frames.get(k), obj) for k in range(t, t + RELEASE_WITHIN + 1) if k in tr.frames]
-    if later and all(h == name for h in later):
+    if len(later) == RELEASE_WITHIN + 1 and all(h == name for h in later):  # (a run that ended there: unknown)
         return [Finding("tasks", t, f"{name} reported retrieving {obj} but still holds it", [name])]
     return []
 

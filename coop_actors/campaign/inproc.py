@@ -34,13 +34,20 @@ RUN_ID = "inproc"
 
 
 class _NoWait:
-    """The clock of a run whose every act is in hand the moment its tick is published: nothing waits on it."""
+    """The clock of a run whose every act is in hand the moment its tick is published.
+
+    Nothing should wait on it; if something does (a creature that did not act), time jumps to the
+    deadline at once, so the miss is counted as in a fleet instead of the run hanging.
+    """
+
+    def __init__(self) -> None:
+        self._ahead = 0.0
 
     def now(self) -> float:
-        return time.monotonic()
+        return time.monotonic() + self._ahead
 
     async def wait(self, waker: Waker, timeout: float) -> None:
-        raise AssertionError("an in-process tick never waits")
+        self._ahead += max(0.0, timeout)
 
 
 class _Loops:
@@ -64,6 +71,8 @@ class _Loops:
     def publish_tick(self, tick: Tick, obs: Mapping[str, Observation]) -> None:
         heard: list[RfMsg] = []
         tr = self.tr
+        if tr is not None:
+            tr.rosters.setdefault(tick.tick, list(tick.roster))
         for name, o in obs.items():
             creature = self.loops[name]
             out = creature.step(tick, o, creature.missing(tick))  # 0 unless the manifest names what was never sent

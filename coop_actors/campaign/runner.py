@@ -19,6 +19,7 @@ import signal
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, Literal
@@ -215,7 +216,7 @@ async def run_campaign(
         queue = list(reversed(todo))
         lines = len(existing)
         traces = out_dir / "traces"
-        pool = _pool(workers) if engine == "inproc" else None
+        pools = _Pools(workers) if engine == "inproc" else None
 
         async def worker() -> None:
             nonlocal lines
@@ -226,8 +227,8 @@ async def run_campaign(
                     traces.mkdir(exist_ok=True)
                     mcap = str(traces / f"{spec.key}.mcap")
                 argv = coop_run_argv(plan.scenario, spec.setting, spec.seed, plan.max_ticks, mcap, sc.faults)
-                if pool is not None:
-                    res = await _run_inproc(pool, sc, fault_plan(sc.faults, spec.setting), spec.seed, plan.max_ticks)
+                if pools is not None:
+                    res = await pools.run(sc, fault_plan(sc.faults, spec.setting), spec.seed, plan.max_ticks, timeout)
                     if res.summary is not None:  # the fleet that reproduces it, digest for digest
                         res.summary = msgspec.structs.replace(res.summary, reproduce=shlex.join(["coop", "run", *argv]))
                 else:
@@ -259,8 +260,8 @@ async def run_campaign(
         finally:
             for sig in (signal.SIGINT, signal.SIGTERM):
                 loop.remove_signal_handler(sig)
-            if pool is not None:
-                pool.shutdown(cancel_futures=True)
+            if pools is not None:
+                pools.close()
         result.interrupted = stop.is_set() and bool(queue or result.ran + result.skipped < result.planned)
         keys = {r.key: r.index for r in plan.runs}
         mine = [r for r in load_records(path) if r.key in keys]
@@ -268,9 +269,9 @@ async def run_campaign(
         return result
 
 
-def _pool(workers: int) -> ProcessPoolExecutor:
-    # Spawned, not forked: the campaign process may hold Zenoh's runtime, which does not survive a fork.
-    return ProcessPoolExecutor(max(1, workers), mp_context=multiprocessing.get_context("spawn"))
+def _ignore_sigint() -> None:
+    # A pool process shares the terminal's process group: Ctrl-C is the campaign's to handle, not its own.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _inproc(sc: Scenario, plan: FaultPlan, seed: int, max_ticks: int | None) -> RunSummary:
@@ -288,15 +289,55 @@ def _inproc(sc: Scenario, plan: FaultPlan, seed: int, max_ticks: int | None) -> 
     return run_inproc(msgspec.structs.replace(sc, **changes), seed)
 
 
-async def _run_inproc(
-    pool: ProcessPoolExecutor, sc: Scenario, plan: FaultPlan, seed: int, max_ticks: int | None
-) -> RunResult:
-    t0 = time.monotonic()
-    try:
-        summary = await asyncio.get_running_loop().run_in_executor(pool, _inproc, sc, plan, seed, max_ticks)
-    except Exception as exc:  # a run that raises is recorded as an error, never lost
-        return RunResult(None, None, f"{type(exc).__name__}: {exc}", time.monotonic() - t0)
-    return RunResult(0, summary, "", time.monotonic() - t0)
+class _Pools:
+    """The in-process engine's worker processes; a pool broken by a dead worker is replaced, and its run retried."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = max(1, workers)
+        self.pool = self._new()
+
+    def _new(self) -> ProcessPoolExecutor:
+        # Spawned, not forked: the campaign process may hold Zenoh's runtime, which does not survive a fork.
+        ctx = multiprocessing.get_context("spawn")
+        return ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_ignore_sigint)
+
+    async def run(self, sc: Scenario, plan: FaultPlan, seed: int, max_ticks: int | None, timeout_s: float) -> RunResult:
+        t0 = time.monotonic()
+        loop = asyncio.get_running_loop()
+        for attempt in range(2):
+            pool = self.pool
+            try:
+                summary = await asyncio.wait_for(
+                    loop.run_in_executor(pool, _inproc, sc, plan, seed, max_ticks), timeout_s
+                )
+            except BrokenProcessPool:
+                if pool is self.pool:
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    self.pool = self._new()
+                if attempt == 0:
+                    continue  # a worker died under another run: this one deserves a fresh try
+                return RunResult(None, None, "a pool worker died twice under this run", time.monotonic() - t0)
+            except TimeoutError:
+                # A hung run cannot be interrupted inside its worker: stop that pool's processes by pid,
+                # start a new pool, and record the timeout.
+                _kill(pool)
+                self.pool = self._new()
+                return RunResult(None, None, "", time.monotonic() - t0, timed_out=True)
+            except Exception as exc:  # a run that raises is recorded as an error, never lost
+                return RunResult(None, None, f"{type(exc).__name__}: {exc}", time.monotonic() - t0)
+            return RunResult(0, summary, "", time.monotonic() - t0)
+        raise AssertionError("unreachable")
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)  # idle by now: its workers exit at once
+
+
+def _kill(pool: ProcessPoolExecutor) -> None:
+    procs = list(getattr(pool, "_processes", {}).values())  # the executor keeps its workers by pid
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(proc.pid, signal.SIGKILL)
 
 
 def _lock(out_dir: Path) -> IO[bytes]:
