@@ -57,7 +57,7 @@ class _Loops:
     fleet); a restart gives it a fresh loop of the new incarnation, which says hello at once.
     """
 
-    def __init__(self, core: WorldCore, seed: int, transcript: Transcript | None) -> None:
+    def __init__(self, core: WorldCore, seed: int, transcript: Transcript) -> None:
         self.core = core
         self.seed = seed
         sc = core.sc
@@ -71,27 +71,24 @@ class _Loops:
     def publish_tick(self, tick: Tick, obs: Mapping[str, Observation]) -> None:
         heard: list[RfMsg] = []
         tr = self.tr
-        if tr is not None:
-            tr.rosters.setdefault(tick.tick, list(tick.roster))
+        tr.rosters.setdefault(tick.tick, list(tick.roster))
         for name, o in obs.items():
             creature = self.loops[name]
             out = creature.step(tick, o, creature.missing(tick))  # 0 unless the manifest names what was never sent
             sent = [rf_codec.decode(data, RUN_ID) for _, data in out.rf]
             heard.extend(sent)
             self.core.on_act(out.act)
-            if tr is not None:
-                tr.obs[(name, tick.tick)] = o
-                tr.add_act(out.act)
-                tr.rf.extend(sent)
-                if out.faults is not None:
-                    tr.decisions.extend(Decision(name, out.act.inc, item) for item in out.faults.items)
+            tr.obs[(name, tick.tick)] = o
+            tr.add_act(out.act)
+            tr.rf.extend(sent)
+            if out.faults is not None:
+                tr.decisions.extend(Decision(name, out.act.inc, item) for item in out.faults.items)
         for msg in heard:
             for loop in self.loops.values():
                 loop.receive(msg)
 
     def publish_frame(self, frame: WorldFrame) -> None:
-        if self.tr is not None:
-            self.tr.frames[frame.tick] = frame
+        self.tr.frames[frame.tick] = frame
 
     async def proc(self, action: Literal["kill", "restart"], creature: str, inc: int) -> None:
         if action == "kill":
@@ -100,8 +97,7 @@ class _Loops:
         self.loops[creature] = self._loop(creature, inc)
         kind = self.core.sc.creature(creature).kind
         self.core.on_hello(Hello(run=RUN_ID, sender=creature, inc=inc, seq=0, tick=0, kind=kind, pid=0))
-        if self.tr is not None:
-            self.tr.restarts[(creature, inc)] = self.core.tick
+        self.tr.restarts[(creature, inc)] = self.core.tick
 
     def expect_acts(self, remaining: Callable[[], int]) -> int:
         return remaining()

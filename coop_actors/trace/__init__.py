@@ -7,8 +7,9 @@ command imports this package, and each needs only its own part (mcap, matplotlib
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from coop_actors._lazy import lazy_exports
 
 if TYPE_CHECKING:
     from coop_actors.trace.explain import diff, why
@@ -45,8 +46,4 @@ _HOMES = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    home = _HOMES.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{home}"), name)
+__getattr__ = lazy_exports(__name__, _HOMES)
