@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal, get_args
 
-__all__ = ["CREATURE_KINDS", "EVENT_KINDS", "CreatureKind", "EventKind"]
+__all__ = ["CREATURE_KINDS", "EVENT_KINDS", "RETIRED_EVENT_KINDS", "CreatureKind", "EventKind"]
 
 # The paper's three creatures: a beacon sees far and stays put, a retriever has a ring and an arm,
 # a wanderer is the minimal round creature that only chirps.
@@ -14,7 +14,7 @@ EventKind = Literal[
     # a creature's task, from its own brain
     "task_started",
     "task_done",
-    "task_failed",
+    "task_failed",  # retired: the paper's plan never gives up; still read in older traces
     "command_ignored",
     "located",
     "locate_failed",
@@ -49,3 +49,6 @@ EventKind = Literal[
 # The same sets as values, read off the Literals so that each is written once.
 CREATURE_KINDS: tuple[CreatureKind, ...] = get_args(CreatureKind)
 EVENT_KINDS: tuple[EventKind, ...] = get_args(EventKind)
+
+RETIRED_EVENT_KINDS: frozenset[EventKind] = frozenset({"task_failed"})
+"""Kinds no code writes any more, kept so that traces recorded before can still be read."""

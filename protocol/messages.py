@@ -39,7 +39,7 @@ from protocol.rf import (
     LocateRequest,
     RfMsg,
 )
-from protocol.ticks import Observation, ObsMsg, Ping, RunEnd, SentCount, Tick, TickMsg, VisionResult
+from protocol.ticks import Observation, ObsMsg, Ping, RunEnd, SentCount, Tick, TickMsg, TowPing, VisionResult
 from protocol.trace import BodyPose, FaultDecisions, FaultItem, ObjectPose, TraceMsg, Verdict, Verdicts, WorldFrame
 
 __all__ = [
@@ -89,6 +89,7 @@ __all__ = [
     "TaskResult",
     "Tick",
     "TickMsg",
+    "TowPing",
     "TraceMsg",
     "Verdict",
     "Verdicts",

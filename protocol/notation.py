@@ -36,6 +36,7 @@ __all__ = [
     "parse_kinds",
     "parse_list",
     "parse_partition",
+    "parse_positive",
     "parse_probability",
     "parse_range",
     "parse_seeds",
@@ -117,6 +118,17 @@ def parse_probability(text: str, option: str) -> float:
     if not 0.0 <= p <= 1.0:
         raise ScenarioError(f"{option}: {p} is outside 0..1")
     return p
+
+
+def parse_positive(text: str, option: str, maximum: float = 100_000.0) -> float:
+    """A number above 0 and at most `maximum`."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise ScenarioError(f"{option}: {text!r} is not a number") from None
+    if not 0.0 < v <= maximum:
+        raise ScenarioError(f"{option}: {v:g} is outside (0, {maximum:g}]")
+    return v
 
 
 def format_probability(p: float) -> str:

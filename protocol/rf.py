@@ -52,6 +52,7 @@ class LocateReply(Msg, frozen=True, tag="locate_reply"):
     by: Name | None = None
     hops: UInt16 = 0
     reason: str = ""
+    held: bool = False  # the beacon saw the found object in some creature's arm
 
 
 class HelpRequest(Msg, frozen=True, tag="help_req"):

@@ -110,6 +110,9 @@ class Scenario(Struct, frozen=True, forbid_unknown_fields=True):
     max_ticks: Annotated[int, Meta(ge=1, le=10_000_000)] = 2000
     timing: Timing = Timing()
     description: str = ""
+    # "exclusive": one holder per object, the nearer grasper wins. "paper": any arm in reach latches on,
+    # so two retrievers can hold one object and pull it each their way (the paper's tug-of-war).
+    grasp: Literal["exclusive", "paper"] = "exclusive"
 
     def creature(self, name: str) -> CreatureSpec:
         for c in self.creatures:

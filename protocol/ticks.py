@@ -16,6 +16,7 @@ __all__ = [
     "SentCount",
     "Tick",
     "TickMsg",
+    "TowPing",
     "VisionResult",
 ]
 
@@ -35,6 +36,20 @@ class Ping(Struct, frozen=True, array_like=True):
     distance: UInt16
 
 
+class TowPing(Struct, frozen=True, array_like=True):
+    """The ring's reading about the tow (the paper's :sense "augmented to account for the objects in tow").
+
+    `angle` and `distance` place the obstruction's nearest point from the creature's centre, like a
+    Ping; `away` is the direction from that point to the tow's centre, the way the tow gets clear;
+    `gap` is how far the tow's surface is from it.
+    """
+
+    angle: Degrees
+    distance: UInt16
+    away: Degrees
+    gap: UInt16
+
+
 class VisionResult(Struct, frozen=True):
     """Answer of `:locate` or `:identify-object-at`, computed by the world."""
 
@@ -45,6 +60,7 @@ class VisionResult(Struct, frozen=True):
     y: Int16 = 0
     reason: str = ""
     obstructed_by: list[Name] = []
+    held: bool = False  # a found object is in some creature's arm (Table 2 row 4's object-usurped)
 
 
 class Observation(Msg, frozen=True, tag="obs"):
@@ -67,6 +83,7 @@ class Observation(Msg, frozen=True, tag="obs"):
     commands: list[Command] = []
     grasp: str = ""
     to: Name | None = None
+    tow_proximity: TowPing | None = None
 
 
 ObsMsg = Observation

@@ -100,7 +100,7 @@ class RfLedger:
 
 
 def safety_violations(state: WorldState) -> list[Violation]:
-    """Invariants of one world state: one holder per object, no overlap, nothing outside the area."""
+    """Invariants of one world state: one holder per object (the exclusive rule), no overlap, nothing outside."""
     out: list[Violation] = []
     t = state.tick
     holders: dict[str, list[str]] = {}
@@ -108,7 +108,7 @@ def safety_violations(state: WorldState) -> list[Violation]:
         if b.holding is not None:
             holders.setdefault(b.holding, []).append(b.name)
     for objname, who in holders.items():
-        if len(who) > 1:
+        if len(who) > 1 and state.grasp == "exclusive":  # the paper's rule lets several latch on
             out.append(Violation("one_holder", t, f"{objname} held by {', '.join(sorted(who))}"))
     alive = [b for b in state.bodies if b.alive]
     if not alive:

@@ -14,6 +14,7 @@ from world_service.state import (
     WorldState,
     find_body,
     find_obj,
+    holders,
     replace_body,
     replace_obj,
     with_object,
@@ -50,12 +51,11 @@ def _object(state: WorldState, name: str) -> Obj:
 
 
 def _released(state: WorldState, o: Obj) -> tuple[WorldState, Obj]:
-    if o.held_by is None:
-        return state, o
-    holder = find_body(state, o.held_by)
-    if holder is not None and holder.holding == o.name:
-        state = replace_body(state, structs.replace(holder, holding=None))
-    return state, structs.replace(o, held_by=None)
+    for h in holders(o):
+        holder = find_body(state, h)
+        if holder is not None and holder.holding == o.name:
+            state = replace_body(state, structs.replace(holder, holding=None))
+    return state, structs.replace(o, held_by=None, co_holders=())
 
 
 def apply_intervention(state: WorldState, cmd: MoveObject | AddObstacle | RemoveObject) -> WorldState:

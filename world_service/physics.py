@@ -21,7 +21,7 @@ from world_service.geometry import (
     penetration,
     translated,
 )
-from world_service.state import Body, Obj, WorldState
+from world_service.state import Body, Obj, WorldState, holders, let_go
 
 __all__ = ["GRASP_SLACK", "step"]
 
@@ -33,21 +33,27 @@ _BISECTIONS = 10
 
 
 class _Unit:
-    """A moving body and what it tows, with its planned and granted displacement."""
+    """Bodies that move as one (a body, or every holder of one object) and what they tow.
 
-    __slots__ = ("body", "dx", "dy", "gx", "gy", "heading", "parts", "reach")
+    Each member keeps its own heading; the unit's planned displacement is the net pull of its
+    members (their mean), and the granted one is what the world allows of it.
+    """
 
-    def __init__(self, body: Body, heading: float, dx: float, dy: float, towed: Obj | None) -> None:
-        self.body = body
-        self.heading = heading
-        self.dx, self.dy = dx, dy
-        self.parts: tuple[Footprint, ...] = (body_footprint(body),)
-        self.reach = body.radius
+    __slots__ = ("body", "dx", "dy", "gx", "gy", "headings", "members", "parts", "reach", "towed")
+
+    def __init__(self, members: list[tuple[Body, float, float, float]], towed: Obj | None) -> None:
+        self.body = members[0][0]
+        self.members = tuple(m[0] for m in members)
+        self.headings = tuple(m[1] for m in members)
+        self.dx = sum(m[2] for m in members) / len(members)
+        self.dy = sum(m[3] for m in members) / len(members)
+        self.parts: tuple[Footprint, ...] = tuple(body_footprint(b) for b in self.members)
+        self.towed = towed.name if towed is not None else None
         if towed is not None:
-            fp = object_footprint(towed)
-            self.parts += (fp,)
-            # A bounding disc about the body centre that also covers the towed object, for the broad phase.
-            self.reach = max(self.reach, math.hypot(fp.x - body.x, fp.y - body.y) + fp.r)
+            self.parts += (object_footprint(towed),)
+        # A bounding disc about the first body's centre that covers every part, for the broad phase.
+        bx, by = self.body.x, self.body.y
+        self.reach = max(math.hypot(p.x - bx, p.y - by) + p.r for p in self.parts)
         self.gx, self.gy = 0.0, 0.0
 
 
@@ -65,6 +71,7 @@ def _arms(
 ) -> list[Event]:
     events: list[Event] = []
     grasps: list[tuple[str, str]] = []
+    paper = state.grasp == "paper"
     for b in state.bodies:
         act = actions.get(b.name)
         if not b.alive or act is None or act.arm is None:
@@ -73,8 +80,8 @@ def _arms(
         holding = b.holding
         if holding is not None and (arm.release or not arm.extend):
             o = objects.get(holding)
-            if o is not None and o.held_by == b.name:
-                objects[holding] = structs.replace(o, held_by=None)
+            if o is not None and b.name in holders(o):
+                objects[holding] = let_go(o, b.name)
                 events.append(
                     Event(tick=tick, kind="released", creature=b.name, object=holding, x=to_int16(o.x), y=to_int16(o.y))
                 )
@@ -96,7 +103,7 @@ def _arms(
             reason = "arm_retracted"
         elif b.holding is not None:
             reason = "already_holding"
-        elif o.held_by is not None:
+        elif o.held_by is not None and not paper:
             reason = "usurped"
         else:
             gap = gap_to_object(b.x, b.y, b.radius, o)
@@ -108,14 +115,17 @@ def _arms(
 
     for target, ranked in contenders.items():
         ranked.sort()  # nearest first, ties by name
-        winner = ranked[0][1]
+        # Exclusive: the nearest grasper wins and the others are refused. Paper: every arm in reach latches on.
+        winners = [n for _, n in ranked] if paper else [ranked[0][1]]
         o = objects[target]
-        objects[target] = structs.replace(o, held_by=winner)
-        bodies[winner] = structs.replace(bodies[winner], holding=target)
-        events.append(
-            Event(tick=tick, kind="grasped", creature=winner, object=target, x=to_int16(o.x), y=to_int16(o.y))
-        )
-        for _, loser in ranked[1:]:
+        held = holders(o) + tuple(winners)
+        objects[target] = structs.replace(o, held_by=held[0], co_holders=held[1:])
+        for winner in winners:
+            bodies[winner] = structs.replace(bodies[winner], holding=target)
+            events.append(
+                Event(tick=tick, kind="grasped", creature=winner, object=target, x=to_int16(o.x), y=to_int16(o.y))
+            )
+        for _, loser in ranked[len(winners) :]:
             events.append(Event(tick=tick, kind="grasp_refused", creature=loser, object=target, reason="usurped"))
     return events
 
@@ -238,6 +248,7 @@ def _plan(
     state: WorldState, bodies: dict[str, Body], objects: dict[str, Obj], actions: Mapping[str, Act]
 ) -> list[_Unit]:
     units: list[_Unit] = []
+    teams: dict[str, list[tuple[Body, float, float, float]]] = {}  # an object held by several: its holders
     for b0 in state.bodies:
         if not b0.alive:
             continue
@@ -246,10 +257,16 @@ def _plan(
         heading = b.heading if act is None or act.heading is None else float(act.heading % 360)
         speed = 0.0 if act is None else float(max(0, act.speed))
         t = math.radians(heading)
+        member = (b, heading, speed * math.cos(t), speed * math.sin(t))
         towed = objects.get(b.holding) if b.holding is not None else None
-        if towed is not None and towed.held_by != b.name:
+        if towed is not None and b.name not in holders(towed):
             towed = None
-        units.append(_Unit(b, heading, speed * math.cos(t), speed * math.sin(t), towed))
+        if towed is not None and towed.co_holders:
+            teams.setdefault(towed.name, []).append(member)
+            continue
+        units.append(_Unit([member], towed))
+    for name, team in teams.items():
+        units.append(_Unit(team, objects[name]))
     return units
 
 
@@ -257,7 +274,7 @@ def _move(units: list[_Unit], objects: dict[str, Obj], radius: float) -> None:
     movers = [u for u in units if u.dx != 0.0 or u.dy != 0.0]
     if not movers:
         return
-    towed = {u.body.holding for u in units if len(u.parts) > 1}
+    towed = {u.towed for u in units if u.towed is not None}
     statics = [object_footprint(o) for o in objects.values() if o.name not in towed]
     m = np.array([(u.body.x, u.body.y, u.body.radius, u.dx, u.dy, len(u.parts)) for u in movers])
     x, y, r, dx, dy = m[:, 0], m[:, 1], m[:, 2], m[:, 3], m[:, 4]
@@ -303,11 +320,13 @@ def step(state: WorldState, actions: Mapping[str, Act]) -> tuple[WorldState, lis
     _move(units, objects, state.radius)
     _resolve_pairs(units)
     for u in units:
-        b = u.body
         dist = math.hypot(u.gx, u.gy)
-        bodies[b.name] = structs.replace(b, x=b.x + u.gx, y=b.y + u.gy, heading=u.heading, speed=dist, moved=dist > 0.0)
-        if len(u.parts) > 1 and dist > 0.0 and b.holding is not None:
-            o = objects[b.holding]
+        for b, heading in zip(u.members, u.headings, strict=True):
+            bodies[b.name] = structs.replace(
+                b, x=b.x + u.gx, y=b.y + u.gy, heading=heading, speed=dist, moved=dist > 0.0
+            )
+        if u.towed is not None and dist > 0.0:
+            o = objects[u.towed]
             objects[o.name] = structs.replace(o, x=o.x + u.gx, y=o.y + u.gy)
     for b in state.bodies:
         if not b.alive and (b.speed or b.moved):
@@ -321,5 +340,6 @@ def step(state: WorldState, actions: Mapping[str, Act]) -> tuple[WorldState, lis
         bodies=tuple(bodies[b.name] for b in state.bodies),
         objects=tuple(objects[o.name] for o in state.objects),
         encounters=encounters,
+        grasp=state.grasp,
     )
     return new, events

@@ -14,7 +14,8 @@ from shapely import STRtree
 from protocol.messages import Command, Observation, Ping, SenseRequest, VisionResult
 from protocol.wire import to_degrees, to_int16
 from world_service.geometry import cc_radius, distance_to_object, vertices
-from world_service.state import Body, Obj, WorldState, body, find_obj
+from world_service.state import Body, Obj, WorldState, body, find_obj, holders
+from world_service.tow_ring import tow_proximity
 
 __all__ = ["IDENTIFY_MIN_RADIUS", "TREE_MIN_OBJECTS", "identify_at", "locate", "observe", "proximity"]
 
@@ -276,7 +277,10 @@ def locate(state: WorldState, name: str, sought: str) -> VisionResult:
     blockers = _sight_blockers(objs, me.x, me.y, target.x, target.y, objs.index[sought])
     if blockers:
         return VisionResult(request="locate", found=False, object=sought, reason="obstructed", obstructed_by=blockers)
-    return VisionResult(request="locate", found=True, object=sought, x=to_int16(target.x), y=to_int16(target.y))
+    held = bool(holders(target))
+    return VisionResult(
+        request="locate", found=True, object=sought, x=to_int16(target.x), y=to_int16(target.y), held=held
+    )
 
 
 def identify_at(state: WorldState, name: str, x: float, y: float, exclude: str | None = None) -> VisionResult:
@@ -303,7 +307,9 @@ def identify_at(state: WorldState, name: str, x: float, y: float, exclude: str |
     blockers = _sight_blockers(objs, me.x, me.y, o.x, o.y, best[1])
     if blockers:
         return VisionResult(request="identify", found=False, x=qx, y=qy, reason="obstructed", obstructed_by=blockers)
-    return VisionResult(request="identify", found=True, object=o.name, x=to_int16(o.x), y=to_int16(o.y))
+    return VisionResult(
+        request="identify", found=True, object=o.name, x=to_int16(o.x), y=to_int16(o.y), held=bool(holders(o))
+    )
 
 
 def _answer(state: WorldState, name: str, req: SenseRequest) -> VisionResult:
@@ -327,7 +333,7 @@ def observe(
 ) -> Observation:
     """One creature's observation of tick `tick`: odometry, arm, ring, the answers to its vision requests."""
     me = body(state, name)
-    ring = proximity(state, name) if me.range_factor > 0.0 and me.kind != "beacon" else None
+    ring = proximity(state, name) if me.range_factor > 0.0 else None  # every creature has its ring
     return Observation(
         run=run,
         sender="world",
@@ -345,4 +351,5 @@ def observe(
         proximity=ring,
         vision=[_answer(state, name, req) for req in sense],
         commands=list(commands),
+        tow_proximity=tow_proximity(state, name) if me.holding is not None and me.kind != "beacon" else None,
     )

@@ -19,7 +19,9 @@ __all__ = [
     "body",
     "find_body",
     "find_obj",
+    "holders",
     "initial_state",
+    "let_go",
     "obj",
     "replace_bodies",
     "replace_body",
@@ -32,6 +34,7 @@ __all__ = [
 
 BodyKind = Literal["retriever", "beacon", "wanderer"]
 Shape = Literal["cylinder", "block", "triangle"]
+GraspRule = Literal["exclusive", "paper"]
 
 
 class Body(Struct, frozen=True):
@@ -64,6 +67,7 @@ class Obj(Struct, frozen=True):
     y: float
     heading: float = 0.0
     held_by: str | None = None
+    co_holders: tuple[str, ...] = ()  # further holders, under the paper's grasp rule only
 
 
 class WorldState(Struct, frozen=True):
@@ -74,6 +78,18 @@ class WorldState(Struct, frozen=True):
     bodies: tuple[Body, ...]
     objects: tuple[Obj, ...]
     encounters: tuple[tuple[str, str], ...] = ()
+    grasp: GraspRule = "exclusive"
+
+
+def holders(o: Obj) -> tuple[str, ...]:
+    """Every creature holding the object, the first grasper first."""
+    return o.co_holders if o.held_by is None else (o.held_by, *o.co_holders)
+
+
+def let_go(o: Obj, name: str) -> Obj:
+    """The object once `name` no longer holds it; the next holder, if any, becomes the first."""
+    rest = tuple(h for h in holders(o) if h != name)
+    return structs.replace(o, held_by=rest[0] if rest else None, co_holders=rest[1:])
 
 
 def _by_name(b: Body | Obj) -> str:
@@ -119,7 +135,7 @@ def initial_state(scenario: Scenario) -> WorldState:
         )
     )
     # Encounters start empty so that creatures placed within range of each other are reported at tick 1.
-    return WorldState(tick=0, radius=float(scenario.radius), bodies=bodies, objects=objects)
+    return WorldState(tick=0, radius=float(scenario.radius), bodies=bodies, objects=objects, grasp=scenario.grasp)
 
 
 def _index(items: tuple[Body, ...] | tuple[Obj, ...], name: str) -> int:
@@ -196,8 +212,8 @@ def with_object(state: WorldState, new: Obj) -> WorldState:
 def without_object(state: WorldState, name: str) -> WorldState:
     """The state without object `name`; its holder, if any, lets go."""
     o = obj(state, name)
-    if o.held_by is not None:
-        holder = find_body(state, o.held_by)
+    for h in holders(o):
+        holder = find_body(state, h)
         if holder is not None and holder.holding == name:
             state = replace_body(state, structs.replace(holder, holding=None))
     return structs.replace(state, objects=tuple(x for x in state.objects if x.name != name))
@@ -212,8 +228,8 @@ def set_alive(state: WorldState, name: str, alive: bool) -> WorldState:
         return replace_body(state, structs.replace(b, alive=True))
     if b.holding is not None:
         o = find_obj(state, b.holding)
-        if o is not None and o.held_by == name:
-            state = replace_obj(state, structs.replace(o, held_by=None))
+        if o is not None and name in holders(o):
+            state = replace_obj(state, let_go(o, name))
     state = replace_body(state, structs.replace(b, alive=False, holding=None, speed=0.0, moved=False))
     # A dead body can no longer be met, so its current encounters end with it.
     return structs.replace(state, encounters=tuple(p for p in state.encounters if name not in p))

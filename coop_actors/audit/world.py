@@ -24,8 +24,12 @@ def _obj(p: ObjectPose) -> Obj:
 
 
 def check_objects(tr: Transcript) -> list[Finding]:
-    """objects: objects do not overlap each other, none leaves the work area, each has at most one holder."""
+    """objects: objects do not overlap each other, none leaves the work area, each has at most one holder.
+
+    Under the paper's grasp rule several creatures may hold one object (the tug-of-war): that is no finding.
+    """
     out: list[Finding] = []
+    exclusive = tr.scenario.grasp == "exclusive"
     reported: set[tuple[str, str]] = set()  # one finding per pair or object and kind: the first tick says it
     for t in sorted(tr.frames):
         f = tr.frames[t]
@@ -50,7 +54,7 @@ def check_objects(tr: Transcript) -> list[Finding]:
             if bp.holding is not None:
                 holders.setdefault(bp.holding, []).append(bp.name)
         for name, who in holders.items():
-            if len(who) > 1 and ("holders", name) not in reported:
+            if exclusive and len(who) > 1 and ("holders", name) not in reported:
                 reported.add(("holders", name))
                 out.append(Finding("objects", t, f"{name} held by {', '.join(sorted(who))} at once", sorted(who), []))
     return out
@@ -103,28 +107,27 @@ def check_tasks(tr: Transcript, retrieve_speed: float) -> list[Finding]:
 
 
 def _retrieve_done(tr: Transcript, name: str, obj: str, start: int, t: int) -> list[Finding]:
-    held = [k for k in range(start, t + 1) if _holder(tr.frames.get(k), obj) == name]
+    held = [k for k in range(start, t + 1) if _holder(tr.frames.get(k), obj, name) == name]
     if not held:
         return [Finding("tasks", t, f"{name} reported retrieving {obj} without ever holding it", [name])]
-    later = [_holder(tr.frames.get(k), obj) for k in range(t, t + RELEASE_WITHIN + 1) if k in tr.frames]
+    later = [_holder(tr.frames.get(k), obj, name) for k in range(t, t + RELEASE_WITHIN + 1) if k in tr.frames]
     if len(later) == RELEASE_WITHIN + 1 and all(h == name for h in later):  # (a run that ended there: unknown)
         return [Finding("tasks", t, f"{name} reported retrieving {obj} but still holds it", [name])]
     return []
 
 
-def _holder(f: WorldFrame | None, obj: str) -> str | None:
+def _holder(f: WorldFrame | None, obj: str, name: str) -> str | None:
+    """`name` if it holds `obj` in frame f, else another holder of it or None."""
     if f is None:
         return None
-    for o in f.objects:
-        if o.name == obj:
-            return o.held_by
-    return None
+    who = [b.name for b in f.bodies if b.holding == obj]
+    return name if name in who else (who[0] if who else None)
 
 
 def check_sensing(tr: Transcript) -> list[Finding]:
     """sensing: a creature touching an obstacle that was within its ring's range a tick before had a reading."""
     out: list[Finding] = []
-    ring = {c.name: c.range_factor * c.radius for c in tr.scenario.creatures if c.kind == "retriever"}
+    ring = {c.name: c.range_factor * c.radius for c in tr.scenario.creatures if c.kind != "wanderer"}
     reported: set[tuple[str, str]] = set()
     for t in sorted(tr.frames):
         before, now = tr.frames.get(t - 1), tr.frames[t]
@@ -143,7 +146,7 @@ def check_sensing(tr: Transcript) -> list[Finding]:
                 if distance_to_object(b.x, b.y, _obj(p)) > b.radius + ROUNDING:
                     continue  # not touching
                 ob = objs_before.get(p.name)
-                if prev is None or ob is None or ob.held_by == b.name:
+                if prev is None or ob is None or _holder(before, p.name, b.name) == b.name:
                     continue  # new, or its own tow a tick before (the ring is mounted to ignore the tow)
                 if distance_to_object(*prev, ob) > reach - ROUNDING:
                     continue  # out of the ring's range a tick before: nothing to have sensed

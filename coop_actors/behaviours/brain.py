@@ -131,7 +131,16 @@ def _wanderer(ctx: Ctx) -> None:
 
 
 def _beacon(ctx: Ctx) -> None:
-    """A beacon stays put (vision needs a still platform) and serves the locate chain."""
+    """A beacon serves the locate chain standing still (vision needs a still platform), out of harm's way.
+
+    Anything its ring senses, it moves away from at caution speed until out of range: the paper's "a
+    safe distance". Vision asked for while it moves is refused ("moving") and the chain handles that.
+    """
+    ping = sense(ctx)
+    if ping is not None:
+        runaway(ctx, ping)  # survival: never skipped
+        ctx.plan = "runaway"
+        return
     ctx.heading = None
     ctx.speed = 0
     ctx.plan = "locating" if ctx.sense or ctx.mem.sensing >= 0 else "idle"

@@ -62,6 +62,7 @@ class Outcome(Struct, frozen=True):
     by: str | None = None
     hops: int = 0
     reason: str = ""
+    held: bool = False
 
 
 def msg_id(msg: RfMsg) -> MsgId:

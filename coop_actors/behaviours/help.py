@@ -76,8 +76,6 @@ def end_task(ctx: Ctx, kind: EventKind | None, notify: bool = True, **fields: An
         send_done(ctx, success=False)
     if ctx.obs.holding is not None or ctx.obs.arm_extended:
         ctx.arm = ArmCommand(extend=False, release=True)
-    if kind == "task_failed" and task.kind == "help":
-        kind = "help_done"  # a help is no operator task: it ends, with the failure as its reason
     if kind is not None:
         ctx.event(kind, **{**task_fields(task), **fields})
     ctx.update(task=None, marks=[], marks_target=None, help_requests=0)

@@ -122,13 +122,14 @@ def _finish(
     by: str | None = None,
     hops: int = 0,
     reason: str = "",
+    held: bool = False,
 ) -> None:
     """End a relay: hand its own outcome to the task, or reply to whoever asked."""
     _drop(ctx, relay.key)
     if not found:
         reason = _failure_reason(relay, reason)
     if relay.upstream is None:
-        ctx.outcomes.append(Outcome(relay.key, found, object, x, y, by, hops, reason))
+        ctx.outcomes.append(Outcome(relay.key, found, object, x, y, by, hops, reason, held))
         return
     reply = ctx.send(
         LocateReply,
@@ -141,10 +142,13 @@ def _finish(
         by=by,
         hops=min(hops, 65535),
         reason=reason,
+        held=held,
     )
     ctx.charge(COST_ITEM * len(ctx.mem.answers))
     keep = [a for a in ctx.mem.answers if ctx.now - a.tick <= ANSWER_TTL][-(MAX_ANSWERS - 1) :]
-    answer = Answer(relay.upstream, list(relay.upstream_ids), ctx.now, found, object, x, y, by, reply.hops, reason)
+    answer = Answer(
+        relay.upstream, list(relay.upstream_ids), ctx.now, found, object, x, y, by, reply.hops, reason, held
+    )
     ctx.update(answers=[*keep, answer])
 
 
@@ -213,6 +217,7 @@ def on_request(ctx: Ctx, msg: LocateRequest) -> None:
                 by=a.by,
                 hops=a.hops,
                 reason=a.reason,
+                held=a.held,
             )
             return
     if len(ctx.mem.relays) >= MAX_RELAYS:
@@ -248,7 +253,7 @@ def on_reply(ctx: Ctx, msg: LocateReply) -> None:
         if r.state != "waiting" or msg.cause not in r.attempts:
             continue
         if msg.found:
-            _finish(ctx, r, True, msg.object or r.object, msg.x, msg.y, msg.by, msg.hops)
+            _finish(ctx, r, True, msg.object or r.object, msg.x, msg.y, msg.by, msg.hops, held=msg.held)
         elif msg.cause in r.current:
             _finish(ctx, r, False, r.object, by=msg.by, hops=msg.hops, reason=msg.reason)
         else:
@@ -277,7 +282,7 @@ def on_vision(ctx: Ctx) -> None:
     res = _matching(list(ctx.obs.vision), "locate" if relay.object is not None else "identify")
     if res is not None and res.found:
         obj = res.object if res.object is not None else relay.object
-        _finish(ctx, relay, True, obj, res.x, res.y, ctx.me, relay.hops)
+        _finish(ctx, relay, True, obj, res.x, res.y, ctx.me, relay.hops, held=res.held)
         return
     if res is None or res.reason in ("moving", "no_answer", ""):
         # Vision was only unavailable: look again, and pass the request on if it stays unavailable.

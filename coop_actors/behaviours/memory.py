@@ -69,6 +69,7 @@ class Task(Struct, frozen=True):
     progress_tick: int = -1
     done_sent: bool = False
     help_at: tuple[int, int] | None = None  # where the helped creature said the obstacle was
+    held: bool = False  # the last answer saw the target in some creature's arm: row 4's object-usurped
 
 
 class Rescue(Struct, frozen=True):
@@ -140,6 +141,7 @@ class Answer(Struct, frozen=True):
     by: str | None
     hops: int
     reason: str
+    held: bool = False
 
 
 class Memory(Struct, frozen=True):

@@ -1,40 +1,28 @@
-"""Round-creature-with-arm: Table 2's reaction plan, :move-to with :see-if-stalled, directed moves, commands."""
+"""Round-creature-with-arm: Table 2's reaction plan, directed moves and operator commands (:move-to is in move_to)."""
 
 from __future__ import annotations
-
-import math
 
 import coop_actors.behaviours.help as help
 import coop_actors.behaviours.locate as locate
 from coop_actors.behaviours.context import Ctx
-from coop_actors.behaviours.memory import Mark, Task
+from coop_actors.behaviours.memory import Task
 from coop_actors.behaviours.motion import (
     bearing,
     distance,
     feel_force,
     hold_course,
-    move,
-    obstacle_point,
-    record_obstacle,
-    round_half_up,
-    runaway,
-    sense,
 )
+from coop_actors.behaviours.move_to import is_stuck, move_to, relevant_ping
 from coop_actors.behaviours.tunables import (
     COST_COMMAND,
-    COST_MARK,
-    COST_PING,
     COST_PRECONDITION,
-    DETOUR_TICKS,
     HELP_CLEAR,
     HELP_REFUSALS,
-    LOCATE_ATTEMPTS,
     LOCATE_RETRY_EVERY,
-    MAX_MARKS,
+    LOCATE_RETRY_MAX,
     RELOCATE_EVERY,
     RETRIEVE_SPEED,
     STUCK_DISTANCE,
-    STUCK_TIME,
     USURP_TICKS,
 )
 from protocol.messages import ArmCommand, MoveTo, Ping, Retrieve, Sleep, Wakeup
@@ -96,7 +84,7 @@ def apply_outcomes(ctx: Ctx) -> None:
             if not task.grasped:  # an answer that arrives after the grasp must not redirect the trip home
                 target = (out.x, out.y)
                 moved = task.target is not None and distance(task.target, target) > STUCK_DISTANCE
-                ctx.set_task(target=target, usurped_until=-1 if moved else task.usurped_until)
+                ctx.set_task(target=target, usurped_until=-1 if moved else task.usurped_until, held=out.held)
             continue
         ctx.event("locate_failed", object=task.object, reason=out.reason)
         # Only a failure while the place is unknown (or was just contradicted by a refused grasp) counts:
@@ -105,12 +93,15 @@ def apply_outcomes(ctx: Ctx) -> None:
         if task.kind == "help" and task.object is None:
             # The helper cannot tell what the obstacle is: say so and go idle.
             help.end_task(ctx, "help_done", reason="not_identified")
-        elif counts and task.locate_fails + 1 >= LOCATE_ATTEMPTS and not out.reason.startswith("obstructed"):
-            # No beacon saw it anywhere: it is gone (an operator removed it). An obstructed view is
-            # different: things move, so the creature keeps asking (Table 2's "still trying").
-            help.end_task(ctx, "task_failed", reason="target_never_located")
         else:
-            ctx.set_task(locate_fails=task.locate_fails + int(counts), next_locate=ctx.now + LOCATE_RETRY_EVERY)
+            # The paper's plan never gives up: a target nobody sees (removed, hidden, out of every
+            # beacon's range) is asked for again, less and less often, until the operator or
+            # max_ticks ends the task; each failure is in the trace with its reason.
+            # An obstructed view is asked again at the plain interval: things move, and it may clear.
+            fails = task.locate_fails + int(counts)
+            backoff = counts and not out.reason.startswith("obstructed")
+            wait = min(LOCATE_RETRY_MAX, LOCATE_RETRY_EVERY << min(fails, 8)) if backoff else LOCATE_RETRY_EVERY
+            ctx.set_task(locate_fails=fails, next_locate=ctx.now + wait)
 
 
 def _want_locate(ctx: Ctx, task: Task) -> None:
@@ -121,124 +112,6 @@ def _want_locate(ctx: Ctx, task: Task) -> None:
         return
     key = locate.start_own(ctx, object=task.object)
     ctx.set_task(locate_key=key, next_locate=ctx.now + RELOCATE_EVERY // 2)
-
-
-# ---------------------------------------------------------------- sensing, :move-to, :see-if-stalled
-
-
-def _bump(ctx: Ctx) -> Ping | None:
-    """A platform told to make an unobstructed move that did not move hit something its ring cannot see (a tow)."""
-    m = ctx.mem
-    if (
-        ctx.obs.moved
-        or m.marks_target is None
-        or not m.marks
-        or m.marks[-1].tick != ctx.now - 1
-        or min(m.marks[-1].dist, ctx.p.speed) < 1  # it was not told to move a whole unit
-    ):
-        return None
-    return Ping(angle=bearing(ctx.xy, m.marks_target), distance=min(65535, round_half_up(ctx.p.radius)))
-
-
-def relevant_ping(ctx: Ctx) -> Ping | None:
-    """:sense for a creature with an arm: a ping at the target is no obstacle (the ring already ignores a tow)."""
-    ping = sense(ctx)
-    if ping is None:
-        ping = _bump(ctx)
-        if ping is not None:
-            ctx.charge(COST_PING)
-            record_obstacle(ctx, ping)
-        return ping
-    task = ctx.mem.task
-    target = task.target if task is not None and task.kind != "move" and not task.grasped else None
-    # The target itself: the arm must get within reach of it, so it cannot be run away from. Any object the
-    # arm can grab from contact has its surface within arm_length - radius of its centre.
-    if target is not None and distance(obstacle_point(ctx.xy, ping), target) <= ctx.p.arm_length - ctx.p.radius:
-        return None
-    record_obstacle(ctx, ping)
-    return ping
-
-
-def is_stuck(marks: list[Mark], now: int, dist: float) -> bool:
-    """:see-if-stalled — too little progress over STUCK_TIME ticks, or no unobstructed :move-to for too long."""
-    if not marks:
-        return False
-    if now - marks[-1].tick > STUCK_TIME:
-        return True
-    old = [m for m in marks if m.tick <= now - STUCK_TIME]
-    return bool(old) and abs(dist - old[-1].dist) < STUCK_DISTANCE
-
-
-def _kept(marks: list[Mark], now: int) -> list[Mark]:
-    """Drop records older than the newest one that is at least STUCK_TIME old (it is the reference)."""
-    old = [i for i, m in enumerate(marks) if m.tick <= now - STUCK_TIME]
-    start = old[-1] if old else 0
-    return marks[start:][-MAX_MARKS:]
-
-
-def move_to(ctx: Ctx, target: tuple[int, int], ping: Ping | None) -> None:
-    """:move-to target: local sensing; if obstructed, :see-if-stalled then runaway averaged with purpose."""
-    r = ctx.mem.rescue
-    if r is not None and r.helper is not None:
-        # Blocked with help on the way: sit and wait, but stay out of trouble.
-        ctx.plan = "waiting-for-help"
-        feel_force(ctx, ping)
-        return
-    if ctx.mem.detour is not None:
-        if distance(ctx.xy, ctx.mem.detour) < 2 * RETRIEVE_SPEED or ctx.now - ctx.mem.detour_tick > DETOUR_TICKS:
-            ctx.update(detour=None, marks=[])  # aside, or long enough: come at the target again
-        else:
-            target = ctx.mem.detour
-    dist = distance(ctx.xy, target)
-    if ctx.mem.marks_target != target or ctx.now - ctx.mem.last_move_to > 1 or ctx.now < ctx.mem.last_move_to:
-        # A new target or a gap in :move-tos: the old history says nothing about progress now.
-        ctx.update(marks=[Mark(dist, ctx.now)], marks_target=target)
-    ctx.update(last_move_to=ctx.now)
-    purpose = bearing(ctx.xy, target)
-    speed = min(ctx.p.speed, dist)
-    if ping is not None:
-        ctx.charge(COST_MARK * len(ctx.mem.marks))
-        if r is None and is_stuck(ctx.mem.marks, ctx.now, dist):
-            note = ctx.mem.notes[-1] if ctx.mem.notes else None
-            _stuck(ctx, (note.ox, note.oy) if note is not None else obstacle_point(ctx.xy, ping), dist)
-            if ctx.mem.task is None:
-                return
-        runaway(ctx, ping, (purpose, speed))
-        return
-    ctx.charge(COST_MARK * (len(ctx.mem.marks) + 1))
-    if r is None and ctx.obs.holding is not None and is_stuck(ctx.mem.marks, ctx.now, dist):
-        # Nothing in the ring and no progress while towing: what blocks is at the tow, which the ring
-        # is mounted to ignore. The helper's vision is asked about the tow's spot (the tow itself excluded).
-        _stuck(ctx, _tow_point(ctx), dist)
-        if ctx.mem.task is None:
-            return
-    move(ctx, purpose, round_half_up(speed))
-    ctx.update(marks=_kept([*ctx.mem.marks, Mark(dist, ctx.now)], ctx.now))
-    if r is not None and dist < r.dist - 2 * STUCK_DISTANCE:
-        help.withdraw(ctx)  # it got free on its own before anyone came
-
-
-def _tow_point(ctx: Ctx) -> tuple[int, int]:
-    """Where the arm holds the tow: arm's length out along the arm's direction."""
-    a = math.radians(ctx.obs.arm_direction)
-    return round(ctx.xy[0] + ctx.p.arm_length * math.cos(a)), round(ctx.xy[1] + ctx.p.arm_length * math.sin(a))
-
-
-def _stuck(ctx: Ctx, at: tuple[int, int], dist: float) -> None:
-    """:see-if-stalled said stuck with the obstacle near `at`: ask for help (a helper lets go or gives up)."""
-    ctx.event("stuck", x=at[0], y=at[1])
-    task = ctx.mem.task
-    if task is not None and task.kind == "help":
-        # A helper never asks for help itself: chains of helpers waiting on helpers only grow the
-        # jam. Stuck on its way home it has already pulled the obstacle out of the helped
-        # creature's way and lets go there; stuck on its way to the obstacle it gives up the help.
-        if task.grasped and ctx.obs.holding is not None:
-            help.end_task(ctx, "help_done", reason="released_on_the_way")
-            ctx.arm = ArmCommand(extend=False, release=True)
-        else:
-            help.end_task(ctx, "help_done", reason="stuck")
-        return
-    help.request_help(ctx, at[0], at[1], dist)
 
 
 # ---------------------------------------------------------------- Table 2 and directed moves
@@ -277,8 +150,9 @@ def _observe_grasp(ctx: Ctx, task: Task) -> Task:
 
 def _retrieve(ctx: Ctx, task: Task, ping: Ping | None) -> None:
     task = _observe_grasp(ctx, task)
-    if task.kind == "help" and task.refusals >= HELP_REFUSALS:
-        # A retriever chases a usurped target until it is released; a helper must not keep its requester waiting.
+    if task.kind == "help" and (task.refusals >= HELP_REFUSALS or task.held):
+        # A retriever chases a usurped target until it is released; a helper must not keep its requester
+        # waiting: an obstacle in someone's arm is that creature's tow, and it moves.
         ctx.plan = "idle"
         help.end_task(ctx, "help_done", reason="usurped")
         _stay_out_of_trouble(ctx, ping)
@@ -316,7 +190,8 @@ def _retrieve(ctx: Ctx, task: Task, ping: Ping | None) -> None:
         return
     if not _check(ctx, ping):
         return
-    if task.target is not None and distance(ctx.xy, task.target) <= ctx.p.arm_length and ctx.now >= task.usurped_until:
+    usurped = task.held or ctx.now < task.usurped_until  # seen in an arm, or a grasp was just refused
+    if task.target is not None and distance(ctx.xy, task.target) <= ctx.p.arm_length and not usurped:
         ctx.plan = "grab-object"
         ctx.arm = ArmCommand(extend=True, direction=bearing(ctx.xy, task.target), grasp=task.object)
         ctx.set_task(grasp_tick=ctx.now)

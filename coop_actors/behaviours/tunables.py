@@ -27,8 +27,8 @@ __all__ = [
     "HOP_RETRIES",
     "HOP_TIMEOUT",
     "KEEP_SEEN",
-    "LOCATE_ATTEMPTS",
     "LOCATE_RETRY_EVERY",
+    "LOCATE_RETRY_MAX",
     "MAX_ANSWERS",
     "MAX_DEFERRED",
     "MAX_EPISODES",
@@ -47,6 +47,7 @@ __all__ = [
     "SENSE_TRIES",
     "STUCK_DISTANCE",
     "STUCK_TIME",
+    "TOW_MARGIN",
     "USURP_TICKS",
     "WANDER_EVERY",
 ]
@@ -57,9 +58,9 @@ STUCK_TIME = 10  # ... over "ten clock ticks"
 OBSTACLE_MEMORY = 12  # obstacle-memory is cleared after every 12 sensings
 WANDER_EVERY = 25  # ticks between new wander target-directions
 
-RELOCATE_EVERY = 40  # ticks between re-locates of a target that may be moving
-LOCATE_RETRY_EVERY = 30  # ticks between locate attempts after a definite failure
-LOCATE_ATTEMPTS = 4  # definite failures in a row before a task fails
+RELOCATE_EVERY = 10  # ticks between re-locates of a target that may be moving
+LOCATE_RETRY_EVERY = 30  # ticks before the first re-locate after a definite failure; each further one doubles it
+LOCATE_RETRY_MAX = 480  # the longest wait between re-locates of a target nobody sees (the plan never gives up)
 USURP_TICKS = 20  # ticks a refused grasp keeps the grab row closed
 HELP_REFUSALS = 1  # refused grasps after which a helper gives up: a held "obstacle" is someone's tow, it moves
 HOP_TIMEOUT = 12  # ticks to wait for one hop of the locate chain to answer
@@ -78,10 +79,11 @@ PROGRESS_TIMEOUT = 60  # ticks of helper silence before the requester gives up o
 HELP_CLEAR = 80  # a helper tows the obstacle at least this far from the blocked spot (two retrievers and an arm)
 HELP_PATIENCE = 300  # ticks a requester waits on one episode, heartbeats or not, before it steps aside
 CLAIM_WAIT = 40  # ticks the requester waits for a claim before re-broadcasting
-REQUEST_RESENDS = 3  # re-broadcasts of a HelpRequest before the task fails
+REQUEST_RESENDS = 3  # re-broadcasts of a HelpRequest before the requester steps aside (a detour)
 MAX_EPISODES = 5  # help episodes in a row after which a stuck creature steps aside (a detour) before asking again
 DETOUR_DISTANCE = 90  # how far beside its way a detour waypoint lies (about two retrievers and an obstacle)
 DETOUR_TICKS = 60  # ticks a detour may take before the creature heads for its target again
+TOW_MARGIN = 5  # a tow reading is run away from only this near contact (one normal-speed step): closer it jams
 
 # Ops: a tick's work, charged as it is done (the budget is Budget.ops; the stages are in brain.py).
 COST_PRECONDITION = 5  # evaluating one Table 2 precondition, or one protocol check a handler makes

@@ -45,19 +45,21 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _inproc(
-    ns: argparse.Namespace, jobs: list[tuple[int, Placement]], workers: int, prog: CampaignProgress
-) -> list[Retrieval]:
+Job = tuple[int, Placement, float]  # layout, placement, vision range
+
+
+def _inproc(ns: argparse.Namespace, jobs: list[Job], workers: int, prog: CampaignProgress) -> list[Retrieval]:
     results: list[Retrieval] = []
-    args = (ns.vision_range, ns.max_ticks)
     if workers == 1:
         _quiet()
-        for i, p in jobs:
-            results.append(run_layout(ns.seed, i, p, *args))
+        for i, p, vision in jobs:
+            results.append(run_layout(ns.seed, i, p, vision, ns.max_ticks))
             prog.record(results[-1])
         return results
     with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
-        futures: list[Future[Retrieval]] = [pool.submit(run_layout, ns.seed, i, p, *args) for i, p in jobs]
+        futures: list[Future[Retrieval]] = [
+            pool.submit(run_layout, ns.seed, i, p, vision, ns.max_ticks) for i, p, vision in jobs
+        ]
         try:
             for f in futures:
                 results.append(f.result())
@@ -69,40 +71,40 @@ def _inproc(
 
 
 async def _fleets(
-    ns: argparse.Namespace, jobs: list[tuple[int, Placement]], workers: int, out: Path, prog: CampaignProgress
+    ns: argparse.Namespace, jobs: list[Job], workers: int, out: Path, prog: CampaignProgress
 ) -> list[Retrieval]:
     layouts = out / "layouts"
     layouts.mkdir(exist_ok=True)
     sem = asyncio.Semaphore(workers)
     results: list[Retrieval] = []
 
-    async def one(i: int, p: Placement) -> None:
+    async def one(i: int, p: Placement, vision: float) -> None:
         layout = make_layout(ns.seed, i)
-        path = layouts / f"L{i}-{p.placement}{p.beacons}.toml"
-        data = scenario_data(layout, p, ns.vision_range, ns.max_ticks)
+        path = layouts / f"L{i}-{p.placement}{p.beacons}-v{vision:g}.toml"
+        data = scenario_data(layout, p, vision, ns.max_ticks)
         path.write_text(to_toml(data))
         async with sem:
             argv = [str(path.resolve()), "--seed", str(ns.seed + i), "--no-trace"]
             res = await run_fleet(argv, run_timeout_for(ns.max_ticks))
         # A run that printed no summary is a failed retrieval (it has no tasks).
         summary = res.summary if res.summary is not None else RunSummary(run_id="", seed=ns.seed + i)
-        results.append(outcome_of(summary, parse_scenario(data), i, p))
+        results.append(outcome_of(summary, parse_scenario(data), i, p, vision))
         prog.record(results[-1])
 
-    await asyncio.gather(*(one(i, p) for i, p in jobs))
+    await asyncio.gather(*(one(*job) for job in jobs))
     return results
 
 
 def run_beacons(ns: argparse.Namespace, workers: int, out: Path, prog: CampaignProgress) -> list[Retrieval]:
-    """Every layout under every placement; one result per retrieval, in layout then placement order."""
-    jobs = [(i, p) for i in range(ns.layouts) for p in PLACEMENTS]
+    """Every layout under every placement and vision range; one result per retrieval, in that order."""
+    jobs = [(i, p, v) for v in ns.vision_ranges for i in range(ns.layouts) for p in PLACEMENTS]
     prog.start(len(jobs), 0)
     if ns.engine == "fleet":
         results = asyncio.run(_fleets(ns, jobs, workers, out, prog))
     else:
         results = _inproc(ns, jobs, workers, prog)
     order = {(p.placement, p.beacons): k for k, p in enumerate(PLACEMENTS)}
-    return sorted(results, key=lambda r: (r.layout, order[(r.placement, r.beacons)]))
+    return sorted(results, key=lambda r: (r.vision_range, r.layout, order[(r.placement, r.beacons)]))
 
 
 def write_beacons(results: list[Retrieval], out: Path) -> list[PlacementSummary]:
@@ -114,26 +116,30 @@ def write_beacons(results: list[Retrieval], out: Path) -> list[PlacementSummary]
     rows = summarise_beacons(results)
     with open(out / "beacons.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["beacons", "placement", "layouts", "successes", "success_rate", "ci95_lo", "ci95_hi", "causes"])
+        head = ["vision_range", "beacons", "placement", "layouts", "successes", "success_rate"]
+        w.writerow([*head, "ci95_lo", "ci95_hi", "helped", "causes"])
         for row in rows:
             causes = ";".join(f"{k}={v}" for k, v in row.causes.items())
-            w.writerow([row.beacons, row.placement, row.layouts, row.successes, row.success_rate, *row.ci95, causes])
+            cells = [f"{row.vision_range:g}", row.beacons, row.placement, row.layouts, row.successes, row.success_rate]
+            w.writerow([*cells, *row.ci95, row.helped, causes])
     return rows
 
 
 def render_beacons(rows: list[PlacementSummary], title: str) -> Table:
     """The experiment's table: success with its Wilson interval and why retrievals failed."""
     t = Table(title=title)
-    for col in ("beacons", "placement", "layouts", "success (95% CI)", "median ticks", "failure causes"):
+    for col in ("vision", "beacons", "placement", "layouts", "success (95% CI)", "helped", "median ticks", "failures"):
         t.add_column(col)
     for r in rows:
         lo, hi = r.ci95
         mark = "  ← paper: over half" if r.placement == "diagonal" else ""
         t.add_row(
+            f"{r.vision_range:g}",
             str(r.beacons),
             r.placement,
             str(r.layouts),
             escape(f"{r.success_rate:.2f} [{lo:.2f}, {hi:.2f}]{mark}"),
+            str(r.helped),
             str(r.median_ticks if r.median_ticks is not None else "-"),
             ", ".join(f"{k}:{v}" for k, v in r.causes.items()) or "-",
         )

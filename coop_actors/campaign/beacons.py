@@ -1,18 +1,22 @@
-"""The paper's beacon experiment: seeded random layouts, one retrieval each, under several beacon placements.
+"""The paper's beacon experiment on its own terms: the Figure 1 co-op on seeded random layouts.
 
-The model (fixed before any run, the same for every placement, so placements are compared on the
-same layouts): a work area of radius 400 (the paper scenario's); 8-10 candidate objects of random
-shape (cylinder radius 10-20, block half-side 10-24, triangle circumradius 14-30, as in Figure 1) and
-heading at random positions, at least 10 units apart (the gap between Block2 and Triangle4 in the
-paper's Figure 3, so some passages are too narrow to pass) and clear of every beacon site; one
-retriever (radius 12, arm 40: the paper scenario's r2) at a random clear position, sent for a random
-object at tick 1. Beacons (radius 6) are set (a) two at a diagonal across the work area, at the paper
-scenario's sites (300, 200) and (-300, -200); (b) 1, 3 or 4 evenly spaced on the same rim circle
-(radius 361) starting from (300, 200); (c) 2 or 4 at random clear positions. Vision range 400 (the
-work-area radius): the paper gives vision only "a limiting range"; at one radius a beacon on the rim
-sees about the near half of the area, so no single beacon covers it and two opposite ones can
-between them, which is the regime the paper's placement claim is about. Line of sight is blocked by
-objects (the world's `:locate`). A retrieval succeeds when the task is done within the tick limit.
+The model (fixed before any run, the same for every placement and vision range, so they are compared
+on the same layouts): a work area of radius 400 (the paper scenario's); 8-10 candidate objects of
+random shape (cylinder radius 10-20, block half-side 10-24, triangle circumradius 14-30, as in Figure
+1) and heading at random positions, at least 10 units apart (the gap between Block2 and Triangle4 in
+the paper's Figure 3, so some passages are too narrow to pass) and clear of every beacon site; three
+retrievers (radius 10, 12 and 16, arm 40: the paper scenario's r1, r2, r3) at random clear positions.
+One of them, r1, is sent for a random object at tick 1; the other two stay idle and answer its help
+requests, as in Figure 1.
+
+Beacons (radius 6) are set (a) two at a diagonal across the work area, at the paper scenario's sites
+(300, 200) and (-300, -200); (b) a pair on one side: the same rim circle (radius 361), 90 degrees
+apart from (300, 200); (c) 1, 3 or 4 evenly spaced on that circle starting from (300, 200); (d) 2 or
+4 at random clear positions. Every placement runs at each vision range asked for: the shipped
+scenarios' own 700 by default, and a sweep (300-900) shows where the paper's claim holds. Two diagonal
+beacons cover about 56 % of the area at 300, 86 % at 400, and one beacon about 95 % at 700. Line of
+sight is blocked by objects (the world's `:locate`). A retrieval succeeds when r1's task is done
+within the tick limit: the plan never gives up, so a failure is a retrieval still unfinished then.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from protocol.summary import RunSummary
 
 __all__ = [
     "PLACEMENTS",
+    "VISION_SWEEP",
     "Layout",
     "Placement",
     "PlacementSummary",
@@ -47,11 +52,12 @@ __all__ = [
 ]
 
 RADIUS = 400.0
-VISION_RANGE = 400.0
-MAX_TICKS = 600
+VISION_RANGE = 700.0  # the shipped scenarios' own
+VISION_SWEEP = (300.0, 500.0, 700.0, 900.0)
+MAX_TICKS = 1500
 GAP = 10.0
 BEACON_RADIUS = 6.0
-RETRIEVER_RADIUS = 12.0
+RETRIEVERS = (("r1", 12.0), ("r2", 10.0), ("r3", 16.0))  # r1 is sent; the paper's r2, r1 and r3 sizes
 ARM_LENGTH = 40.0
 RIM = math.hypot(300.0, 200.0)  # the paper scenario's beacons sit this far from the centre ...
 RIM_ANGLE = math.atan2(200.0, 300.0)  # ... on this diagonal
@@ -60,7 +66,7 @@ SIZES = {"cylinder": (10.0, 20.0), "block": (10.0, 24.0), "triangle": (14.0, 30.
 
 @dataclass(frozen=True, slots=True)
 class Placement:
-    """How beacons are set: ``diagonal`` (2), ``rim`` (n evenly spaced) or ``random`` (n at random)."""
+    """How beacons are set: ``diagonal`` (2), ``side`` (2, 90 degrees apart), ``rim`` (n evenly spaced), ``random``."""
 
     placement: str
     beacons: int
@@ -68,10 +74,11 @@ class Placement:
 
 PLACEMENTS = (
     Placement("diagonal", 2),
+    Placement("side", 2),
+    Placement("random", 2),
     Placement("rim", 1),
     Placement("rim", 3),
     Placement("rim", 4),
-    Placement("random", 2),
     Placement("random", 4),
 )
 
@@ -87,6 +94,7 @@ def rim_sites(n: int) -> list[tuple[float, float]]:
     ]
 
 
+SIDE_SITES = [rim_sites(4)[0], rim_sites(4)[1]]
 FIXED_SITES = sorted({xy for n in (1, 2, 3, 4) for xy in rim_sites(n)})
 
 
@@ -96,11 +104,11 @@ def _cc(shape: str, size: float) -> float:
 
 @dataclass(frozen=True, slots=True)
 class Layout:
-    """One seeded layout: objects, the retriever's start, its target, and sites for random beacons."""
+    """One seeded layout: objects, the retrievers' starts (x, y, heading), r1's target, sites for random beacons."""
 
     index: int
     objects: list[dict[str, Any]]
-    retriever: tuple[float, float, int]
+    retrievers: list[tuple[float, float, int]]
     target: str
     random_sites: list[tuple[float, float]]
 
@@ -132,11 +140,14 @@ def make_layout(seed: int, index: int) -> Layout:
         taken.append((x, y, cc))
         name = f"{shape.capitalize()}{i + 1}"
         objects.append({"name": name, "shape": shape, "size": size, "x": x, "y": y, "heading": rng.randrange(360)})
-    for _ in range(5000):
-        rx, ry = _point(rng, RADIUS - RETRIEVER_RADIUS - GAP)
-        if _clear(rx, ry, RETRIEVER_RADIUS, taken):
-            break
-    taken.append((rx, ry, RETRIEVER_RADIUS))
+    starts: list[tuple[float, float, int]] = []
+    for _, radius in RETRIEVERS:
+        for _ in range(5000):
+            rx, ry = _point(rng, RADIUS - radius - GAP)
+            if _clear(rx, ry, radius, taken):
+                break
+        taken.append((rx, ry, radius))
+        starts.append((rx, ry, rng.randrange(360)))
     target = str(rng.choice(objects)["name"])
     sites: list[tuple[float, float]] = []
     # Random beacons need only be clear of objects and the retriever, not of the fixed sites.
@@ -146,13 +157,15 @@ def make_layout(seed: int, index: int) -> Layout:
         if _clear(x, y, BEACON_RADIUS, others):
             sites.append((x, y))
             others.append((x, y, BEACON_RADIUS))
-    return Layout(index, objects, (rx, ry, rng.randrange(360)), target, sites)
+    return Layout(index, objects, starts, target, sites)
 
 
 def beacon_sites(layout: Layout, p: Placement) -> list[tuple[float, float]]:
     """Where the beacons of placement p stand in this layout."""
     if p.placement in ("diagonal", "rim"):  # two diagonal beacons are the rim's two, opposite each other
         return rim_sites(p.beacons)
+    if p.placement == "side":
+        return SIDE_SITES
     return layout.random_sites[: p.beacons]
 
 
@@ -164,22 +177,16 @@ def scenario_data(
         {"name": f"b{i + 1}", "kind": "beacon", "x": x, "y": y, "radius": BEACON_RADIUS, "vision_range": vision_range}
         for i, (x, y) in enumerate(beacon_sites(layout, p))
     ]
-    rx, ry, heading = layout.retriever
-    retriever = {
-        "name": "r1",
-        "kind": "retriever",
-        "x": rx,
-        "y": ry,
-        "heading": heading,
-        "radius": RETRIEVER_RADIUS,
-        "arm_length": ARM_LENGTH,
-    }
+    retrievers = [
+        {"name": name, "kind": "retriever", "x": x, "y": y, "heading": heading, "radius": r, "arm_length": ARM_LENGTH}
+        for (name, r), (x, y, heading) in zip(RETRIEVERS, layout.retrievers, strict=True)
+    ]
     return {
-        "name": f"beacons-{p.placement}{p.beacons}-L{layout.index}",
+        "name": f"beacons-{p.placement}{p.beacons}-v{vision_range:g}-L{layout.index}",
         "radius": RADIUS,
         "max_ticks": max_ticks,
         "objects": layout.objects,
-        "creatures": [*beacons, retriever],
+        "creatures": [*beacons, *retrievers],
         "commands": [{"tick": 1, "cmd": "retrieve", "creature": "r1", "object": layout.target}],
     }
 
@@ -221,17 +228,21 @@ class Retrieval(Struct, frozen=True, kw_only=True):
     reason: str = ""
     located_by: str | None = None
     trace_digest: str = ""
+    vision_range: float = VISION_RANGE
+    helped: bool = False  # another retriever claimed one of r1's help requests
 
 
-def outcome_of(summary: RunSummary, sc: Scenario, layout: int, p: Placement) -> Retrieval:
-    """How the retrieval of one run went, read from its summary."""
+def outcome_of(summary: RunSummary, sc: Scenario, layout: int, p: Placement, vision_range: float) -> Retrieval:
+    """How r1's retrieval in one run went, read from its summary."""
     fails = failures(summary, context_of(sc))
-    located = [e for e in summary.events if e.kind == "located"]
+    located = [e for e in summary.events if e.kind == "located" and e.creature == "r1"]
     return Retrieval(
         layout=layout,
         placement=p.placement,
         beacons=p.beacons,
-        ok=bool(summary.tasks) and all(t.status == "done" for t in summary.tasks),
+        vision_range=vision_range,
+        helped=any(e.kind == "help_claimed" and e.other == "r1" for e in summary.events),
+        ok=any(t.creature == "r1" and t.status == "done" for t in summary.tasks),
         ticks=summary.ticks,
         cause=fails[0].cause if fails else "",
         reason=fails[0].reason if fails else "",
@@ -245,7 +256,7 @@ def run_layout(seed: int, index: int, p: Placement, vision_range: float, max_tic
     from coop_actors.campaign.inproc import run_inproc
 
     sc = scenario_for(make_layout(seed, index), p, vision_range, max_ticks)
-    return outcome_of(run_inproc(sc, seed + index), sc, index, p)
+    return outcome_of(run_inproc(sc, seed + index), sc, index, p, vision_range)
 
 
 class PlacementSummary(Struct, frozen=True, kw_only=True):
@@ -259,10 +270,19 @@ class PlacementSummary(Struct, frozen=True, kw_only=True):
     ci95: tuple[float, float]
     median_ticks: float | None = None
     causes: dict[str, int] = {}
+    vision_range: float = VISION_RANGE
+    helped: int = 0  # retrievals in which another retriever came to help
 
 
 def summarise_beacons(results: list[Retrieval]) -> list[PlacementSummary]:
-    """One summary per placement that has results, in the order of PLACEMENTS."""
+    """One summary per vision range and placement that has results, ranges ascending, placements as PLACEMENTS."""
+    out: list[PlacementSummary] = []
+    for vision in sorted({r.vision_range for r in results}):
+        out.extend(_summaries([r for r in results if r.vision_range == vision], vision))
+    return out
+
+
+def _summaries(results: list[Retrieval], vision: float) -> list[PlacementSummary]:
     out: list[PlacementSummary] = []
     for p in PLACEMENTS:
         rs = [r for r in results if r.placement == p.placement and r.beacons == p.beacons]
@@ -281,6 +301,8 @@ def summarise_beacons(results: list[Retrieval]) -> list[PlacementSummary]:
                 ci95=(round(lo, 4), round(hi, 4)),
                 median_ticks=percentile([r.ticks for r in rs if r.ok], 50),
                 causes=dict(sorted(causes.items(), key=lambda kv: -kv[1])),
+                vision_range=vision,
+                helped=sum(1 for r in rs if r.helped),
             )
         )
     return out

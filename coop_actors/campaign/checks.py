@@ -21,6 +21,7 @@ from coop_actors.behaviours.tunables import (
     HOP_RETRIES,
     HOP_TIMEOUT,
     LOCATE_RETRY_EVERY,
+    LOCATE_RETRY_MAX,
     PROGRESS_TIMEOUT,
     RELAY_TTL,
     RELOCATE_EVERY,
@@ -145,6 +146,15 @@ def _by_creature(events: Iterable[Event]) -> dict[str, list[Event]]:
     return out
 
 
+def _next_locate(kind: EventKind, fails: int, e: Event | None) -> int:
+    """The longest a retriever may wait after a locate's answer before it asks again (the brain's backoff)."""
+    if kind == "located":
+        return RELOCATE_EVERY
+    if e is not None and (e.reason or "").startswith("obstructed"):
+        return LOCATE_RETRY_EVERY  # an obstructed view is asked again at the plain interval
+    return min(LOCATE_RETRY_MAX, LOCATE_RETRY_EVERY << min(fails, 8))
+
+
 def _locate_answered(summary: RunSummary, ctx: RunContext, bound: int) -> Verdict:
     """A retriever that needs its target's place hears an answer (found or a definite failure) within bound."""
     found: list[tuple[int, str]] = []
@@ -153,14 +163,15 @@ def _locate_answered(summary: RunSummary, ctx: RunContext, bound: int) -> Verdic
         if ctx.kinds.get(creature) != "retriever":
             continue
         since: int | None = None  # the latest tick by which a locate must have been asked
+        fails = 0  # failed locates since the last success: a target nobody sees is asked for less often
         steps: list[tuple[EventKind | None, int, Event | None]] = [(e.kind, e.tick, e) for e in evs]
         for k, t, e in [*steps, (None, last, None)]:  # None: the end of the run
             if since is not None and k in ("located", "locate_failed", None) and t - since > bound:
                 found.append((since + bound, f"{creature} waited {t - since} ticks for a locate answer"))
             if k in ("located", "locate_failed"):
                 # The next locate (a re-locate, or a retry after a failure) is due within these delays.
-                delay = RELOCATE_EVERY if k == "located" else LOCATE_RETRY_EVERY
-                since = t + delay if since is not None else None
+                fails = 0 if k == "located" else fails + 1
+                since = t + _next_locate(k, fails, e) if since is not None else None
             elif (k == "task_started" and e is not None and e.reason == "retrieve") or k == "help_claimed":
                 since = t
             elif k in _TASK_END or k == "grasped":

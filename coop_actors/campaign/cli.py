@@ -109,8 +109,15 @@ def _beacons_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=1, help="seed of the layouts (default 1)")
     p.add_argument("--workers", type=int, default=None, help="runs at once (default: one per core)")
     p.add_argument("--out", default="beacons-out", metavar="DIR", help="results folder (default beacons-out)")
-    p.add_argument("--vision-range", type=float, default=beacons.VISION_RANGE, help="beacons' vision range (400)")
-    p.add_argument("--max-ticks", type=int, default=beacons.MAX_TICKS, help="tick limit per retrieval (600)")
+    p.add_argument(
+        "--vision-ranges",
+        default=",".join(f"{v:g}" for v in beacons.VISION_SWEEP),
+        metavar="R[,R...]",
+        help="beacons' vision ranges, each run on every layout (default 300,500,700,900; the scenarios use 700)",
+    )
+    p.add_argument(
+        "--max-ticks", type=int, default=beacons.MAX_TICKS, help=f"tick limit per retrieval ({beacons.MAX_TICKS})"
+    )
     p.add_argument(
         "--engine",
         choices=("inproc", "fleet"),

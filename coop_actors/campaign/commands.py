@@ -28,7 +28,7 @@ from coop_actors.campaign.settings import (
 )
 from coop_actors.campaign.stats import SettingSummary, summarise, summary_csv
 from protocol.errors import ScenarioError
-from protocol.notation import parse_list, parse_probability, parse_range, parse_seeds
+from protocol.notation import parse_list, parse_positive, parse_probability, parse_range, parse_seeds
 from protocol.scenario import Scenario
 
 __all__ = ["beacons", "campaign", "replay", "shrink"]
@@ -240,6 +240,7 @@ def beacons(ns: argparse.Namespace) -> int:
 
     if ns.layouts < 1:
         raise ScenarioError(f"--layouts: {ns.layouts} must be >= 1")
+    ns.vision_ranges = sorted(parse_list(ns.vision_ranges, "--vision-ranges", parse_positive))
     out = Path(ns.out)
     out.mkdir(parents=True, exist_ok=True)
     workers = _workers(ns.workers)
@@ -247,9 +248,10 @@ def beacons(ns: argparse.Namespace) -> int:
     with CampaignProgress(f"beacons, {workers} workers") as prog:
         results = run_beacons(ns, workers, out, prog)
     rows = write_beacons(results, out)
-    plot = plot_beacons(rows, out / "beacons.png", f"retrieval success by beacon placement ({ns.layouts} layouts)")
+    plot = plot_beacons(rows, out / "beacons.png", f"Figure 1's co-op, one retrieval per layout ({ns.layouts} layouts)")
     con = _console(ns.json)
-    con.print(render_beacons(rows, f"beacons: {ns.layouts} layouts, vision range {ns.vision_range:g}, seed {ns.seed}"))
+    ranges = ", ".join(f"{v:g}" for v in ns.vision_ranges)
+    con.print(render_beacons(rows, f"beacons: {ns.layouts} layouts, vision ranges {ranges}, seed {ns.seed}"))
     con.print(f"results {out / 'beacons.jsonl'}  table {out / 'beacons.csv'}  plot {plot}", markup=False)
     sys.stderr.write(f"{len(results)} retrievals in {time.monotonic() - t0:.0f} s ({ns.engine})\n")
     if ns.json:

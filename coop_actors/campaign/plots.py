@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from coop_actors.campaign.beacons import PlacementSummary
+from coop_actors.campaign.beacons import VISION_RANGE, PlacementSummary
 from coop_actors.campaign.records import RunRecord
 from coop_actors.campaign.settings import Setting
 from coop_actors.campaign.stats import SettingSummary, wilson
@@ -124,28 +124,47 @@ def plot_campaign(records: list[RunRecord], summaries: list[SettingSummary], out
 
 
 def plot_beacons(rows: list[PlacementSummary], path: Path, title: str) -> Path:
-    """Retrieval success per beacon placement with Wilson 95 % bars, and the paper's claim as a 0.5 line."""
+    """Success per placement with Wilson 95 % bars at the scenarios' vision range, and against vision range.
+
+    Left: one bar per placement at the shipped scenarios' range (or the nearest one run). Right: one line
+    per placement over every range run, with its interval as a band. The paper's claim is the 0.5 line.
+    """
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7.5, 4.5))
-    labels = [f"{r.beacons} {r.placement}" for r in rows]
-    rates = [r.success_rate for r in rows]
+    ranges = sorted({r.vision_range for r in rows})
+    at = min(ranges, key=lambda v: abs(v - VISION_RANGE))
+    bars = [r for r in rows if r.vision_range == at]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(13, 4.8), gridspec_kw={"width_ratios": [1.1, 1]})
+    rates = [r.success_rate for r in bars]
     err = [
-        [max(0.0, r.success_rate - r.ci95[0]) for r in rows],
-        [max(0.0, r.ci95[1] - r.success_rate) for r in rows],
+        [max(0.0, r.success_rate - r.ci95[0]) for r in bars],
+        [max(0.0, r.ci95[1] - r.success_rate) for r in bars],
     ]
-    colours = ["tab:red" if r.placement == "diagonal" else "tab:blue" for r in rows]
-    ax.bar(range(len(rows)), rates, yerr=err, capsize=4, color=colours, alpha=0.8)
-    ax.axhline(0.5, color="black", linestyle="--", linewidth=1, label="paper: over half with two diagonal beacons")
-    ax.legend(loc="upper left", fontsize=8)
+    colours = ["tab:red" if r.placement == "diagonal" else "tab:blue" for r in bars]
+    left.bar(range(len(bars)), rates, yerr=err, capsize=4, color=colours, alpha=0.8)
     for x, y in enumerate(rates):
-        ax.text(x, y / 2, f"{y:.2f}", ha="center", color="white", fontsize=9, fontweight="bold")
-    ax.set_xticks(range(len(rows)))
-    ax.set_xticklabels(labels)
-    ax.set_xlabel("beacons and placement")
-    ax.set_ylabel("retrievals succeeded (Wilson 95 % CI)")
-    ax.set_ylim(0, 1.05)
-    ax.set_title(title)
-    ax.grid(axis="y", alpha=0.3)
+        left.text(x, y * 0.3, f"{y:.2f}", ha="center", color="white", fontsize=9, fontweight="bold")
+    left.set_xticks(range(len(bars)))
+    left.set_xticklabels([f"{r.beacons} {r.placement}" for r in bars], rotation=20)
+    left.set_xlabel(f"beacons and placement, vision range {at:g}")
+    others = iter(["tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:gray", "tab:olive"])
+    for name in dict.fromkeys((r.beacons, r.placement) for r in rows):
+        line = [r for r in rows if (r.beacons, r.placement) == name]
+        xs = [r.vision_range for r in line]
+        diagonal = name[1] == "diagonal"
+        colour = "tab:red" if diagonal else next(others, "black")
+        width, z = (2.5, 3) if diagonal else (1.2, 2)
+        label = f"{name[0]} {name[1]}"
+        right.plot(xs, [r.success_rate for r in line], marker="o", label=label, color=colour, linewidth=width, zorder=z)
+        lo, hi = [r.ci95[0] for r in line], [r.ci95[1] for r in line]
+        right.fill_between(xs, lo, hi, alpha=0.25 if diagonal else 0.08, color=colour, zorder=1)
+    right.set_xlabel("vision range")
+    for ax in (left, right):
+        ax.axhline(0.5, color="black", linestyle="--", linewidth=1, label="paper: over half with 2 diagonal")
+        ax.set_ylim(0, 1.05)
+        ax.grid(axis="y", alpha=0.3)
+        ax.set_ylabel("retrievals succeeded (Wilson 95 % CI)")
+    right.legend(loc="lower right", fontsize=8, ncol=2)
+    fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -95,16 +95,17 @@ def test_nobody_seeing_the_object_is_a_definite_failure_naming_the_obstruction(k
     assert failed.reason == "obstructed:Block2"
 
 
-def test_a_task_fails_after_four_definite_failures(kit):
+def test_a_target_nobody_sees_is_asked_for_again_less_often_and_the_task_never_fails(kit):
     ann = kit.Creature(kit.persona("Ann"))
     cat = kit.Creature(kit.persona("Cat", kind="beacon"))
     ann.commands = [kit.retrieve("Ann", "Cyl1")]
     net = kit.Net([ann, cat], vision=_sees({}))
-    net.run(110)
-    assert len(net.events("locate_failed", "Ann")) == 4
-    [failed] = net.events("task_failed", "Ann")
-    assert (failed.reason, failed.object) == ("target_never_located", "Cyl1")
-    assert ann.memory.task is None
+    net.run(1000)
+    ticks = [e.tick for e in net.events("locate_failed", "Ann")]
+    gaps = [b - a for a, b in itertools.pairwise(ticks)]
+    assert len(ticks) >= 4 and all(later > earlier for earlier, later in itertools.pairwise(gaps))
+    assert net.events("task_failed", "Ann") == []
+    assert ann.memory.task is not None and ann.memory.task.object == "Cyl1"
 
 
 def test_an_obstructed_view_keeps_the_creature_asking_at_its_retry_interval_and_never_fails_the_task(kit):

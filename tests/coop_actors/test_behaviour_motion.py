@@ -60,10 +60,15 @@ def test_a_sleeping_creature_still_stays_out_of_trouble(kit):
     assert (out.heading, out.speed) == (180, 1)
 
 
-def test_a_beacon_stays_put_even_when_something_is_near(kit):
+def test_a_beacon_moves_away_at_caution_speed_from_anything_next_to_it(kit):
     p = kit.persona("B1", kind="beacon")
     out, _ = decide(kit.obs(1, proximity=kit.ping(0)), [], ["B1"], Memory(), p, 4000)
-    assert (out.heading, out.speed) == (None, 0)
+    assert (out.heading, out.speed, out.plan) == (180, 1, "runaway")
+
+
+def test_a_beacon_with_nothing_near_stays_put(kit):
+    out, _ = decide(kit.obs(1), [], ["B1"], Memory(), kit.persona("B1", kind="beacon"), 4000)
+    assert (out.heading, out.speed, out.plan) == (None, 0, "idle")
 
 
 def test_a_wanderer_chirps_every_ten_ticks_and_changes_direction_every_twenty_five(kit):

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from coop_actors.behaviours import Mark, Memory, Rescue, Task, decide
-from protocol.messages import ArmCommand, HelpDone, HelpRequest, LocateRequest, MsgId
+from protocol.messages import ArmCommand, HelpDone, HelpRequest, LocateRequest, MsgId, TowPing
 
 HOME = (0, 0)
 CYL = (100, 0)
@@ -184,3 +184,23 @@ def test_a_new_command_replaces_the_task_without_failing_the_new_one(kit):
     o = kit.obs(5, commands=[kit.move_cmd("R1", 50, 50)])
     out, mem = decide(o, [], ["R1"], mem, kit.persona(), 4000)
     assert _kinds(out) == ["task_started"] and mem.task is not None and mem.task.kind == "move"
+
+
+def test_a_tow_caught_on_a_corner_is_run_away_from_as_the_tow_not_as_the_body(kit):
+    # Heading home west with the tow out to the south-east; the tow touches a corner to its south-west
+    # (clear way north-east) while the body's ring sees another creature to the east, further off.
+    tow = TowPing(angle=300, distance=50, away=45, gap=0)
+    mem = Memory(task=_task(target=HOME, grasped=True))
+    o = kit.obs(50, x=60, y=0, holding="Cyl1", proximity=kit.ping(0, 30), tow_proximity=tow)
+    out, mem = decide(o, [], ["R1"], mem, kit.persona(), 4000)
+    # Escape along `away` (45), purpose home (180): their circular mean, at the mean speed of 1 and 5.
+    assert (out.plan, out.heading, out.speed) == ("heading-home", 112, 3)
+    assert [(n.ox, n.oy) for n in mem.notes] == [(85, -43)]  # the corner, where it is
+
+
+def test_a_body_obstruction_nearer_than_the_tows_is_the_one_run_away_from(kit):
+    tow = TowPing(angle=300, distance=50, away=45, gap=6)
+    mem = Memory(task=_task(target=HOME, grasped=True))
+    o = kit.obs(50, x=60, y=0, holding="Cyl1", proximity=kit.ping(90, 12), tow_proximity=tow)
+    out, _ = decide(o, [], ["R1"], mem, kit.persona(), 4000)
+    assert out.heading == 225  # escape 270 and purpose 180

@@ -114,6 +114,22 @@ def test_a_retriever_never_answered_about_its_target_fails_locate_answered() -> 
     assert verdict(failed_in_time, "locate_answered").ok
 
 
+def test_a_retriever_nobody_answers_with_a_sighting_gets_the_brains_backoff_between_asks_and_no_more() -> None:
+    bound = bounds_for(ctx()).locate
+    started = [ev(1, "task_started", object="Cyl1", reason="retrieve")]
+    nobody = [ev(20, "locate_failed", reason="no_beacon_saw_it"), ev(40, "locate_failed", reason="no_beacon_saw_it")]
+    # After two failures the next ask may wait 30 << 2 = 120 ticks, then the answer the bound.
+    answered = 40 + 120 + bound - 1
+    late_but_fair = summary([*started, *nobody, ev(answered, "located")], ticks=answered + 1)
+    assert verdict(late_but_fair, "locate_answered").ok
+    too_late = summary([*started, *nobody, ev(answered + 6, "located")], ticks=answered + 7)
+    assert not verdict(too_late, "locate_answered").ok
+    # An obstructed view is asked again at the plain interval: no backoff.
+    hidden = [ev(20, "locate_failed", reason="obstructed:Block2"), ev(40, "locate_failed", reason="obstructed:Block2")]
+    seen = 40 + 30 + bound + 5
+    assert not verdict(summary([*started, *hidden, ev(seen, "located")], ticks=seen + 1), "locate_answered").ok
+
+
 def test_a_retriever_that_grasped_its_target_needs_no_more_answers() -> None:
     bound = bounds_for(ctx()).locate
     s = summary([ev(1, "task_started", reason="retrieve"), ev(4, "located"), ev(30, "grasped")], ticks=5 * bound)

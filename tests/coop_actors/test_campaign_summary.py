@@ -196,15 +196,17 @@ def test_a_layout_is_a_pure_function_of_seed_and_index() -> None:
     assert make_layout(1, 7) != make_layout(1, 8) and make_layout(1, 7) != make_layout(2, 7)
 
 
-def test_layouts_have_8_to_10_separated_objects_a_clear_retriever_and_a_real_target() -> None:
+def test_layouts_have_8_to_10_separated_objects_three_clear_retrievers_and_a_real_target() -> None:
     for i in range(30):
         lay = make_layout(3, i)
         assert 8 <= len(lay.objects) <= 10
         assert lay.target in {o["name"] for o in lay.objects}
         for p in PLACEMENTS:
-            sc = scenario_for(lay, p)  # validates: everything inside the work area, names unique
+            sc = scenario_for(lay, p, vision_range=500.0)  # validates: all inside the work area, names unique
             assert [c.name for c in sc.creatures if c.kind == "beacon"] == [f"b{k + 1}" for k in range(p.beacons)]
-            assert all(c.vision_range == 400 for c in sc.creatures if c.kind == "beacon")
+            assert all(c.vision_range == 500.0 for c in sc.creatures if c.kind == "beacon")
+            assert [c.name for c in sc.creatures if c.kind == "retriever"] == ["r1", "r2", "r3"]
+            assert [(c.creature, c.object) for c in sc.commands] == [("r1", lay.target)]  # the others stand by
 
 
 def test_two_diagonal_beacons_sit_at_the_paper_scenarios_sites_and_rim_beacons_are_evenly_spaced() -> None:
@@ -212,6 +214,7 @@ def test_two_diagonal_beacons_sit_at_the_paper_scenarios_sites_and_rim_beacons_a
     assert beacon_sites(lay, Placement("diagonal", 2)) == [(300.0, 200.0), (-300.0, -200.0)]
     four = rim_sites(4)
     assert four[0] == (300.0, 200.0) and four[2] == (-300.0, -200.0)
+    assert beacon_sites(lay, Placement("side", 2)) == four[:2]  # a pair on one side, 90 degrees apart
     gaps = {round(math.dist(four[k], four[(k + 1) % 4])) for k in range(4)}
     assert len(gaps) == 1
     assert beacon_sites(lay, Placement("random", 2)) == lay.random_sites[:2]
@@ -230,5 +233,16 @@ def test_beacon_results_are_summarised_per_placement_in_the_papers_order() -> No
     ]
     rows = summarise_beacons(results)
     assert [(r.beacons, r.placement) for r in rows] == [(p.beacons, p.placement) for p in PLACEMENTS]
+    assert {r.vision_range for r in rows} == {700.0}  # the shipped scenarios' range by default
     assert all(r.layouts == 4 and r.success_rate == 0.5 and r.causes == {"x": 2} for r in rows)
     assert rows[0].ci95 == (round(wilson(2, 4)[0], 4), round(wilson(2, 4)[1], 4))
+
+
+def test_beacon_results_at_several_vision_ranges_are_summarised_range_by_range() -> None:
+    results = [
+        Retrieval(layout=i, placement="diagonal", beacons=2, ok=i < cut, vision_range=v, helped=i == 0)
+        for v, cut in ((900.0, 3), (300.0, 1))
+        for i in range(4)
+    ]
+    rows = summarise_beacons(results)
+    assert [(r.vision_range, r.successes, r.helped) for r in rows] == [(300.0, 1, 1), (900.0, 3, 1)]

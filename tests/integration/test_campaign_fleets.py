@@ -142,12 +142,15 @@ def test_the_in_process_engine_gives_a_fleets_digest(tmp_path: Path) -> None:
         assert run_inproc(sc, seed).trace_digest == doc["trace_digest"], scenario
 
 
-def test_the_beacon_experiment_prints_one_object_per_placement_and_plots_it(tmp_path: Path) -> None:
-    proc = faults("beacons", "--layouts", "3", "--out", str(tmp_path), "--json", timeout=120)
+def test_the_beacon_experiment_prints_one_object_per_vision_range_and_placement_and_plots_it(tmp_path: Path) -> None:
+    args = ("--layouts", "3", "--vision-ranges", "700,400", "--out", str(tmp_path), "--json")
+    proc = faults("beacons", *args, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
     rows = [json.loads(line) for line in proc.stdout.splitlines()]
-    order = [(2, "diagonal"), (1, "rim"), (3, "rim"), (4, "rim"), (2, "random"), (4, "random")]
-    assert [(r["beacons"], r["placement"]) for r in rows] == order
+    order = [(2, "diagonal"), (2, "side"), (2, "random"), (1, "rim"), (3, "rim"), (4, "rim"), (4, "random")]
+    assert [(r["vision_range"], r["beacons"], r["placement"]) for r in rows] == [
+        (v, b, p) for v in (400.0, 700.0) for b, p in order
+    ]
     assert all(r["layouts"] == 3 and 0.0 <= r["success_rate"] <= 1.0 for r in rows)
-    assert len(lines(tmp_path / "beacons.jsonl")) == 18
+    assert len(lines(tmp_path / "beacons.jsonl")) == 42
     assert (tmp_path / "beacons.png").stat().st_size > 1000

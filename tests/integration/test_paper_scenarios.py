@@ -10,6 +10,8 @@ from typing import Any
 import pytest
 from fleet import COOP, background_run, coop, registered_run, wait_for
 
+from coop_actors.audit.from_trace import transcript_of
+
 pytestmark = pytest.mark.integration
 
 SCENARIOS = Path(__file__).parents[2] / "coop_actors" / "scenarios"
@@ -74,6 +76,69 @@ def test_each_built_in_scenario_succeeds_with_its_own_telling_events(
     indices = [first(doc["events"], **t) for t in telling]
     assert indices == sorted(indices)
     no_object_held_twice(doc)
+
+
+def test_the_tug_of_war_holds_one_object_between_two_pullers_until_the_operator_moves_it(tmp_path: Path) -> None:
+    trace = tmp_path / "tug.mcap"
+    code, doc, err = coop("run", "tug-of-war", "--seed", "1", "--trace", str(trace))
+    assert code == 0, err
+    tr = transcript_of(trace)
+    tug = [
+        t
+        for t, f in sorted(tr.frames.items())
+        if sorted(b.name for b in f.bodies if b.holding == "Cylinder1") == ["r1", "r2"]
+    ]
+    assert len(tug) >= 200 and tug[-1] < 300  # both hold it until the operator's tick
+    at = {t: next(o for o in tr.frames[t].objects if o.name == "Cylinder1") for t in (tug[0], tug[-1])}
+    assert abs(at[tug[-1]].x - at[tug[0]].x) + abs(at[tug[-1]].y - at[tug[0]].y) <= 10  # neither gains ground
+    moved = first(doc["events"], kind="intervention", object="Cylinder1")
+    assert doc["events"][moved]["tick"] == 300
+    assert [(t["creature"], t["status"]) for t in doc["tasks"]] == [("r1", "done"), ("r2", "done")]
+    assert doc["checks"]["safety"]["violations"] == []  # several holders are no violation under the paper's rule
+
+
+BEACON_DROP = """
+name = "beacon-drop"
+radius = 300
+max_ticks = 40
+
+[[creatures]]
+name = "b1"
+kind = "beacon"
+x = 0
+y = 0
+radius = 6
+vision_range = 700
+
+[[creatures]]
+name = "r1"
+kind = "retriever"
+x = -200
+y = 0
+
+[[commands]]
+tick = 5
+cmd = "add-obstacle"
+object = "Dropped"
+shape = "cylinder"
+size = 8
+x = 16
+y = 0
+"""
+
+
+def test_an_object_dropped_next_to_a_beacon_makes_it_move_a_safe_distance_away(tmp_path: Path) -> None:
+    scenario, trace = tmp_path / "drop.toml", tmp_path / "drop.mcap"
+    scenario.write_text(BEACON_DROP)
+    code, _, err = coop("run", str(scenario), "--trace", str(trace))
+    assert code == 0, err
+    tr = transcript_of(trace)
+    where = {t: next((b.x, b.y) for b in f.bodies if b.name == "b1") for t, f in tr.frames.items()}
+    assert all(where[t] == (0, 0) for t in range(1, 5))  # a beacon with nothing near stands still
+    assert where[max(where)][0] < 0  # it backed away from the object dropped east of it ...
+    gap = 16 - 8 - 6 - where[max(where)][0]  # ... until the object's rim is out of its ring's range (6)
+    assert gap >= 6 and tr.obs[("b1", max(where))].proximity is None
+    assert {tr.frames[t].plans.get("b1") for t in range(5, 8)} == {"runaway"}
 
 
 def _operator(*args: str) -> subprocess.CompletedProcess[str]:

@@ -12,7 +12,7 @@ import pytest
 import protocol.messages as messages
 from protocol.codec import act_codec, encode, trace_codec
 from protocol.errors import DecodeError
-from protocol.kinds import CREATURE_KINDS, EVENT_KINDS
+from protocol.kinds import CREATURE_KINDS, EVENT_KINDS, RETIRED_EVENT_KINDS
 from protocol.messages import Act, Event, Hello, WorldFrame
 
 RUN = "test-1-abc"
@@ -63,11 +63,12 @@ def test_the_kind_tuples_are_the_literals_they_are_read_from() -> None:
     assert len(EVENT_KINDS) == len(set(EVENT_KINDS))
 
 
-def test_every_event_kind_the_code_writes_is_in_the_set_and_every_kind_in_the_set_is_written() -> None:
+def test_every_event_kind_the_code_writes_is_in_the_set_and_every_kind_in_the_set_is_written_or_retired() -> None:
     produced = produced_event_kinds()
     unknown = {k: where for k, where in produced.items() if k not in EVENT_KINDS}
     assert not unknown, f"event kinds missing from EventKind: {unknown}"
-    assert set(EVENT_KINDS) - set(produced) == set()
+    assert set(EVENT_KINDS) - set(produced) == RETIRED_EVENT_KINDS
+    assert RETIRED_EVENT_KINDS.isdisjoint(produced)
 
 
 @pytest.mark.parametrize("kind", EVENT_KINDS)

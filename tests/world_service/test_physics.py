@@ -15,7 +15,7 @@ from protocol.messages import Act, ArmCommand
 from protocol.scenario import parse_scenario
 from world_service.geometry import area_excess, body_footprint, cc_radius, gap_to_object, object_footprint, penetration
 from world_service.physics import step
-from world_service.state import Body, Obj, WorldState, body, initial_state, obj, set_alive
+from world_service.state import Body, Obj, WorldState, body, holders, initial_state, obj, set_alive
 
 ENV: dict[str, Any] = {"run": "t", "sender": "x", "inc": 0, "seq": 0, "tick": 0}
 
@@ -348,7 +348,8 @@ def assert_sound(s: WorldState) -> None:
     assert towed == set(held)
     for b in s.bodies:
         if b.holding is not None:
-            assert held[b.holding].held_by == b.name
+            assert b.name in holders(held[b.holding])
+    assert all(len(holders(o)) == 1 for o in held.values()) or s.grasp == "paper"
     parts = [(b.name, body_footprint(b)) for b in s.bodies if b.alive]
     parts += [(o.held_by or o.name, object_footprint(o)) for o in s.objects]
     for i, (owner_a, a) in enumerate(parts):
@@ -406,6 +407,81 @@ def test_each_object_gets_at_most_one_holder_when_many_grab_it(s: WorldState, gr
     assert len(holders) == len(set(holders))
     answered = sorted(e.creature for e in events if e.kind in ("grasped", "grasp_refused"))
     assert answered == sorted(n for n in grabs if n in {b.name for b in s.bodies})
+
+
+# ---------------------------------------------------------------- the paper's grasp rule: the tug-of-war
+
+
+def paper(s: WorldState) -> WorldState:
+    return structs.replace(s, grasp="paper")
+
+
+def test_under_the_papers_rule_an_arm_latches_onto_an_object_another_creature_holds() -> None:
+    s0 = paper(
+        world(
+            [mk_body("r1", 0, 0), mk_body("r2", 44, 0, holding="C", arm_extended=True)],
+            [Obj("C", "cylinder", 5.0, 22.0, 0.0, held_by="r2")],
+        )
+    )
+    s, events = step(s0, {"r1": act(arm=ArmCommand(extend=True, grasp="C"))})
+    assert holders(obj(s, "C")) == ("r2", "r1") and body(s, "r1").holding == "C"
+    assert [(e.kind, e.creature) for e in events] == [("grasped", "r1")]
+
+
+def test_under_the_papers_rule_two_simultaneous_grasps_both_latch_on() -> None:
+    s0 = paper(world([mk_body("far", 0, 0), mk_body("near", 43, 0)], [Obj("C", "cylinder", 5.0, 22.0, 0.0)]))
+    grab = act(arm=ArmCommand(extend=True, grasp="C"))
+    s, events = step(s0, {"far": grab, "near": grab})
+    assert holders(obj(s, "C")) == ("near", "far")
+    assert sorted((e.kind, e.creature) for e in events) == [("grasped", "far"), ("grasped", "near")]
+
+
+def _tug(**kw: Any) -> WorldState:
+    return paper(
+        world(
+            [
+                mk_body("r1", 0, 0, holding="C", arm_extended=True),
+                mk_body("r2", 44, 0, holding="C", arm_extended=True),
+            ],
+            [Obj("C", "cylinder", 5.0, 22.0, 0.0, held_by="r1", co_holders=("r2",))],
+            **kw,
+        )
+    )
+
+
+def test_two_holders_pulling_apart_at_one_speed_hold_the_object_where_it_is() -> None:
+    s, _ = step(_tug(), {"r1": act(heading=180, speed=5), "r2": act(heading=0, speed=5)})
+    assert (obj(s, "C").x, obj(s, "C").y) == pytest.approx((22.0, 0.0))
+    assert (body(s, "r1").x, body(s, "r2").x) == pytest.approx((0.0, 44.0))
+    assert (body(s, "r1").heading, body(s, "r2").heading) == (180.0, 0.0)  # each keeps pulling its own way
+
+
+def test_the_object_moves_with_the_net_pull_and_its_holders_with_it() -> None:
+    s, _ = step(_tug(), {"r1": act(heading=90, speed=4), "r2": act(heading=0, speed=2)})
+    # The mean of (0, 4) and (2, 0): one rigid unit, holders and tow together.
+    assert (obj(s, "C").x, obj(s, "C").y) == pytest.approx((23.0, 2.0))
+    assert (body(s, "r1").x, body(s, "r1").y) == pytest.approx((1.0, 2.0))
+    assert (body(s, "r2").x, body(s, "r2").y) == pytest.approx((45.0, 2.0))
+
+
+def test_when_one_holder_lets_go_the_other_tows_alone() -> None:
+    s, events = step(_tug(), {"r1": act(arm=ArmCommand(extend=False)), "r2": act(heading=0, speed=5)})
+    assert [e.kind for e in events] == ["released"]
+    assert holders(obj(s, "C")) == ("r2",) and body(s, "r1").holding is None
+    assert obj(s, "C").x == pytest.approx(27.0) and body(s, "r1").x == pytest.approx(0.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(crowds(), plans)
+def test_under_the_papers_rule_nothing_interpenetrates_however_many_latch_on(
+    s: WorldState, script: list[dict[str, Act]]
+) -> None:
+    s = paper(s)
+    s, _ = step(s, {b.name: act(arm=ArmCommand(extend=True, grasp="P" if b.x < 0 else "Q")) for b in s.bodies})
+    assert_sound(s)
+    for actions in script:
+        s, _ = step(s, actions)
+        assert_sound(s)
 
 
 def test_events_are_sorted_and_carry_the_new_tick() -> None:

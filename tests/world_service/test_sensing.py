@@ -294,10 +294,10 @@ def test_an_observation_carries_odometry_and_arm_state_in_wire_types() -> None:
     assert o.vision == []
 
 
-def test_an_observation_includes_the_ring_for_retrievers_but_not_beacons() -> None:
+def test_an_observation_includes_the_ring_for_retrievers_and_beacons_alike() -> None:
     s = world([mk_body("r1", 0, 0), beacon("b1", 25, 0)])
     assert observe(s, "r1").proximity == Ping(angle=0, distance=15)
-    assert observe(s, "b1").proximity is None
+    assert observe(s, "b1").proximity == Ping(angle=180, distance=15)
 
 
 def test_an_observation_answers_vision_requests_in_order() -> None:
