@@ -22,10 +22,12 @@ import time
 from pathlib import Path
 from typing import Any, cast
 
+import msgspec
 from floor import bench_router, floor_run, stop_processes
 
 from coop_actors.launcher import ZENOH_RUNTIME, BusProfile, RunConfig, launch, new_run_id
 from coop_actors.spawners import SpawnMode
+from protocol.notation import parse_radio
 from protocol.scenario import CHIRP_EVERY, parse_scenario
 from protocol.summary import RunSummary
 from protocol.transport import PHASES_ENV, client_config, free_port, router_config, tick_breakdown
@@ -33,8 +35,13 @@ from protocol.transport import PHASES_ENV, client_config, free_port, router_conf
 __all__ = ["fleet_run", "main", "round_trip", "swarm_scenario"]
 
 
-def swarm_scenario(n: int, max_ticks: int, radius: float = 0.0, chirp_every: int = CHIRP_EVERY) -> dict[str, Any]:
-    """A work area with n wanderers on a ring, big enough that they rarely touch, each chirping every few ticks."""
+def swarm_scenario(
+    n: int, max_ticks: int, radius: float = 0.0, chirp_every: int = CHIRP_EVERY, radio: str | None = None
+) -> dict[str, Any]:
+    """A work area with n wanderers on a ring, big enough that they rarely touch, each chirping every few ticks.
+
+    radio (a --radio spec) gives the RF medium a range, so each chirp reaches only the neighbours within it.
+    """
     import math
 
     radius = radius or max(300.0, 60.0 * math.sqrt(n) * 3)
@@ -52,7 +59,10 @@ def swarm_scenario(n: int, max_ticks: int, radius: float = 0.0, chirp_every: int
                 "chirp_every": chirp_every,
             }
         )
-    return {"name": f"swarm{n}", "radius": radius, "max_ticks": max_ticks, "creatures": creatures}
+    data: dict[str, Any] = {"name": f"swarm{n}", "radius": radius, "max_ticks": max_ticks, "creatures": creatures}
+    if radio:
+        data["faults"] = {"radio": msgspec.to_builtins(parse_radio(radio))}
+    return data
 
 
 # ---------------------------------------------------------------- raw round trip
@@ -145,10 +155,15 @@ def round_trip(mode: str, count: int = 2000) -> dict[str, float]:
 
 
 def fleet_run(
-    n: int, ticks: int, bus: str = "router", spawn: str = "fork", chirp_every: int = CHIRP_EVERY
+    n: int,
+    ticks: int,
+    bus: str = "router",
+    spawn: str = "fork",
+    chirp_every: int = CHIRP_EVERY,
+    radio: str | None = None,
 ) -> RunSummary:
     """Run a swarm of n wanderer processes for `ticks` lockstep ticks and return its summary."""
-    sc = parse_scenario(swarm_scenario(n, ticks, chirp_every=chirp_every))
+    sc = parse_scenario(swarm_scenario(n, ticks, chirp_every=chirp_every, radio=radio))
     cfg = RunConfig(
         scenario=sc,
         seed=1,
@@ -196,6 +211,12 @@ def _floor(n: int, ticks: int, repeat: int) -> dict[str, Any]:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    # With --json, stdout holds the JSON document alone: the human lines go to stderr.
+    stream = sys.stderr if args.json else sys.stdout
+
+    def say(line: str) -> None:
+        print(line, file=stream, flush=True)
+
     # The round trip is measured with the same Zenoh runtime the fleets get (children inherit it).
     os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
     if args.echo:
@@ -205,28 +226,25 @@ def _bench(args: argparse.Namespace) -> int:
     for mode in ("peer", "router"):
         rts = [round_trip(mode, args.rt_count)["median_us"] for _ in range(args.repeat)]
         out["round_trip"][mode] = {"median_us": round(statistics.median(rts), 1), "runs": [round(x, 1) for x in rts]}
-        print(
+        say(
             f"zenoh round trip {mode:>6}: median {statistics.median(rts):8.1f} us over {args.repeat} x {args.rt_count}",
-            flush=True,
         )
     first = _startup(sizes[0], args.repeat)
     out["startup"] = first
-    print(
+    say(
         f"launch to first tick, {first['processes']} processes: {first['fork']['median_s']} s forked from the fork"
         f" server, {first['exec']['median_s']} s with one exec each ({first['exec_over_fork']}x)",
-        flush=True,
     )
     if args.phases:
         parts = _phases(sizes[0])
         out["tick_phases"] = parts
-        print(
+        say(
             f"where a tick of {sizes[0]} creatures goes (median us over {int(parts.get('ticks', 0))} ticks):"
             f" world publishes {parts.get('world_publish_us')}, first creature has it after"
             f" {parts.get('to_first_creature_us')}, the last after {parts.get('to_last_creature_us')};"
             f" a creature works {parts.get('creature_work_us')}; the world has the last act"
             f" {parts.get('last_act_to_world_us')} after it is sent and steps for {parts.get('world_step_us')};"
             f" period {parts.get('period_us')}",
-            flush=True,
         )
     buses = args.bus.split(",")
     out["floors"] = []
@@ -236,14 +254,13 @@ def _bench(args: argparse.Namespace) -> int:
         if args.floor and not any(f["creatures"] == n for f in out["floors"]):
             floor = _floor(n, ticks, args.repeat)
             out["floors"].append(floor)
-            print(
+            say(
                 f"zero-work lockstep of {n:>3} processes via the router: {floor['loop']['ticks_per_s']:8.1f} ticks/s"
                 f" handing each sample to the asyncio loop (as every creature and the world do),"
                 f" {floor['thread']['ticks_per_s']:8.1f} ticks/s answering on Zenoh's callback thread"
                 f" (ticks re-sent for a missing answer: {floor['loop']['repeats'] + floor['thread']['repeats']})",
-                flush=True,
             )
-        runs = [fleet_run(n, ticks, bus, chirp_every=args.chirp_every) for _ in range(args.repeat)]
+        runs = [fleet_run(n, ticks, bus, chirp_every=args.chirp_every, radio=args.radio) for _ in range(args.repeat)]
         tps = [r.timing.ticks_per_s or 0.0 for r in runs]
         start = [r.timing.startup_s or 0.0 for r in runs]
         rss = [kb for r in runs for kb in r.peak_rss_kb.values()]
@@ -251,6 +268,10 @@ def _bench(args: argparse.Namespace) -> int:
         rf_per_tick = statistics.median(
             sum(c.rf_delivered for c in r.counters.values()) / max(1, r.ticks) for r in runs
         )
+        # Bytes: what the creatures' radios sent, and what the bus carried to them (every message reaches
+        # every creature process; a range only drops it at the receiver's injector).
+        sent_b = statistics.median(sum(c.rf_bytes for c in r.counters.values()) / max(1, r.ticks) for r in runs)
+        cpu = [sum(r.cpu_ms.values()) / max(1, len(r.cpu_ms)) / max(1, r.ticks) * 1000 for r in runs if r.cpu_ms]
         med = statistics.median(tps)
         period_us = 1e6 / med if med else float("inf")
         # The floor runs through a router, so it bounds the router profile's fleets.
@@ -269,17 +290,22 @@ def _bench(args: argparse.Namespace) -> int:
             "peak_rss_mb_median": round(statistics.median(rss) / 1024, 1) if rss else None,
             "missed_ticks": missed,
             "rf_deliveries_per_tick": round(rf_per_tick, 1),
+            "rf_bytes_sent_per_tick": round(sent_b, 1),
+            "rf_bytes_carried_per_tick": round(sent_b * (n - 1), 1),
+            "cpu_us_per_tick_per_process": round(statistics.median(cpu), 1) if cpu else None,
+            "radio": args.radio,
             "of_zero_work_floor": round(med / floor_tps, 2) if floor_tps else None,
         }
         out["fleets"].append(row)
-        print(
+        say(
             f"fleet of {n:>3} creature processes, {bus:>6} bus: {med:8.1f} ticks/s (period {period_us:7.0f} us ="
             f" {row['period_over_round_trip']}x the {bus} round trip), first tick {row['startup_s']} s after launch"
             f" ({n + 2} processes), peak RSS per creature {row['peak_rss_mb_median']} MB median /"
-            f" {row['peak_rss_mb_max']} MB max, RF deliveries per tick {row['rf_deliveries_per_tick']},"
+            f" {row['peak_rss_mb_max']} MB max, RF deliveries per tick {row['rf_deliveries_per_tick']}"
+            f" ({row['rf_bytes_sent_per_tick']:.0f} B sent, {row['rf_bytes_carried_per_tick']:.0f} B carried),"
+            f" CPU per tick per creature {row['cpu_us_per_tick_per_process']} us,"
             f" missed ticks {missed}"
             + (f", {row['of_zero_work_floor']:.0%} of the zero-work floor" if floor_tps else ""),
-            flush=True,
         )
     if args.json:
         print(json.dumps(out))
@@ -309,6 +335,7 @@ def main(argv: list[str] | None = None) -> int:
         "--no-floor", dest="floor", action="store_false", help="skip the zero-work lockstep beside each fleet size"
     )
     p.add_argument("--peer-max", type=int, default=20, help="largest fleet measured on the peer profile (a full mesh)")
+    p.add_argument("--radio", default=None, metavar="SPEC", help="give the swarm's radio a range (coop run --radio)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", default=None)
     p.add_argument("--echo", nargs=2, default=None, help=argparse.SUPPRESS)

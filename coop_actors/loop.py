@@ -29,6 +29,7 @@ from protocol.scenario import Budget
 __all__ = ["CreatureLoop", "TickOutput"]
 
 MAX_SEEN_SENDERS = 4096  # bounds the reception bookkeeping of one creature
+HEAR_TICKS = 64  # ticks of links kept: a message is heard within a tick or two of its send tick (the manifest waits)
 
 
 @dataclass(slots=True)
@@ -42,10 +43,20 @@ class _Link:
         if seq < self.contiguous or seq in self.ahead:
             return False
         self.ahead.add(seq)
+        self._advance()
+        return True
+
+    def skip_to(self, count: int) -> None:
+        """Count every seq below `count` as heard (they went out before this incarnation listened)."""
+        if count > self.contiguous:
+            self.contiguous = count
+            self.ahead = {s for s in self.ahead if s >= count}
+            self._advance()
+
+    def _advance(self) -> None:
         while self.contiguous in self.ahead:
             self.ahead.remove(self.contiguous)
             self.contiguous += 1
-        return True
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,6 +84,10 @@ class CreatureLoop:
         self.links: dict[tuple[str, int], _Link] = {}
         self._due: list[tuple[int, str, int, int, int, RfMsg]] = []  # (due, sender, inc, seq, copy, msg)
         self._decisions: list[FaultItem] = []
+        # The radio's range: whom this creature could hear at each recent tick (from its observations, for
+        # the injector only), and what it heard before it knew that tick's links (decided once it does).
+        self._hears: dict[int, dict[str, float]] = {}
+        self._undecided: list[RfMsg] = []
         self._outbox: list[RfMsg] = []
         self.rf_count = 0
         self.c = _Counts()
@@ -99,8 +114,16 @@ class CreatureLoop:
             link = self.links[key] = _Link()
         if not link.add(msg.seq):
             return  # the bus itself repeated it; only injected copies count as duplicates
+        if self.plan.radio.on and msg.tick not in self._hears and msg.tick > self.last_tick:
+            self._undecided.append(msg)  # sent in a tick whose observation has not come yet
+            return
+        self._decide(msg)
+
+    def _decide(self, msg: RfMsg) -> None:
+        me = self.persona.name
         kind = _kind(msg)
-        d = fault_decide(self.plan, self.seed, kind, msg.sender, msg.inc, msg.seq, me, msg.tick)
+        loss = self._hears.get(msg.tick, {}).get(msg.sender, 1.0) if self.plan.radio.on else 0.0
+        d = fault_decide(self.plan, self.seed, kind, msg.sender, msg.inc, msg.seq, me, msg.tick, loss)
         self._decisions.append(FaultItem(MsgId(msg.sender, msg.inc, msg.seq), kind, msg.tick, list(d.due), d.cause))
         if d.dropped:
             self.c.rf_dropped += 1
@@ -112,22 +135,27 @@ class CreatureLoop:
 
     def missing(self, tick: Tick) -> int:
         """How many messages the tick's manifest names that have not been heard yet."""
-        missing = 0
+        return sum(self.unheard(tick).values())
+
+    def unheard(self, tick: Tick) -> dict[str, int]:
+        """Per sender incarnation (``name.inc``), the messages the tick's manifest names not heard yet."""
+        missing: dict[str, int] = {}
         me = self.persona.name
         if self.last_tick == 0:
             # The first tick this incarnation sees: what its manifest counts went out before it was
             # listening (a restart joins a run in progress), so none of it is awaited, ever.
+            # A message of this very tick may have been heard before the tick itself (its sender was
+            # quicker): the link exists then, and still none of what the manifest counts is awaited.
             for sc in tick.sent:
                 if sc.sender != me:
-                    self.links.setdefault((sc.sender, sc.inc), _Link(contiguous=sc.count))
+                    self.links.setdefault((sc.sender, sc.inc), _Link()).skip_to(sc.count)
         for sc in tick.sent:
             if sc.sender == me:
                 continue
             link = self.links.get((sc.sender, sc.inc))
-            if link is None:
-                missing += sc.count
-            elif link.contiguous < sc.count:
-                missing += sc.count - link.contiguous - sum(1 for seq in link.ahead if seq < sc.count)
+            n = sc.count if link is None else sc.count - link.contiguous - sum(1 for s in link.ahead if s < sc.count)
+            if n > 0:
+                missing[f"{sc.sender}.{sc.inc}"] = n
         return missing
 
     # ------------------------------------------------------------------ one tick
@@ -136,6 +164,9 @@ class CreatureLoop:
         """Run the brain for tick (all messages due are in hand, or `missing` were given up on)."""
         t = tick.tick
         self.c.rf_missing += missing
+        if self.plan.radio.on:
+            self._hear(t, obs)
+            obs = msgspec.structs.replace(obs, links=[])  # the brain never learns who is near
         inbox: list[RfMsg] = []
         delivered: list[MsgId] = []
         while self._due and self._due[0][0] <= t:
@@ -191,6 +222,18 @@ class CreatureLoop:
         self.last_tick = t
         self.last_act = act
         return TickOutput(rf=rf, act=act, faults=faults)
+
+    def _hear(self, t: int, obs: Observation) -> None:
+        """Note whom this creature can hear at tick t, and decide what was waiting for it."""
+        self._hears[t] = {link.sender: link.loss for link in obs.links}
+        for old in [k for k in self._hears if k < t - HEAR_TICKS]:
+            del self._hears[old]
+        waiting, self._undecided = self._undecided, []
+        for msg in waiting:
+            if msg.tick <= t:
+                self._decide(msg)
+            else:
+                self._undecided.append(msg)
 
     def _fit_state(self, memory: Memory) -> tuple[Memory, int]:
         """Keep memory under the state budget by dropping the oldest memories, least needed first.

@@ -181,7 +181,7 @@ class _Shell:
                     await self.clock.wait(self.waker, deadline - self.clock.now())
                     missing = rf_in.expect(unheard)
                 if missing:
-                    self.log.warning("rf_missing", tick=t, missing=missing)
+                    self.log.warning("rf_missing", tick=t, missing=missing, unheard=self.loop.unheard(tick))
             rf_in.wake_at = RF_IDLE_WAKE_AT
             for old in [k for k in self.ticks if k <= t]:
                 del self.ticks[old]
@@ -202,7 +202,7 @@ class _Shell:
             if len(self._faults) >= 256 or t % FAULTS_EVERY == 0:
                 self._flush_faults(t)
         self._flush_faults(self.loop.last_tick)
-        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        usage = resource.getrusage(resource.RUSAGE_SELF)
         bye = Bye(
             run=self.opts.run_id,
             sender=me,
@@ -210,7 +210,8 @@ class _Shell:
             seq=0,
             tick=self.loop.last_tick,
             counters=self.loop.counters(),
-            peak_rss_kb=rss,
+            peak_rss_kb=usage.ru_maxrss,
+            cpu_ms=min(2**32 - 1, round((usage.ru_utime + usage.ru_stime) * 1000)),
         )
         self.bus.put(self.keys.act(me), bye)
         self.phases.dump()

@@ -16,10 +16,12 @@ from protocol.faults import MAX_LATENCY
 from protocol.notation import (
     check_names,
     format_kind,
+    format_radio,
     parse_kill,
     parse_kinds,
     parse_partition,
     parse_probability,
+    parse_radio,
     parse_range,
 )
 from protocol.summary import RunSummary
@@ -47,6 +49,13 @@ def add_run_parser(sub: Any) -> None:
         help="KIND:key=value[,key=value]: faults one RF message kind has on top of every link's, keys loss, dup, "
         "reorder and latency=A..B, e.g. help_req:loss=0.5 (repeatable, one per kind; replaces the scenario's own "
         "faults for that kind)",
+    )
+    run.add_argument(
+        "--radio",
+        default=None,
+        metavar="SPEC",
+        help="RANGE[:CERTAIN][:linear|log][:walls=W]: the RF medium's range; certain delivery within CERTAIN, none "
+        "beyond RANGE, loss rising with distance between, W more loss per object across the line of sight",
     )
     run.add_argument(
         "--partition", action="append", default=None, metavar="SPEC", help="START..END:G1/G2[:oneway] (repeatable)"
@@ -113,6 +122,9 @@ def _resolve_run(args: argparse.Namespace) -> Any:
     if args.reorder is not None:
         changes["reorder"] = parse_probability(args.reorder, "--reorder")
         argv += ["--reorder", args.reorder]
+    if args.radio is not None:
+        changes["radio"] = parse_radio(args.radio)
+        argv += ["--radio", format_radio(changes["radio"])]
     if args.kind:
         kinds = parse_kinds(args.kind)
         changes["kinds"] = {**faults.kinds, **kinds}

@@ -123,6 +123,7 @@ class Bye(Msg, frozen=True, tag="bye"):
 
     counters: Counters = Counters()
     peak_rss_kb: UInt32 = 0
+    cpu_ms: UInt32 = 0  # user and system CPU the process used, in milliseconds
 
 
 ActMsg = Hello | Act | Bye

@@ -12,6 +12,7 @@ from typing import Annotated, get_args
 
 from msgspec import Meta, Struct, field
 
+from protocol.radio import Radio
 from protocol.rf import RfMsg
 
 __all__ = [
@@ -25,6 +26,7 @@ __all__ = [
     "Partition",
     "cut_by_partition",
     "decide",
+    "range_draw",
     "reorder_draws",
     "unit_draws",
 ]
@@ -94,6 +96,7 @@ class FaultPlan(Struct, frozen=True, forbid_unknown_fields=True):
     partitions: list[Partition] = field(default_factory=list)
     kills: list[Kill] = field(default_factory=list)
     reorder: Probability = 0.0
+    radio: Radio = Radio()  # the medium's range (off by default: every creature hears every other)
 
     def link(self, kind: str) -> LinkFaults:
         """The link faults of one message kind: the plan's own, plus the kind's override when it has one.
@@ -132,15 +135,16 @@ class FaultPlan(Struct, frozen=True, forbid_unknown_fields=True):
             and not self.kinds
             and not self.partitions
             and not self.kills
+            and not self.radio.on
         )
 
 
 class Decision(Struct, frozen=True):
     """What one receiver does with one message: the ticks it is delivered at (none: dropped).
 
-    cause: ``partition`` or ``loss`` (dropped), ``deliver`` (once, on time), ``duplicate`` (twice),
-    ``reorder`` (once, held back so that later messages from its sender can overtake it) or
-    ``duplicate+reorder`` (twice, both copies held back).
+    cause: ``partition``, ``out_of_range``, ``range_loss`` or ``loss`` (dropped), ``deliver`` (once, on
+    time), ``duplicate`` (twice), ``reorder`` (once, held back so that later messages from its sender can
+    overtake it) or ``duplicate+reorder`` (twice, both copies held back).
     """
 
     due: tuple[int, ...]
@@ -172,6 +176,13 @@ def reorder_draws(seed: int, sender: str, inc: int, seq: int, receiver: str) -> 
     return a / _U32, b / _U32
 
 
+def range_draw(seed: int, sender: str, inc: int, seq: int, receiver: str) -> float:
+    """One more uniform in [0, 1), whether the medium's range loses the message, from a hash of its own."""
+    h = hashlib.blake2b(f"{seed}|{sender}|{inc}|{seq}|{receiver}|range".encode(), digest_size=4).digest()
+    (value,) = struct.unpack("<I", h)
+    return float(value) / _U32
+
+
 def cut_by_partition(partitions: list[Partition], sender: str, receiver: str, tick: int) -> bool:
     """True when a partition in force at tick keeps receiver from hearing sender."""
     for p in partitions:
@@ -196,15 +207,29 @@ def _latency(lo: int, hi: int, u: float) -> int:
 
 
 def decide(
-    plan: FaultPlan, seed: int, kind: str, sender: str, inc: int, seq: int, receiver: str, sent_tick: int
+    plan: FaultPlan,
+    seed: int,
+    kind: str,
+    sender: str,
+    inc: int,
+    seq: int,
+    receiver: str,
+    sent_tick: int,
+    range_loss: float = 0.0,
 ) -> Decision:
     """The injector's decision for one message at one receiver.
 
-    A reordered message is held back 1..REORDER_HOLD extra ticks (every copy of it alike), so what its
-    sender sends after it can arrive first. The reorder draws are made only when the link reorders.
+    range_loss is the medium's loss between the two at the send tick (protocol.radio): 1 drops the
+    message as out of range, a fraction is one more draw, from a hash of its own. A reordered message
+    is held back 1..REORDER_HOLD extra ticks (every copy of it alike), so what its sender sends after it
+    can arrive first. The reorder draws are made only when the link reorders.
     """
     if cut_by_partition(plan.partitions, sender, receiver, sent_tick):
         return Decision(due=(), cause="partition")
+    if range_loss >= 1.0:
+        return Decision(due=(), cause="out_of_range")
+    if range_loss > 0.0 and range_draw(seed, sender, inc, seq, receiver) < range_loss:
+        return Decision(due=(), cause="range_loss")
     link = plan.link(kind)
     u_loss, u_lat, u_dup, u_lat2 = unit_draws(seed, sender, inc, seq, receiver)
     if u_loss < link.loss:

@@ -39,7 +39,7 @@ from protocol.rf import (
     LocateRequest,
     RfMsg,
 )
-from protocol.ticks import Observation, ObsMsg, Ping, RunEnd, SentCount, Tick, TickMsg, TowPing, VisionResult
+from protocol.ticks import Link, Observation, ObsMsg, Ping, RunEnd, SentCount, Tick, TickMsg, TowPing, VisionResult
 from protocol.trace import BodyPose, FaultDecisions, FaultItem, ObjectPose, TraceMsg, Verdict, Verdicts, WorldFrame
 
 __all__ = [
@@ -66,6 +66,7 @@ __all__ = [
     "HelpDone",
     "HelpProgress",
     "HelpRequest",
+    "Link",
     "LocateReply",
     "LocateRequest",
     "MoveObject",

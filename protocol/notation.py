@@ -18,6 +18,7 @@ from typing import TypeVar
 
 from protocol.errors import ScenarioError
 from protocol.faults import MAX_LATENCY, RF_KINDS, Kill, LinkFaults, Partition
+from protocol.radio import Radio
 
 __all__ = [
     "FAULT_GRAMMAR",
@@ -27,6 +28,7 @@ __all__ = [
     "format_kind",
     "format_partition",
     "format_probability",
+    "format_radio",
     "format_range",
     "normal_kill",
     "normal_kind",
@@ -38,6 +40,7 @@ __all__ = [
     "parse_partition",
     "parse_positive",
     "parse_probability",
+    "parse_radio",
     "parse_range",
     "parse_seeds",
 ]
@@ -267,3 +270,32 @@ def parse_kinds(specs: Iterable[str]) -> dict[str, LinkFaults]:
             raise ScenarioError(f"--kind {spec!r}: {kind} is given twice (put all its faults in one --kind)")
         out[kind] = link
     return out
+
+
+def parse_radio(spec: str, option: str = "--radio") -> Radio:
+    """``RANGE[:CERTAIN][:linear|log][:walls=W]`` as a Radio, e.g. ``400:200`` or ``500:150:log:walls=0.3``."""
+    where = f"{option} {spec!r}"
+    parts = [p.strip() for p in spec.split(":")]
+    if not parts[0]:
+        raise ScenarioError(f"{where}: expected RANGE[:CERTAIN][:linear|log][:walls=W], e.g. 400:200")
+    rng = parse_positive(parts[0], f"{where} range")
+    certain, model, walls = 0.0, "linear", 0.0
+    for part in parts[1:]:
+        if part in ("linear", "log"):
+            model = part
+        elif part.startswith("walls="):
+            walls = parse_probability(part.removeprefix("walls="), f"{where} walls")
+        else:
+            try:
+                certain = float(part)
+            except ValueError:
+                raise ScenarioError(f"{where}: {part!r} is not a distance, linear, log or walls=W") from None
+            if not 0.0 <= certain <= rng:
+                raise ScenarioError(f"{where}: certain delivery within {certain:g} must be in 0..{rng:g}")
+    return Radio(range=rng, certain=certain, model=model, wall_loss=walls)  # type: ignore[arg-type]
+
+
+def format_radio(r: Radio) -> str:
+    """The spec string of a Radio (parse_radio's inverse)."""
+    spec = f"{r.range:g}:{r.certain:g}:{r.model}"
+    return spec + (f":walls={format_probability(r.wall_loss)}" if r.wall_loss else "")

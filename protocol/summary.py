@@ -109,3 +109,4 @@ class RunSummary(Struct, frozen=True, kw_only=True):
     reproduce: str = ""
     trace: str | None = None
     engine: Literal["fleet", "inproc"] = "fleet"
+    cpu_ms: dict[str, int] = {}  # each creature incarnation's CPU time (user and system), from its bye

@@ -9,6 +9,7 @@ from protocol.envelope import Msg
 from protocol.wire import Degrees, Int16, Name, UInt16, UInt32
 
 __all__ = [
+    "Link",
     "ObsMsg",
     "Observation",
     "Ping",
@@ -50,6 +51,13 @@ class TowPing(Struct, frozen=True, array_like=True):
     gap: UInt16
 
 
+class Link(Struct, frozen=True, array_like=True):
+    """One sender a receiver can hear at a tick, and the probability the medium loses its message."""
+
+    sender: Name
+    loss: float
+
+
 class VisionResult(Struct, frozen=True):
     """Answer of `:locate` or `:identify-object-at`, computed by the world."""
 
@@ -84,6 +92,7 @@ class Observation(Msg, frozen=True, tag="obs"):
     grasp: str = ""
     to: Name | None = None
     tow_proximity: TowPing | None = None
+    links: list[Link] = []  # who this creature can hear at this tick: for its radio's injector, not its brain
 
 
 ObsMsg = Observation

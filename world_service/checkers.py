@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from protocol.faults import FaultPlan, decide
-from protocol.messages import MsgId, Verdict
+from protocol.messages import Link, MsgId, Verdict
 from world_service.geometry import cc_radius, circle_inside_area, circle_overlaps_object, circles_overlap, pair_indices
 from world_service.state import WorldState
 
@@ -40,9 +40,28 @@ class RfLedger:
     delivered: dict[tuple[str, int], list[MsgId]] = field(default_factory=dict)  # (receiver, tick) -> ids
     acted: dict[str, list[tuple[int, int]]] = field(default_factory=dict)  # receiver -> [(tick, inc)]
     joined: dict[tuple[str, int], int] = field(default_factory=dict)  # (receiver, inc) -> first tick acted
+    # The radio's range: the last ticks' links, and each sender's (whom it could reach) when it sent.
+    recent: dict[int, dict[str, list[Link]]] = field(default_factory=dict)
+    reach: dict[tuple[str, int], dict[str, float]] = field(default_factory=dict)
+
+    def on_links(self, tick: int, links: dict[str, list[Link]]) -> None:
+        """Whom each creature can hear at a tick (links are symmetric: also whom each one reaches)."""
+        if self.plan.radio.on:
+            self.recent[tick] = links
+            for old in [t for t in self.recent if t < tick - 8]:
+                del self.recent[old]
 
     def on_sent(self, sender: str, inc: int, seq: int, kind: str, tick: int) -> None:
         self.sent[(sender, inc, seq)] = _Sent(kind, tick)
+        if self.plan.radio.on and (sender, tick) not in self.reach:
+            row = self.recent.get(tick, {}).get(sender, [])
+            self.reach[(sender, tick)] = {link.sender: link.loss for link in row}
+
+    def range_loss(self, sender: str, receiver: str, tick: int) -> float:
+        """The medium's loss from sender to receiver for a message sent at tick (0 when the radio has no range)."""
+        if not self.plan.radio.on:
+            return 0.0
+        return self.reach.get((sender, tick), {}).get(receiver, 1.0)
 
     def on_act(self, receiver: str, inc: int, tick: int, delivered: list[MsgId]) -> None:
         self.acted.setdefault(receiver, []).append((tick, inc))
@@ -64,7 +83,8 @@ class RfLedger:
             for receiver, ticks in acted_at.items():
                 if receiver == sender:
                     continue
-                d = decide(self.plan, self.seed, s.kind, sender, inc, seq, receiver, s.tick)
+                loss = self.range_loss(sender, receiver, s.tick)
+                d = decide(self.plan, self.seed, s.kind, sender, inc, seq, receiver, s.tick, loss)
                 for due in d.due:
                     r_inc = ticks.get(due)
                     # Only audit receivers that acted at the due tick in an incarnation that was
@@ -90,7 +110,8 @@ class RfLedger:
                     )
                     continue
                 s = self.sent[(sender, inc, seq)]
-                d = decide(self.plan, self.seed, s.kind, sender, inc, seq, receiver, s.tick)
+                loss = self.range_loss(sender, receiver, s.tick)
+                d = decide(self.plan, self.seed, s.kind, sender, inc, seq, receiver, s.tick, loss)
                 why = f"dropped by the injector ({d.cause})" if d.dropped else f"due at {list(d.due)}"
                 violations.append(
                     Violation("rf_delivery", tick, f"{sender}.{inc}.{seq} delivered to {receiver} at {tick} but {why}")

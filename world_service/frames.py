@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
-from protocol.messages import BodyPose, Event, ObjectPose, WorldFrame
+from protocol.messages import BodyPose, Event, Link, ObjectPose, WorldFrame
+from protocol.radio import Radio, frame_links
 from protocol.wire import to_degrees, to_int16
 from world_service.state import WorldState
 
-__all__ = ["frame_of", "nearest_object"]
+__all__ = ["frame_of", "links_of", "nearest_object", "poses_of"]
 
 
-def frame_of(run: str, state: WorldState, events: list[Event], plans: dict[str, str]) -> WorldFrame:
-    """The wire frame of a state: every pose, arm and grasp, with the tick's events."""
+def poses_of(state: WorldState) -> tuple[list[BodyPose], list[ObjectPose]]:
+    """Every body's and object's pose as a frame records it (whole units and degrees)."""
     bodies = [
         BodyPose(
             b.name,
@@ -33,6 +35,12 @@ def frame_of(run: str, state: WorldState, events: list[Event], plans: dict[str, 
         )
         for o in state.objects
     ]
+    return bodies, objects
+
+
+def frame_of(run: str, state: WorldState, events: list[Event], plans: dict[str, str]) -> WorldFrame:
+    """The wire frame of a state: every pose, arm and grasp, with the tick's events."""
+    bodies, objects = poses_of(state)
     return WorldFrame(
         run=run,
         sender="world",
@@ -55,3 +63,8 @@ def nearest_object(state: WorldState, x: float, y: float) -> str | None:
         if best is None or (d, o.name) < best:
             best = (d, o.name)
     return best[1] if best else None
+
+
+def links_of(radio: Radio, state: WorldState, receivers: Sequence[str]) -> dict[str, list[Link]]:
+    """Whom each receiver can hear in this state, from its frame's poses (none listed: the radio has no range)."""
+    return frame_links(radio, *poses_of(state), receivers=receivers) if radio.on else {}

@@ -50,7 +50,7 @@ from protocol.summary import (
     WorldTally,
 )
 from world_service.checkers import RfLedger, Violation, safety_violations
-from world_service.frames import frame_of, nearest_object
+from world_service.frames import frame_of, links_of, nearest_object
 from world_service.interventions import InterventionError, apply_intervention, check_command_target
 from world_service.physics import step
 from world_service.sensing import observe
@@ -132,7 +132,7 @@ class WorldCore:
         self.tick = 0
         self.ledger = RfLedger(scenario.faults, seed)
         self.violations: list[Violation] = []
-        self.peak_rss_kb: dict[str, int] = {}
+        self.byes: dict[str, Bye] = {}  # each incarnation's last word: its peak RSS and CPU time
         self.audit: tuple[int, list[Violation]] = (0, [])
         self.ended = False  # RunEnd sent: creatures now leave, and leaving is not dying
 
@@ -167,8 +167,7 @@ class WorldCore:
             return
         m.counters = msg.counters
         m.joined = False
-        if msg.peak_rss_kb:
-            self.peak_rss_kb[f"{msg.sender}.{msg.inc}"] = msg.peak_rss_kb
+        self.byes[f"{msg.sender}.{msg.inc}"] = msg
 
     def on_gone(self, name: str) -> bool:
         """A creature's presence went; True when it had joined (and so is now dropped from the roster)."""
@@ -289,9 +288,13 @@ class WorldCore:
         """Tick t as it leaves: the public tick (RF manifest, roster) and each target's own observation."""
         sent = [SentCount(n, m.inc, m.rf_count) for n, m in sorted(self.members.items()) if m.rf_count]
         tick = Tick(run=self.run_id, sender=WORLD, inc=0, seq=t, tick=t, sent=sent, roster=self.roster())
+        links = links_of(self.sc.faults.radio, self.state, targets)
+        self.ledger.on_links(t, links)
         obs = {
             n: msgspec.structs.replace(
-                observe(self.state, n, self.sense.get(n, ()), run=self.run_id, tick=t, commands=cmds.get(n, ())), to=n
+                observe(self.state, n, self.sense.get(n, ()), run=self.run_id, tick=t, commands=cmds.get(n, ())),
+                to=n,
+                links=links.get(n, []),
             )
             for n in targets
         }
@@ -392,5 +395,6 @@ class WorldCore:
                 rf_delivery=CheckResult([Finding.of(v) for v in rf_violations[:100]], len(rf_violations), checked),
                 safety=CheckResult([Finding.of(v) for v in self.violations[:100]], len(self.violations), ticks),
             ),
-            peak_rss_kb=self.peak_rss_kb,
+            peak_rss_kb={k: b.peak_rss_kb for k, b in self.byes.items() if b.peak_rss_kb},
+            cpu_ms={k: b.cpu_ms for k, b in self.byes.items()},
         )

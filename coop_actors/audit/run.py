@@ -4,8 +4,12 @@ from __future__ import annotations
 
 from coop_actors.audit.transcript import Transcript
 from protocol.faults import decide
+from protocol.messages import Link
+from protocol.radio import frame_links
 from protocol.summary import Finding
 from world_service.checkers import RfLedger
+from world_service.frames import poses_of
+from world_service.state import initial_state
 
 __all__ = ["check_ledger", "check_lockstep"]
 
@@ -32,13 +36,39 @@ def check_lockstep(tr: Transcript) -> list[Finding]:
     return out
 
 
+class _Reach:
+    """The radio's links at each tick, recomputed from the world's frames (the poses where ticks begin)."""
+
+    def __init__(self, tr: Transcript) -> None:
+        self.tr = tr
+        self.radio = tr.plan.radio
+        self.cache: dict[int, dict[str, list[Link]]] = {}
+
+    def links(self, tick: int) -> dict[str, list[Link]]:
+        if tick not in self.cache:
+            before = self.tr.frames.get(tick - 1)
+            poses = (before.bodies, before.objects) if before is not None else poses_of(initial_state(self.tr.scenario))
+            self.cache[tick] = frame_links(self.radio, *poses)
+        return self.cache[tick]
+
+    def loss(self, sender: str, receiver: str, tick: int) -> float:
+        if not self.radio.on:
+            return 0.0
+        return next((link.loss for link in self.links(tick).get(receiver, []) if link.sender == sender), 1.0)
+
+
 def check_ledger(tr: Transcript) -> list[Finding]:
-    """rf ledger: every receiver's injector decision and every delivery match a recomputation from the seed."""
+    """rf ledger: every receiver's injector decision and every delivery match a recomputation from the seed.
+
+    With a radio range, the medium's loss on each link is recomputed from the world's frames too.
+    """
     out: list[Finding] = []
     plan, seed = tr.plan, tr.seed
+    reach = _Reach(tr)
     for d in tr.decisions:
         m = d.item.msg
-        want = decide(plan, seed, d.item.kind, m.sender, m.inc, m.seq, d.receiver, d.item.sent_tick)
+        loss = reach.loss(m.sender, d.receiver, d.item.sent_tick)
+        want = decide(plan, seed, d.item.kind, m.sender, m.inc, m.seq, d.receiver, d.item.sent_tick, loss)
         if list(want.due) != list(d.item.due):
             out.append(
                 Finding(
@@ -51,7 +81,9 @@ def check_ledger(tr: Transcript) -> list[Finding]:
                 )
             )
     ledger = RfLedger(plan, seed)
-    for msg in tr.rf:
+    for msg in sorted(tr.rf, key=lambda m: m.tick):
+        if plan.radio.on and msg.tick not in ledger.recent:
+            ledger.on_links(msg.tick, reach.links(msg.tick))
         ledger.on_sent(msg.sender, msg.inc, msg.seq, str(type(msg).__struct_config__.tag), msg.tick)
     for act in tr.all_acts():
         ledger.on_act(act.sender, act.inc, act.tick, act.delivered)

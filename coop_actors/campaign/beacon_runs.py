@@ -53,12 +53,12 @@ def _inproc(ns: argparse.Namespace, jobs: list[Job], workers: int, prog: Campaig
     if workers == 1:
         _quiet()
         for i, p, vision in jobs:
-            results.append(run_layout(ns.seed, i, p, vision, ns.max_ticks))
+            results.append(run_layout(ns.seed, i, p, vision, ns.max_ticks, ns.radio))
             prog.record(results[-1])
         return results
     with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
         futures: list[Future[Retrieval]] = [
-            pool.submit(run_layout, ns.seed, i, p, vision, ns.max_ticks) for i, p, vision in jobs
+            pool.submit(run_layout, ns.seed, i, p, vision, ns.max_ticks, ns.radio) for i, p, vision in jobs
         ]
         try:
             for f in futures:
@@ -81,7 +81,7 @@ async def _fleets(
     async def one(i: int, p: Placement, vision: float) -> None:
         layout = make_layout(ns.seed, i)
         path = layouts / f"L{i}-{p.placement}{p.beacons}-v{vision:g}.toml"
-        data = scenario_data(layout, p, vision, ns.max_ticks)
+        data = scenario_data(layout, p, vision, ns.max_ticks, ns.radio)
         path.write_text(to_toml(data))
         async with sem:
             argv = [str(path.resolve()), "--seed", str(ns.seed + i), "--no-trace"]

@@ -27,11 +27,13 @@ from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
+import msgspec
 from msgspec import Struct
 
 from coop_actors.campaign.classify import failures
 from coop_actors.campaign.context import context_of
 from coop_actors.campaign.stats import percentile, wilson
+from protocol.radio import Radio
 from protocol.scenario import Scenario, parse_scenario
 from protocol.summary import RunSummary
 
@@ -170,7 +172,11 @@ def beacon_sites(layout: Layout, p: Placement) -> list[tuple[float, float]]:
 
 
 def scenario_data(
-    layout: Layout, p: Placement, vision_range: float = VISION_RANGE, max_ticks: int = MAX_TICKS
+    layout: Layout,
+    p: Placement,
+    vision_range: float = VISION_RANGE,
+    max_ticks: int = MAX_TICKS,
+    radio: Radio | None = None,
 ) -> dict[str, Any]:
     """The scenario (as a TOML-shaped dict) of one layout under one placement."""
     beacons = [
@@ -181,7 +187,7 @@ def scenario_data(
         {"name": name, "kind": "retriever", "x": x, "y": y, "heading": heading, "radius": r, "arm_length": ARM_LENGTH}
         for (name, r), (x, y, heading) in zip(RETRIEVERS, layout.retrievers, strict=True)
     ]
-    return {
+    data: dict[str, Any] = {
         "name": f"beacons-{p.placement}{p.beacons}-v{vision_range:g}-L{layout.index}",
         "radius": RADIUS,
         "max_ticks": max_ticks,
@@ -189,13 +195,20 @@ def scenario_data(
         "creatures": [*beacons, *retrievers],
         "commands": [{"tick": 1, "cmd": "retrieve", "creature": "r1", "object": layout.target}],
     }
+    if radio is not None and radio.on:
+        data["faults"] = {"radio": msgspec.to_builtins(radio)}
+    return data
 
 
 def scenario_for(
-    layout: Layout, p: Placement, vision_range: float = VISION_RANGE, max_ticks: int = MAX_TICKS
+    layout: Layout,
+    p: Placement,
+    vision_range: float = VISION_RANGE,
+    max_ticks: int = MAX_TICKS,
+    radio: Radio | None = None,
 ) -> Scenario:
     """The validated Scenario of one layout under one placement."""
-    return parse_scenario(scenario_data(layout, p, vision_range, max_ticks))
+    return parse_scenario(scenario_data(layout, p, vision_range, max_ticks, radio))
 
 
 def _toml_value(v: Any) -> str:
@@ -206,9 +219,20 @@ def _toml_value(v: Any) -> str:
     return repr(v)
 
 
+def _tables(prefix: str, table: dict[str, Any]) -> list[str]:
+    lines = ["", f"[{prefix}]", *(f"{k} = {_toml_value(v)}" for k, v in table.items() if not isinstance(v, dict))]
+    for k, v in table.items():
+        if isinstance(v, dict):
+            lines += _tables(f"{prefix}.{k}", v)
+    return lines
+
+
 def to_toml(data: dict[str, Any]) -> str:
-    """A scenario dict (scalars and arrays of flat tables) as TOML text."""
-    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, list)]
+    """A scenario dict (scalars, nested tables and arrays of flat tables) as TOML text."""
+    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, list | dict)]
+    for k, v in data.items():
+        if isinstance(v, dict):
+            lines += _tables(k, v)
     for k, v in data.items():
         if isinstance(v, list):
             for item in v:
@@ -251,11 +275,13 @@ def outcome_of(summary: RunSummary, sc: Scenario, layout: int, p: Placement, vis
     )
 
 
-def run_layout(seed: int, index: int, p: Placement, vision_range: float, max_ticks: int) -> Retrieval:
+def run_layout(
+    seed: int, index: int, p: Placement, vision_range: float, max_ticks: int, radio: Radio | None = None
+) -> Retrieval:
     """Run one layout under one placement in this process (the in-process engine)."""
     from coop_actors.campaign.inproc import run_inproc
 
-    sc = scenario_for(make_layout(seed, index), p, vision_range, max_ticks)
+    sc = scenario_for(make_layout(seed, index), p, vision_range, max_ticks, radio)
     return outcome_of(run_inproc(sc, seed + index), sc, index, p, vision_range)
 
 

@@ -119,6 +119,13 @@ def _beacons_parser() -> argparse.ArgumentParser:
         "--max-ticks", type=int, default=beacons.MAX_TICKS, help=f"tick limit per retrieval ({beacons.MAX_TICKS})"
     )
     p.add_argument(
+        "--radio",
+        default=None,
+        metavar="SPEC",
+        help="RANGE[:CERTAIN][:linear|log][:walls=W]: give the radio a range, so a retriever reaches a beacon only "
+        "within it or through the others (default: no range)",
+    )
+    p.add_argument(
         "--engine",
         choices=("inproc", "fleet"),
         default="inproc",

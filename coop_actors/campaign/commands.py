@@ -28,7 +28,15 @@ from coop_actors.campaign.settings import (
 )
 from coop_actors.campaign.stats import SettingSummary, summarise, summary_csv
 from protocol.errors import ScenarioError
-from protocol.notation import parse_list, parse_positive, parse_probability, parse_range, parse_seeds
+from protocol.notation import (
+    format_radio,
+    parse_list,
+    parse_positive,
+    parse_probability,
+    parse_radio,
+    parse_range,
+    parse_seeds,
+)
 from protocol.scenario import Scenario
 
 __all__ = ["beacons", "campaign", "replay", "shrink"]
@@ -241,6 +249,7 @@ def beacons(ns: argparse.Namespace) -> int:
     if ns.layouts < 1:
         raise ScenarioError(f"--layouts: {ns.layouts} must be >= 1")
     ns.vision_ranges = sorted(parse_list(ns.vision_ranges, "--vision-ranges", parse_positive))
+    ns.radio = parse_radio(ns.radio) if ns.radio is not None else None
     out = Path(ns.out)
     out.mkdir(parents=True, exist_ok=True)
     workers = _workers(ns.workers)
@@ -251,7 +260,8 @@ def beacons(ns: argparse.Namespace) -> int:
     plot = plot_beacons(rows, out / "beacons.png", f"Figure 1's co-op, one retrieval per layout ({ns.layouts} layouts)")
     con = _console(ns.json)
     ranges = ", ".join(f"{v:g}" for v in ns.vision_ranges)
-    con.print(render_beacons(rows, f"beacons: {ns.layouts} layouts, vision ranges {ranges}, seed {ns.seed}"))
+    radio = f", radio {format_radio(ns.radio)}" if ns.radio is not None else ""
+    con.print(render_beacons(rows, f"beacons: {ns.layouts} layouts, vision ranges {ranges}{radio}, seed {ns.seed}"))
     con.print(f"results {out / 'beacons.jsonl'}  table {out / 'beacons.csv'}  plot {plot}", markup=False)
     sys.stderr.write(f"{len(results)} retrievals in {time.monotonic() - t0:.0f} s ({ns.engine})\n")
     if ns.json:

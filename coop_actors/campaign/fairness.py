@@ -7,7 +7,8 @@ The rule, as the campaign table states it:
   creature the task needs (its own retriever, and the beacons that locate for it), all within
   the run's tick limit. A fleet that crashed or hung (no summary, or a harness timeout) is a bug too.
 - ``fault-explained``: every other failure — a partition or a kill the task needed to survive,
-  certain loss, or an operator's doing (a task superseded or given to a sleeping creature).
+  certain loss (a radio with a range loses everything beyond it, so a run with one is never fair),
+  or an operator's doing (a task superseded or given to a sleeping creature).
 """
 
 from __future__ import annotations
@@ -27,11 +28,13 @@ _OPERATOR = frozenset({"superseded", "ignored"})
 
 def _lossless_enough(ctx: RunContext) -> bool:
     plan = ctx.plan
-    return plan.loss < 1.0 and all(k.loss < 1.0 for k in plan.kinds.values())
+    return plan.loss < 1.0 and all(k.loss < 1.0 for k in plan.kinds.values()) and not plan.radio.on
 
 
 def fair_for(ctx: RunContext, window: TaskWindow) -> tuple[bool, str]:
     """Whether a task ran in a fair setting; if not, what made it unfair."""
+    if ctx.plan.radio.on:
+        return False, f"radio range {ctx.plan.radio.range:g} (certain loss beyond it)"
     if not _lossless_enough(ctx):
         return False, "certain loss"
     for p in ctx.plan.partitions:

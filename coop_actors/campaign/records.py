@@ -219,5 +219,7 @@ def make_record(
         error=error,
         run_class=run_class,
         why=why,
-        reproducible=lockstep is None or lockstep.count == 0,
+        # The lockstep checker needs the trace; the creatures' own rf_missing counters say it without one.
+        reproducible=(lockstep is None or lockstep.count == 0)
+        and all(c.rf_missing == 0 for c in summary.counters.values()),
     )

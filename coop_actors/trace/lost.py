@@ -2,18 +2,23 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from operator import itemgetter
 from typing import Any
 
 import msgspec
 
 from coop_actors.trace.channels import tag_of
-from coop_actors.trace.load import ActCounters, acts, fault_messages, msg_id, rf_messages, run_meta
+from coop_actors.trace.load import ActCounters, acts, fault_messages, frames, msg_id, rf_messages, run_meta
 from coop_actors.trace.reader import TraceReader
 from coop_actors.trace.rows import Row, addressee, describe_rf
 from coop_actors.trace.stats import LastCounters, TraceStats
-from protocol.faults import decide
+from protocol.faults import FaultPlan, decide
 from protocol.messages import Bye, HelpClaim, HelpRequest, LocateReply, LocateRequest, RfMsg
+from protocol.radio import frame_links
+from protocol.scenario import parse_scenario
+from world_service.frames import poses_of
+from world_service.state import initial_state
 
 __all__ = ["lost"]
 
@@ -93,7 +98,7 @@ def lost(reader: TraceReader, kind: str | None = None, every: bool = False) -> d
         "dropped": listed,
         "unanswered": unanswered,
         "counts": _counts(tally, len(listed), unanswered),
-        "check": _check(meta, rf, last, late, per_inc, late_decided),
+        "check": _check(meta, rf, last, late, per_inc, late_decided, reader),
     }
 
 
@@ -168,9 +173,11 @@ def _check(
     late: dict[str, tuple[int, list[str], int]],
     per_inc: dict[str, int],
     late_decided: set[tuple[str, str]],
+    reader: TraceReader,
 ) -> dict[str, Any]:
     """The drops in the trace against each incarnation's own rf_dropped counter (in its last act and its bye)."""
     plan = meta.faults if meta.scenario_data else None
+    reach = _reach(reader, meta, plan)
     per: dict[str, Any] = {}
     for key in sorted(set(last) | set(per_inc)):
         lc = last.get(key)
@@ -182,14 +189,19 @@ def _check(
         if key in late and plan is not None:
             # Messages heard after the creature's last act are decided and counted, never traced: recompute them.
             name = key.rsplit(".", 1)[0]
-            _tick, ids, bye = late[key]
+            tick, ids, bye = late[key]
             undecided = [rf[i] for i in ids if (key, i) not in late_decided]
+            if plan.radio.on:
+                # With a range, what was sent after its last act's tick waits for links it never gets.
+                undecided = [m for m in undecided if m.tick <= tick]
             row.update(
                 bye=bye,
                 after_last_act=sum(
                     1
                     for m in undecided
-                    if not decide(plan, meta.seed, tag_of(type(m)), m.sender, m.inc, m.seq, name, m.tick).due
+                    if not decide(
+                        plan, meta.seed, tag_of(type(m)), m.sender, m.inc, m.seq, name, m.tick, reach(m, name)
+                    ).due
                 ),
             )
         per[key] = row
@@ -205,6 +217,26 @@ def _check(
         out["rf_dropped_in_byes"] = sum(b for _t, _i, b in late.values())
         out["decided_after_last_act"] = sum(r.get("after_last_act", 0) for r in per.values())
     return out
+
+
+def _reach(reader: TraceReader, meta: Any, plan: FaultPlan | None) -> Callable[[RfMsg, str], float]:
+    """The radio's loss from a message's sender to a receiver at its send tick, from the trace's frames."""
+    if plan is None or not plan.radio.on:
+        return lambda _m, _r: 0.0
+    cache: dict[int, dict[str, dict[str, float]]] = {}
+
+    def loss(m: RfMsg, receiver: str) -> float:
+        if m.tick not in cache:
+            before = next((f for _t, f in frames(reader, (m.tick - 1, m.tick - 1))), None)
+            if before is None:
+                poses = poses_of(initial_state(parse_scenario(meta.scenario_data)))
+            else:
+                poses = (before.bodies, before.objects)
+            links = frame_links(plan.radio, *poses)
+            cache[m.tick] = {r: {link.sender: link.loss for link in row} for r, row in links.items()}
+        return cache[m.tick].get(receiver, {}).get(m.sender, 1.0)
+
+    return loss
 
 
 def _bye_counters(reader: TraceReader) -> dict[str, int]:

@@ -8,6 +8,7 @@ from coop_actors.campaign.context import RunContext, TaskWindow
 from coop_actors.campaign.fairness import classify_run, fair_for
 from protocol.faults import FaultPlan, Kill, LinkFaults, Partition
 from protocol.messages import TaskResult
+from protocol.radio import Radio
 
 KINDS = {"b1": "beacon", "b2": "beacon", "r1": "retriever", "r2": "retriever", "r3": "retriever"}
 
@@ -65,3 +66,9 @@ def test_an_operator_s_doing_or_a_killed_task_is_fault_explained_and_a_fleet_tha
     assert classify(ctx(), failed(reason="superseded")) == "fault-explained"
     assert classify(ctx(), failed(status="killed", reason="killed")) == "fault-explained"
     assert classify(ctx(), outcome="harness_timeout") == "bug"
+
+
+def test_a_radio_with_a_range_is_certain_loss_beyond_it_so_it_explains_a_failure() -> None:
+    ranged = ctx(radio=Radio(range=400.0, certain=200.0))
+    assert fair_for(ranged, window()) == (False, "radio range 400 (certain loss beyond it)")
+    assert classify(ranged, failed()) == "fault-explained"

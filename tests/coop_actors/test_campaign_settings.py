@@ -9,17 +9,20 @@ from pathlib import Path
 import msgspec
 import pytest
 
+from coop_actors.campaign.context import context_of
 from coop_actors.campaign.records import (
     CounterTotals,
     RunRecord,
     append_record,
     find_record,
     load_records,
+    make_record,
     read_results,
     repair_tail,
 )
 from coop_actors.campaign.runner import _last_summary
 from coop_actors.campaign.settings import (
+    RunSpec,
     Setting,
     campaign_plan,
     coop_run_argv,
@@ -40,7 +43,7 @@ from protocol.notation import (
     parse_range,
     parse_seeds,
 )
-from protocol.summary import RunSummary, Timing
+from protocol.summary import CreatureTally, RunSummary, Timing
 
 
 def test_a_partition_spec_names_its_ticks_groups_and_direction() -> None:
@@ -342,3 +345,12 @@ def test_a_second_campaign_in_the_same_folder_is_refused_while_the_first_runs(tm
         _lock(tmp_path)
     first.close()
     _lock(tmp_path).close()
+
+
+def test_a_run_whose_creatures_acted_with_messages_missing_is_recorded_not_reproducible_even_without_a_trace() -> None:
+    ctx = context_of(resolve_scenario("swarm"))
+    spec = RunSpec(Setting(), 1, "k1", 0)
+    clean = RunSummary(run_id="r", seed=1, outcome="max_ticks", ticks=10, counters={"w1": CreatureTally()})
+    stalled = msgspec.structs.replace(clean, counters={"w1": CreatureTally(rf_missing=3)})
+    assert make_record(spec, "swarm", None, clean, ctx, 0).reproducible
+    assert not make_record(spec, "swarm", None, stalled, ctx, 0).reproducible

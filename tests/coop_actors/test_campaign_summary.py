@@ -30,6 +30,8 @@ from coop_actors.campaign.records import CounterTotals, RunRecord
 from coop_actors.campaign.settings import Setting
 from coop_actors.campaign.shrink import same_failure, shrink
 from coop_actors.campaign.stats import percentile, summarise, summary_csv, wilson
+from protocol.radio import Radio
+from protocol.scenario import parse_scenario
 
 
 def test_the_wilson_interval_matches_the_textbook_values() -> None:
@@ -223,6 +225,9 @@ def test_two_diagonal_beacons_sit_at_the_paper_scenarios_sites_and_rim_beacons_a
 def test_a_layout_written_as_toml_reads_back_as_the_same_scenario() -> None:
     data = scenario_data(make_layout(5, 2), Placement("rim", 3))
     assert tomllib.loads(to_toml(data)) == json.loads(json.dumps(data))
+    ranged = scenario_data(make_layout(5, 2), Placement("rim", 3), radio=Radio(range=400.0, certain=250.0))
+    assert tomllib.loads(to_toml(ranged)) == json.loads(json.dumps(ranged))
+    assert parse_scenario(tomllib.loads(to_toml(ranged))).faults.radio == Radio(range=400.0, certain=250.0)
 
 
 def test_beacon_results_are_summarised_per_placement_in_the_papers_order() -> None:

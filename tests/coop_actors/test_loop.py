@@ -5,13 +5,15 @@ from __future__ import annotations
 import msgspec
 import pytest
 
+import coop_actors.loop as loop_module
 from coop_actors.behaviours import Persona
 from coop_actors.behaviours.tunables import KEEP_SEEN, RF_BYTES_PER_OP
 from coop_actors.campaign.inproc import run_inproc
 from coop_actors.loop import CreatureLoop
 from coop_actors.scenarios import resolve_scenario
 from protocol.faults import FaultPlan, decide
-from protocol.messages import Chirp, HelpRequest, MsgId, Observation, SentCount, Tick
+from protocol.messages import Chirp, HelpRequest, Link, MsgId, Observation, SentCount, Tick
+from protocol.radio import Radio
 from protocol.scenario import Budget
 
 RUN = "loop-1"
@@ -36,6 +38,7 @@ def chirp(sender: str, seq: int, t: int) -> Chirp:
 
 def test_a_tick_waits_for_every_message_its_manifest_names() -> None:
     loop = CreatureLoop(persona(), Budget(), FaultPlan(), seed=3)
+    loop.step(tick(1), obs(1))  # listening from the run's first tick
     manifest = tick(2, sent=[SentCount("w2", 1, 3)])
     loop.receive(chirp("w2", 0, 1))
     loop.receive(chirp("w2", 2, 1))
@@ -172,3 +175,41 @@ def test_the_tight_budget_scenario_runs_degraded_but_alive_in_process(faults: bo
     total = {k: sum(getattr(c, k) for c in run.counters.values()) for k in OVERRUNS}
     assert all(total[k] > 0 for k in OVERRUNS), total  # every budget bound somewhere
     assert run_inproc(sc, 1).trace_digest == run.trace_digest  # the same seed, the same run
+
+
+def test_with_a_radio_range_a_message_waits_for_its_ticks_links_and_the_brain_never_sees_them(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    plan = FaultPlan(radio=Radio(range=300.0, certain=100.0))
+    loop = CreatureLoop(persona(), Budget(), plan, seed=3)
+    seen: list[Observation] = []
+    real = loop_module.decide
+
+    def spy(obs: Observation, *args: object) -> object:
+        seen.append(obs)
+        return real(obs, *args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(loop_module, "decide", spy)
+    # Heard before the creature has tick 1's observation: decided only once it knows whom it could hear then.
+    loop.receive(chirp("w2", 0, 1))
+    loop.receive(chirp("w3", 0, 1))
+    out1 = loop.step(tick(1), obs_with_links(1, [Link("w2", 0.0)]))
+    assert out1.faults is not None
+    assert {(d.msg.sender, d.cause) for d in out1.faults.items} == {("w2", "deliver"), ("w3", "out_of_range")}
+    assert loop.step(tick(2), obs_with_links(2, [])).act.delivered == [MsgId("w2", 1, 0)]
+    assert [o.links for o in seen] == [[], []]
+
+
+def obs_with_links(t: int, links: list[Link]) -> Observation:
+    return msgspec.structs.replace(obs(t), links=links)
+
+
+def test_a_restarted_incarnation_that_hears_its_first_ticks_rf_before_the_tick_awaits_nothing_sent_before_it() -> None:
+    # w2 had sent seqs 0-2 before this incarnation listened; seq 3, of the first tick itself, came first.
+    loop = CreatureLoop(persona(), Budget(), FaultPlan(), seed=3)
+    loop.receive(chirp("w2", 3, 100))
+    assert loop.missing(tick(100, sent=[SentCount("w2", 1, 3)])) == 0
+    loop.step(tick(100, sent=[SentCount("w2", 1, 3)]), obs(100))
+    assert loop.missing(tick(101, sent=[SentCount("w2", 1, 5)])) == 1  # seq 4: sent while it listened
+    loop.receive(chirp("w2", 4, 100))
+    assert loop.missing(tick(101, sent=[SentCount("w2", 1, 5)])) == 0

@@ -1,0 +1,38 @@
+"""`benchmarks/bench_fleet.py --json`: stdout is the JSON document alone, with every figure of each fleet size."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.integration
+
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_fleet.py"
+SMALL = ["--sizes", "4", "--ticks", "80", "--repeat", "1", "--rt-count", "50", "--no-phases", "--bus", "router"]
+
+
+def bench(*args: str) -> tuple[dict[str, object], str]:
+    proc = subprocess.run(
+        [sys.executable, str(BENCH), *SMALL, *args, "--json"], capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return json.loads(proc.stdout), proc.stderr
+
+
+def test_the_json_document_is_all_of_stdout_and_the_human_lines_go_to_stderr() -> None:
+    doc, err = bench()
+    [row] = doc["fleets"]  # type: ignore[misc]
+    assert "fleet of   4 creature processes" in err and "zero-work lockstep" in err
+    assert row["ticks_per_s"] > 0 and row["of_zero_work_floor"] is not None and row["missed_ticks"] == 0
+    assert row["cpu_us_per_tick_per_process"] > 0 and row["peak_rss_mb_max"] > 0
+    assert row["rf_bytes_carried_per_tick"] == pytest.approx(row["rf_bytes_sent_per_tick"] * 3, rel=0.01)
+
+
+def test_a_radio_range_cuts_the_deliveries_to_the_neighbours_within_it() -> None:
+    wide, _ = bench("--no-floor")
+    near, _ = bench("--no-floor", "--radio", "150:100")
+    assert near["fleets"][0]["rf_deliveries_per_tick"] < wide["fleets"][0]["rf_deliveries_per_tick"]  # type: ignore[index]
