@@ -24,12 +24,12 @@ from protocol.codec import encode
 from protocol.faults import FaultPlan
 from protocol.faults import decide as fault_decide
 from protocol.messages import Act, Counters, FaultDecisions, FaultItem, MsgId, Observation, RfMsg, Tick
+from protocol.radio import LINK_TICKS
 from protocol.scenario import Budget
 
 __all__ = ["CreatureLoop", "TickOutput"]
 
 MAX_SEEN_SENDERS = 4096  # bounds the reception bookkeeping of one creature
-HEAR_TICKS = 64  # ticks of links kept: a message is heard within a tick or two of its send tick (the manifest waits)
 
 
 @dataclass(slots=True)
@@ -226,7 +226,7 @@ class CreatureLoop:
     def _hear(self, t: int, obs: Observation) -> None:
         """Note whom this creature can hear at tick t, and decide what was waiting for it."""
         self._hears[t] = {link.sender: link.loss for link in obs.links}
-        for old in [k for k in self._hears if k < t - HEAR_TICKS]:
+        for old in [k for k in self._hears if k < t - LINK_TICKS]:
             del self._hears[old]
         waiting, self._undecided = self._undecided, []
         for msg in waiting:

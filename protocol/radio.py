@@ -22,7 +22,12 @@ from msgspec import Meta, Struct
 from protocol.ticks import Link
 from protocol.trace import BodyPose, ObjectPose
 
-__all__ = ["Link", "Radio", "edge_loss", "frame_links", "link_losses", "segment_crosses"]
+__all__ = ["LINK_TICKS", "Link", "Radio", "edge_loss", "frame_links", "link_losses", "segment_crosses"]
+
+LINK_TICKS = 64
+"""Ticks of links a receiver's injector and the world's RF ledger keep: a message is heard, and an act
+reports it, within a tick or two of its send tick while the lockstep waits for it; this much covers a
+creature that was slow for a while."""
 
 Distance = Annotated[float, Meta(ge=0.0, le=100_000.0)]
 Fraction = Annotated[float, Meta(ge=0.0, le=1.0)]

@@ -14,6 +14,7 @@ import numpy as np
 
 from protocol.faults import FaultPlan, decide
 from protocol.messages import Link, MsgId, Verdict
+from protocol.radio import LINK_TICKS
 from world_service.geometry import cc_radius, circle_inside_area, circle_overlaps_object, circles_overlap, pair_indices
 from world_service.state import WorldState
 
@@ -48,7 +49,7 @@ class RfLedger:
         """Whom each creature can hear at a tick (links are symmetric: also whom each one reaches)."""
         if self.plan.radio.on:
             self.recent[tick] = links
-            for old in [t for t in self.recent if t < tick - 8]:
+            for old in [t for t in self.recent if t < tick - LINK_TICKS]:
                 del self.recent[old]
 
     def on_sent(self, sender: str, inc: int, seq: int, kind: str, tick: int) -> None:
