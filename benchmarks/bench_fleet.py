@@ -23,9 +23,10 @@ from pathlib import Path
 from typing import Any, cast
 
 import msgspec
-from floor import bench_router, floor_run, stop_processes
+from floor import bench_router, floor_run, has_uvloop, stop_processes
 
 from coop_actors.launcher import ZENOH_RUNTIME, BusProfile, RunConfig, launch, new_run_id
+from coop_actors.roles import LOOP_ENV
 from coop_actors.spawners import SpawnMode
 from protocol.notation import parse_radio
 from protocol.scenario import CHIRP_EVERY, parse_scenario
@@ -210,6 +211,27 @@ def _floor(n: int, ticks: int, repeat: int) -> dict[str, Any]:
     return out
 
 
+def _options(sizes: list[int], ticks: int, repeat: int) -> list[dict[str, Any]]:
+    """The zero-work floor under each transport and event loop, medians over repeats, beside tcp + asyncio."""
+    loops = ["asyncio", "uvloop"] if has_uvloop() else ["asyncio"]
+    rows: list[dict[str, Any]] = []
+    for n in sizes:
+        base = 0.0
+        for transport in ("tcp", "unixsock"):
+            for loop_impl in loops:
+                runs = [
+                    floor_run(n, ticks, "loop", transport=transport, loop_impl=loop_impl)["ticks_per_s"]  # type: ignore[arg-type]
+                    for _ in range(repeat)
+                ]
+                med = statistics.median(runs)
+                base = base or med
+                rows.append(
+                    {"creatures": n, "transport": transport, "loop": loop_impl, "ticks_per_s": med, "runs": runs}
+                )
+                rows[-1]["over_tcp_asyncio"] = round(med / base, 2)
+    return rows
+
+
 def _bench(args: argparse.Namespace) -> int:
     # With --json, stdout holds the JSON document alone: the human lines go to stderr.
     stream = sys.stderr if args.json else sys.stdout
@@ -246,6 +268,15 @@ def _bench(args: argparse.Namespace) -> int:
             f" {parts.get('last_act_to_world_us')} after it is sent and steps for {parts.get('world_step_us')};"
             f" period {parts.get('period_us')}",
         )
+    if args.options:
+        out["options"] = _options(sizes, args.ticks or 600, args.repeat)
+        for row in out["options"]:
+            say(
+                f"zero-work lockstep of {row['creatures']:>3} processes, {row['transport']:>8} + {row['loop']:<7}:"
+                f" {row['ticks_per_s']:8.1f} ticks/s ({row['over_tcp_asyncio']:.2f}x tcp + asyncio)"
+            )
+        if not has_uvloop():
+            say("uvloop is not installed: only asyncio was measured")
     buses = args.bus.split(",")
     out["floors"] = []
     for n, bus in [(n, b) for n in sizes for b in buses if b == "router" or n <= args.peer_max]:
@@ -261,6 +292,17 @@ def _bench(args: argparse.Namespace) -> int:
                 f" (ticks re-sent for a missing answer: {floor['loop']['repeats'] + floor['thread']['repeats']})",
             )
         runs = [fleet_run(n, ticks, bus, chirp_every=args.chirp_every, radio=args.radio) for _ in range(args.repeat)]
+        plain: list[float] = []
+        if args.options:
+            # The same fleet on asyncio's own loop, beside the default uvloop.
+            os.environ[LOOP_ENV] = "asyncio"
+            try:
+                plain = [
+                    fleet_run(n, ticks, bus, chirp_every=args.chirp_every, radio=args.radio).timing.ticks_per_s or 0.0
+                    for _ in range(args.repeat)
+                ]
+            finally:
+                del os.environ[LOOP_ENV]
         tps = [r.timing.ticks_per_s or 0.0 for r in runs]
         start = [r.timing.startup_s or 0.0 for r in runs]
         rss = [kb for r in runs for kb in r.peak_rss_kb.values()]
@@ -294,6 +336,7 @@ def _bench(args: argparse.Namespace) -> int:
             "rf_bytes_carried_per_tick": round(sent_b * (n - 1), 1),
             "cpu_us_per_tick_per_process": round(statistics.median(cpu), 1) if cpu else None,
             "radio": args.radio,
+            "ticks_per_s_on_asyncio": round(statistics.median(plain), 1) if plain else None,
             "of_zero_work_floor": round(med / floor_tps, 2) if floor_tps else None,
         }
         out["fleets"].append(row)
@@ -305,7 +348,8 @@ def _bench(args: argparse.Namespace) -> int:
             f" ({row['rf_bytes_sent_per_tick']:.0f} B sent, {row['rf_bytes_carried_per_tick']:.0f} B carried),"
             f" CPU per tick per creature {row['cpu_us_per_tick_per_process']} us,"
             f" missed ticks {missed}"
-            + (f", {row['of_zero_work_floor']:.0%} of the zero-work floor" if floor_tps else ""),
+            + (f", {row['of_zero_work_floor']:.0%} of the zero-work floor" if floor_tps else "")
+            + (f"; on asyncio's own loop {row['ticks_per_s_on_asyncio']} ticks/s" if plain else ""),
         )
     if args.json:
         print(json.dumps(out))
@@ -336,6 +380,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--peer-max", type=int, default=20, help="largest fleet measured on the peer profile (a full mesh)")
     p.add_argument("--radio", default=None, metavar="SPEC", help="give the swarm's radio a range (coop run --radio)")
+    p.add_argument(
+        "--options",
+        action="store_true",
+        help="also measure the zero-work floor over a unix socket and with uvloop, beside tcp and asyncio",
+    )
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", default=None)
     p.add_argument("--echo", nargs=2, default=None, help=argparse.SUPPRESS)

@@ -9,7 +9,12 @@ once and does nothing else. Two hand-offs are measured:
 - ``thread``: the answer is published from Zenoh's callback thread. The Zenoh edge convention
   forbids it (a callback never calls Zenoh); it shows what the hand-off costs.
 
-Run as ``python benchmarks/floor.py ENDPOINT NAME MODE PREFIX`` for one answering process.
+Two more choices are measured side by side with ``floor_run(..., transport=, loop_impl=)``: the
+router's transport (``tcp`` on loopback, as fleets use, or ``unixsock``: Zenoh's unix-socket stream)
+and the event loop of the answering processes and the driver (``asyncio``, or ``uvloop``, which the
+creature, world and recorder processes use).
+
+Run as ``python benchmarks/floor.py ENDPOINT NAME MODE PREFIX [LOOP]`` for one answering process.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import os
 import signal
 import statistics
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import AsyncIterator
@@ -27,13 +33,16 @@ from typing import Any, Literal
 
 import zenoh
 
-from coop_actors.router import start_router
+from coop_actors.router import READY, router_argv, start_router
+from coop_actors.router import READY_S as ROUTER_READY_S
 from coop_actors.spawners import ChildProcess, open_spawner
 from protocol.transport import Bus, Waker, client_config
 
-__all__ = ["FloorMode", "bench_router", "floor_run", "stop_processes"]
+__all__ = ["FloorMode", "LoopImpl", "Transport", "bench_router", "floor_run", "has_uvloop", "stop_processes"]
 
 FloorMode = Literal["loop", "thread"]
+Transport = Literal["tcp", "unixsock"]
+LoopImpl = Literal["asyncio", "uvloop"]
 TICK_BYTES = 64
 ANSWER_BYTES = 44
 READY_S = 60.0  # 50 processes importing zenoh on two busy cores take a while
@@ -148,9 +157,27 @@ async def _drive(endpoint: str, prefix: str, names: list[str], ticks: int, warmu
     }
 
 
+def has_uvloop() -> bool:
+    """Whether uvloop can be imported here."""
+    try:
+        import uvloop  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _run(coro: Any, loop_impl: LoopImpl) -> Any:
+    if loop_impl == "uvloop":
+        import uvloop
+
+        with asyncio.Runner(loop_factory=uvloop.new_event_loop) as runner:
+            return runner.run(coro)
+    return asyncio.run(coro)
+
+
 @contextlib.asynccontextmanager
-async def bench_router() -> AsyncIterator[tuple[str, int]]:
-    """A ``coop router`` on a free loopback port, started as a run starts its own; its endpoint and pid."""
+async def bench_router(transport: Transport = "tcp") -> AsyncIterator[tuple[str, int]]:
+    """A ``coop router`` on a free loopback port (or a unix socket), started as a run starts its own; endpoint, pid."""
 
     async def discard(child: ChildProcess) -> None:
         child.send_signal(signal.SIGKILL)
@@ -158,10 +185,20 @@ async def bench_router() -> AsyncIterator[tuple[str, int]]:
 
     # One exec, as `coop run --spawn exec` starts a router; the spawner kills it on the way out.
     async with open_spawner("exec", "bench", os.devnull, {}) as spawner:
-        router, endpoint = await start_router(
-            lambda argv: spawner.spawn(argv, os.devnull, capture_stdout=True), discard
-        )
-        yield endpoint, router.pid
+        if transport == "tcp":
+            router, endpoint = await start_router(
+                lambda argv: spawner.spawn(argv, os.devnull, capture_stdout=True), discard
+            )
+            yield endpoint, router.pid
+            return
+        with tempfile.TemporaryDirectory(prefix="coop-floor-") as d:
+            endpoint = f"unixsock-stream/{d}/router.sock"
+            router = await spawner.spawn(router_argv(endpoint), os.devnull, capture_stdout=True)
+            line = await asyncio.wait_for(router.readline(), ROUTER_READY_S)
+            if not line.startswith(READY):
+                await discard(router)
+                raise RuntimeError(f"floor: the router did not listen on {endpoint}")
+            yield endpoint, router.pid
 
 
 async def stop_processes(procs: list[asyncio.subprocess.Process]) -> None:
@@ -178,15 +215,19 @@ async def stop_processes(procs: list[asyncio.subprocess.Process]) -> None:
             await p.wait()
 
 
-async def _floor(n: int, ticks: int, mode: FloorMode, warmup: int) -> dict[str, Any]:
+async def _floor(
+    n: int, ticks: int, mode: FloorMode, warmup: int, transport: Transport, loop_impl: LoopImpl
+) -> dict[str, Any]:
     names = [f"c{i + 1}" for i in range(n)]
     procs: list[asyncio.subprocess.Process] = []
-    async with bench_router() as (endpoint, router_pid):
-        prefix = f"coop/floor-{endpoint.rsplit(':', 1)[1]}"
+    async with bench_router(transport) as (endpoint, router_pid):
+        prefix = f"coop/floor-{router_pid}"
         try:
             for name in names:
                 procs.append(
-                    await asyncio.create_subprocess_exec(sys.executable, __file__, endpoint, name, mode, prefix)
+                    await asyncio.create_subprocess_exec(
+                        sys.executable, __file__, endpoint, name, mode, prefix, loop_impl
+                    )
                 )
             out = await _drive(endpoint, prefix, names, ticks, warmup)
             for p in procs:
@@ -195,20 +236,29 @@ async def _floor(n: int, ticks: int, mode: FloorMode, warmup: int) -> dict[str, 
         finally:
             await stop_processes(procs)
     out.update({"creatures": n, "mode": mode, "ticks": ticks, "pids": [router_pid, *(p.pid for p in procs)]})
+    out.update({"transport": transport, "loop": loop_impl})
     return out
 
 
-def floor_run(n: int, ticks: int, mode: FloorMode = "loop", warmup: int = 100) -> dict[str, Any]:
+def floor_run(
+    n: int,
+    ticks: int,
+    mode: FloorMode = "loop",
+    warmup: int = 100,
+    transport: Transport = "tcp",
+    loop_impl: LoopImpl = "asyncio",
+) -> dict[str, Any]:
     """Zero-work lockstep of n answering processes through one router; ticks/s and median period."""
-    return asyncio.run(_floor(n, ticks, mode, warmup))
+    return dict(_run(_floor(n, ticks, mode, warmup, transport, loop_impl), loop_impl))
 
 
 def _main(argv: list[str]) -> int:
-    endpoint, name, mode, prefix = argv
+    endpoint, name, mode, prefix, *rest = argv
+    loop_impl: LoopImpl = "uvloop" if rest == ["uvloop"] else "asyncio"
     if mode == "thread":
         _thread_creature(endpoint, name, prefix)
     else:
-        asyncio.run(_loop_creature(endpoint, name, prefix))
+        _run(_loop_creature(endpoint, name, prefix), loop_impl)
     return 0
 
 

@@ -15,12 +15,14 @@ from coop_actors.exits import EXIT_FAILED, EXIT_OK, Handler
 
 T = TypeVar("T")
 
-__all__ = ["ROLE_COMMANDS", "add_record_parser", "add_role_parsers", "preload"]
+__all__ = ["LOOP_ENV", "ROLE_COMMANDS", "add_record_parser", "add_role_parsers", "preload"]
 
 
 def preload() -> None:
     """What a fork server imports once for all its children: what every creature, router and recorder needs."""
     # The world adds numpy and shapely after the fork, so creatures do not carry their pages in their RSS.
+    import uvloop  # noqa: F401
+
     import coop_actors.process  # noqa: F401
 
 
@@ -62,18 +64,33 @@ def add_record_parser(sub: Any) -> None:
     rec.add_argument("--no-scene", action="store_true", help="do not write the foxglove.SceneUpdate channel")
 
 
+LOOP_ENV = "COOP_LOOP"
+"""``uvloop`` (the default) or ``asyncio``: the event loop of the creature, world and recorder processes."""
+
+
+def _runner() -> asyncio.Runner:
+    # uvloop carries the zero-work lockstep 12-29 % faster than asyncio's own loop (bench_fleet.py --options);
+    # the loop never changes what a run does, only how soon (the lockstep does not read the loop's time).
+    if os.environ.get(LOOP_ENV, "uvloop") == "uvloop":
+        import uvloop
+
+        return asyncio.Runner(loop_factory=uvloop.new_event_loop)
+    return asyncio.Runner()
+
+
 def _run(main: Coroutine[Any, Any, T], suffix: str) -> T:
     """Run a process's main coroutine; with COOP_PROFILE=PATH, under cProfile, its stats in PATH + suffix."""
     path = os.environ.get("COOP_PROFILE")
-    if not path:
-        return asyncio.run(main)
-    import cProfile
+    with _runner() as runner:
+        if not path:
+            return runner.run(main)
+        import cProfile
 
-    prof = cProfile.Profile()
-    try:
-        return prof.runcall(asyncio.run, main)
-    finally:
-        prof.dump_stats(path + suffix)
+        prof = cProfile.Profile()
+        try:
+            return prof.runcall(runner.run, main)
+        finally:
+            prof.dump_stats(path + suffix)
 
 
 def _load_resolved(path: str) -> Any:
