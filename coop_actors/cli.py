@@ -45,12 +45,14 @@ def build_parser(children_only: bool = False) -> argparse.ArgumentParser:
     if children_only:
         return parser
     from coop_actors.campaign.cli import add_faults_parsers
+    from coop_actors.keys import add_keys_parser
     from coop_actors.operator import add_operator_parsers
     from coop_actors.trace.cli import add_trace_parser
 
     add_trace_parser(sub)
     add_operator_parsers(sub)
     add_faults_parsers(sub)
+    add_keys_parser(sub)
     return parser
 
 
@@ -59,11 +61,12 @@ def _handlers(children_only: bool) -> dict[str, Handler]:
     if children_only:
         return handlers
     from coop_actors.campaign.cli import FAULTS_COMMANDS
+    from coop_actors.keys import KEYS_COMMANDS
     from coop_actors.operator import OPERATOR_COMMANDS
     from coop_actors.run_cli import RUN_COMMANDS
     from coop_actors.trace.cli import TRACE_COMMANDS
 
-    return {**handlers, **RUN_COMMANDS, **TRACE_COMMANDS, **OPERATOR_COMMANDS, **FAULTS_COMMANDS}
+    return {**handlers, **RUN_COMMANDS, **TRACE_COMMANDS, **OPERATOR_COMMANDS, **FAULTS_COMMANDS, **KEYS_COMMANDS}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -75,8 +75,10 @@ def router_config(listen: list[str], config_file: str | None = None, gossip: boo
 
 
 def _unset(conf: zenoh.Config, key: str) -> bool:
+    """Whether a config file left key alone: empty, or Zenoh's own default (which for endpoints is a fixed port)."""
     try:
         value = json.loads(conf.get_json(key))
+        default = json.loads(zenoh.Config().get_json(key))
     except (zenoh.ZError, ValueError):
         return True
-    return value in (None, [], {}, "")
+    return value in (None, [], {}, "") or value == default
