@@ -75,6 +75,7 @@ class RunConfig:
     bus: BusProfile = "router"  # every session a client of the router, or peers sending directly
     listen_host: str = "127.0.0.1"  # the router's address; another one lets creatures on other hosts in
     remote: tuple[str, ...] = ()  # creatures started on other hosts, by whoever runs them there
+    secure: str | None = None  # a `coop keys` folder: the router on mutual TLS, each process on its role's key
 
 
 @dataclass(slots=True)
@@ -131,10 +132,22 @@ class Fleet:
             self.children.remove(child)
 
         _child, self.endpoint = await start_router(
-            spawn, discard, self.cfg.listen_host, self.cfg.run_id, gossip=self.cfg.bus == "peer"
+            spawn,
+            discard,
+            self.cfg.listen_host,
+            self.cfg.run_id,
+            gossip=self.cfg.bus == "peer",
+            # Only a secure run's router opens with a config of its own; --zenoh-config is for the sessions.
+            config_file=self.role_config("router") if self.cfg.secure else None,
         )
 
-    def _common(self) -> list[str]:
+    def role_config(self, role: str) -> str | None:
+        """The Zenoh config a role's session opens with: its own mutual-TLS one in a secure run."""
+        if self.cfg.secure:
+            return str(Path(self.cfg.secure) / f"{role}.json5")
+        return self.cfg.config_file
+
+    def _common(self, role: str) -> list[str]:
         args = [
             "--run-id",
             self.cfg.run_id,
@@ -145,8 +158,9 @@ class Fleet:
             "--connect",
             self.endpoint,
         ]
-        if self.cfg.config_file:
-            args += ["--zenoh-config", self.cfg.config_file]
+        config = self.role_config(role)
+        if config:
+            args += ["--zenoh-config", config]
         if self.cfg.bus == "peer":
             args.append("--peer")
         return args
@@ -154,7 +168,7 @@ class Fleet:
     async def start_world(self, launch_time: float) -> Child:
         args = [
             "world-service",
-            *self._common(),
+            *self._common("world"),
             "--summary",
             str(self.summary_path),
             "--launch-time",
@@ -165,20 +179,21 @@ class Fleet:
         return await self._spawn("world", "world", args)
 
     async def start_creature(self, name: str, inc: int) -> Child:
-        args = ["creature", *self._common(), "--name", name, "--inc", str(inc)]
+        args = ["creature", *self._common(name), "--name", name, "--inc", str(inc)]
         if self.cfg.realtime_hz:
             args += ["--realtime"]
         return await self._spawn(f"{name}.{inc}", "creature", args)
 
     def remote_command(self, name: str) -> list[str]:
         """The command that starts creature name on another host, for whoever starts it there."""
-        args = ["coop", "creature", *self._common(), "--name", name, "--inc", "1"]
+        args = ["coop", "creature", *self._common(name), "--name", name, "--inc", "1"]
         if self.cfg.realtime_hz:
             args += ["--realtime"]
         return args
 
     async def start_recorder(self, path: str) -> Child:
-        return await self._spawn("recorder", "recorder", ["record", *self._common(), "--out", path], stdout=True)
+        args = ["record", *self._common("recorder"), "--out", path]
+        return await self._spawn("recorder", "recorder", args, stdout=True)
 
     def find(self, name: str, inc: int) -> Child | None:
         for c in self.children:
@@ -242,10 +257,13 @@ async def _run_fleet(fleet: Fleet, launch_time: float, interrupted: asyncio.Even
     """Start router, recorder, world and creatures; return when the world has ended the run and all have stopped."""
     cfg = fleet.cfg
     await fleet.start_router()
+    if cfg.secure:
+        sys.stderr.write(f"secure run: the router listens on {fleet.endpoint} (mutual TLS, keys in {cfg.secure})\n")
+        sys.stderr.flush()
     register_run(cfg.run_id, fleet.endpoint, os.getpid())
     keys = Keys(cfg.run_id)
     loop = asyncio.get_running_loop()
-    with Bus(client_config([fleet.endpoint], cfg.config_file), cfg.run_id, loop) as bus:
+    with Bus(client_config([fleet.endpoint], fleet.role_config("operator")), cfg.run_id, loop) as bus:
         async with asyncio.TaskGroup() as tg:
 
             def on_proc(_key: str, msg: ProcRequest | ProcDone) -> None:

@@ -27,16 +27,20 @@ class _Lines(Protocol):
 H = TypeVar("H", bound=_Lines)
 
 
-def endpoint_on(host: str, port: int) -> str:
-    """The TCP endpoint of a port on host (an IPv6 address in brackets)."""
-    return f"tcp/[{host}]:{port}" if ":" in host else f"tcp/{host}:{port}"
+def endpoint_on(host: str, port: int, scheme: str = "tcp") -> str:
+    """The TCP (or TLS) endpoint of a port on host (an IPv6 address in brackets)."""
+    return f"{scheme}/[{host}]:{port}" if ":" in host else f"{scheme}/{host}:{port}"
 
 
-def router_argv(endpoint: str, run_id: str | None = None, gossip: bool = False) -> list[str]:
+def router_argv(
+    endpoint: str, run_id: str | None = None, gossip: bool = False, config_file: str | None = None
+) -> list[str]:
     """The ``coop`` arguments that start a router listening on endpoint."""
     argv = ["router", "--listen", endpoint]
     if run_id is not None:
         argv += ["--run-id", run_id]
+    if config_file is not None:
+        argv += ["--zenoh-config", config_file]
     return [*argv, "--gossip"] if gossip else argv
 
 
@@ -46,6 +50,7 @@ async def start_router(
     host: str = "127.0.0.1",
     run_id: str | None = None,
     gossip: bool = False,
+    config_file: str | None = None,
 ) -> tuple[H, str]:
     """Start a router (spawn runs ``coop ARGV``, its stdout read) on a free port; the child and its endpoint.
 
@@ -53,8 +58,10 @@ async def start_router(
     ready within READY_S is discarded and another port tried, ATTEMPTS times in all.
     """
     for _attempt in range(ATTEMPTS):
-        endpoint = endpoint_on(host, free_port(host))
-        child = await spawn(router_argv(endpoint, run_id, gossip))
+        # A config file with TLS in it (a secure run's) listens on TLS only: no plain TCP endpoint at all.
+        scheme = "tls" if config_file is not None and _has_tls(config_file) else "tcp"
+        endpoint = endpoint_on(host, free_port(host), scheme)
+        child = await spawn(router_argv(endpoint, run_id, gossip, config_file))
         try:
             line = await asyncio.wait_for(child.readline(), READY_S)
         except TimeoutError:
@@ -63,6 +70,14 @@ async def start_router(
             return child, endpoint
         await discard(child)
     raise CoopError(f"the router did not start after {ATTEMPTS} attempts; see its log")
+
+
+def _has_tls(config_file: str) -> bool:
+    try:
+        with open(config_file) as f:
+            return '"listen_certificate"' in f.read()
+    except OSError:
+        return False
 
 
 def serve_router(listen: list[str], config_file: str | None, gossip: bool) -> int:

@@ -91,6 +91,12 @@ def add_run_parser(sub: Any) -> None:
         help="a creature started on another host: the launcher prints its command and waits for it (repeatable)",
     )
     run.add_argument(
+        "--secure",
+        default=None,
+        metavar="DIR",
+        help="a `coop keys` folder: the router listens on mutual TLS only, each process uses its role's certificate",
+    )
+    run.add_argument(
         "--spawn",
         choices=("fork", "exec"),
         default="fork",
@@ -177,7 +183,26 @@ def _resolve_run(args: argparse.Namespace) -> Any:
         bus=args.bus,
         listen_host=args.listen,
         remote=remote,
+        secure=_check_secure(args, sc),
     )
+
+
+def _check_secure(args: argparse.Namespace, sc: Any) -> str | None:
+    """The --secure folder, once it holds the authority and every role's key, certificate and config."""
+    if args.secure is None:
+        return None
+    from coop_actors.keys import roles_of
+
+    if args.bus == "peer":
+        raise ScenarioError("--secure: a secure run uses the router bus (peers would listen on plain TCP)")
+    if args.zenoh_config:
+        raise ScenarioError("--secure: each role's Zenoh config comes from the keys folder; drop --zenoh-config")
+    folder: str = os.path.abspath(str(args.secure))
+    for role in roles_of([c.name for c in sc.creatures]):
+        for suffix in (".key", ".pem", ".json5"):
+            if not os.path.exists(os.path.join(folder, role + suffix)):
+                raise ScenarioError(f"--secure {args.secure}: no {role}{suffix}; make the folder with coop keys")
+    return folder
 
 
 def _check_hosts(args: argparse.Namespace, sc: Any) -> tuple[str, ...]:

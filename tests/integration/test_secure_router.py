@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from fleet import COOP
+from fleet import COOP, coop
 
 from coop_actors.keys import make_keys
 from protocol.transport import client_config, free_port
@@ -67,3 +67,21 @@ def test_the_router_refuses_no_certificate_another_authoritys_certificate_and_pl
     assert not _opens(client_config([endpoint]))
     assert not _opens(client_config([endpoint], str(other / "r2.json5")))
     assert not _opens(client_config([f"tcp/127.0.0.1:{port}"]))
+
+
+def test_a_secure_run_on_its_keys_gives_the_insecure_runs_digest(tmp_path: Path) -> None:
+    keys = tmp_path / "keys"
+    subprocess.run([*COOP, "keys", "paper", "--out", str(keys)], check=True, capture_output=True, timeout=60)
+    trace = tmp_path / "secure.mcap"
+    code, secure, err = coop("run", "paper", "--seed", "1", "--secure", str(keys), "--trace", str(trace))
+    assert code == 0, err
+    assert "secure run: the router listens on tls/127.0.0.1:" in err
+    code, plain, err = coop("run", "paper", "--seed", "1", "--no-trace")
+    assert code == 0, err
+    assert secure["trace_digest"] == plain["trace_digest"]
+    assert trace.stat().st_size > 10_000  # the recorder got in on its own certificate
+
+
+def test_a_secure_run_refuses_a_keys_folder_that_lacks_a_role() -> None:
+    code, _doc, err = coop("run", "paper", "--secure", "/nonexistent-keys", "--no-trace", check_json=False)
+    assert code == 2 and "no router.key" in err
