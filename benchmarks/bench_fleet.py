@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any, cast
 
 import msgspec
-from floor import bench_router, floor_run, has_uvloop, stop_processes
+from floor import bench_router, floor_run, stop_processes
 
 from coop_actors.launcher import ZENOH_RUNTIME, BusProfile, RunConfig, launch, new_run_id
 from coop_actors.roles import LOOP_ENV
@@ -213,14 +213,13 @@ def _floor(n: int, ticks: int, repeat: int) -> dict[str, Any]:
 
 def _options(sizes: list[int], ticks: int, repeat: int) -> list[dict[str, Any]]:
     """The zero-work floor under each transport and event loop, medians over repeats, beside tcp + asyncio."""
-    loops = ["asyncio", "uvloop"] if has_uvloop() else ["asyncio"]
     rows: list[dict[str, Any]] = []
     for n in sizes:
         base = 0.0
         for transport in ("tcp", "unixsock"):
-            for loop_impl in loops:
+            for loop_impl in ("asyncio", "uvloop"):
                 runs = [
-                    floor_run(n, ticks, "loop", transport=transport, loop_impl=loop_impl)["ticks_per_s"]  # type: ignore[arg-type]
+                    floor_run(n, ticks, "loop", transport=transport, loop_impl=loop_impl)["ticks_per_s"]
                     for _ in range(repeat)
                 ]
                 med = statistics.median(runs)
@@ -275,8 +274,6 @@ def _bench(args: argparse.Namespace) -> int:
                 f"zero-work lockstep of {row['creatures']:>3} processes, {row['transport']:>8} + {row['loop']:<7}:"
                 f" {row['ticks_per_s']:8.1f} ticks/s ({row['over_tcp_asyncio']:.2f}x tcp + asyncio)"
             )
-        if not has_uvloop():
-            say("uvloop is not installed: only asyncio was measured")
     buses = args.bus.split(",")
     out["floors"] = []
     for n, bus in [(n, b) for n in sizes for b in buses if b == "router" or n <= args.peer_max]:

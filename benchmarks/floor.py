@@ -38,7 +38,7 @@ from coop_actors.router import READY_S as ROUTER_READY_S
 from coop_actors.spawners import ChildProcess, open_spawner
 from protocol.transport import Bus, Waker, client_config
 
-__all__ = ["FloorMode", "LoopImpl", "Transport", "bench_router", "floor_run", "has_uvloop", "stop_processes"]
+__all__ = ["FloorMode", "LoopImpl", "Transport", "bench_router", "floor_run", "stop_processes"]
 
 FloorMode = Literal["loop", "thread"]
 Transport = Literal["tcp", "unixsock"]
@@ -155,15 +155,6 @@ async def _drive(endpoint: str, prefix: str, names: list[str], ticks: int, warmu
         "median_period_us": round(statistics.median(periods) * 1e6, 1),
         "repeats": repeats,
     }
-
-
-def has_uvloop() -> bool:
-    """Whether uvloop can be imported here."""
-    try:
-        import uvloop  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 def _run(coro: Any, loop_impl: LoopImpl) -> Any:

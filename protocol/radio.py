@@ -22,7 +22,16 @@ from msgspec import Meta, Struct
 from protocol.ticks import Link
 from protocol.trace import BodyPose, ObjectPose
 
-__all__ = ["LINK_TICKS", "Link", "Radio", "edge_loss", "frame_links", "link_losses", "segment_crosses"]
+__all__ = [
+    "LINK_TICKS",
+    "Link",
+    "Radio",
+    "circumradius",
+    "edge_loss",
+    "frame_links",
+    "link_losses",
+    "segment_crosses",
+]
 
 LINK_TICKS = 64
 """Ticks of links a receiver's injector and the world's RF ledger keep: a message is heard, and an act
@@ -112,8 +121,8 @@ def link_losses(
     return out
 
 
-def _cc(shape: str, size: float) -> float:
-    # The circumscribing radius (a block's size is its half side), as the world's geometry has it.
+def circumradius(shape: str, size: float) -> float:
+    """Radius of the circle circumscribing a shape of that size (a block's size is its half side)."""
     return size * math.sqrt(2.0) if shape == "block" else size
 
 
@@ -125,5 +134,5 @@ def frame_links(
 ) -> dict[str, list[Link]]:
     """link_losses from the poses of a world frame (the world's and the audit's one way to compute them)."""
     alive = [(b.name, b.x, b.y) for b in bodies if b.alive]
-    walls = [(o.x, o.y, _cc(o.shape, float(o.size))) for o in objects] if radio.wall_loss > 0.0 else []
+    walls = [(o.x, o.y, circumradius(o.shape, float(o.size))) for o in objects] if radio.wall_loss > 0.0 else []
     return link_losses(radio, alive, walls, receivers)

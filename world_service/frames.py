@@ -7,10 +7,11 @@ from collections.abc import Sequence
 
 from protocol.messages import BodyPose, Event, Link, ObjectPose, WorldFrame
 from protocol.radio import Radio, frame_links
+from protocol.scenario import Scenario
 from protocol.wire import to_degrees, to_int16
-from world_service.state import WorldState
+from world_service.state import WorldState, initial_state
 
-__all__ = ["frame_of", "links_of", "nearest_object", "poses_of"]
+__all__ = ["frame_of", "links_before", "links_of", "nearest_object", "poses_of"]
 
 
 def poses_of(state: WorldState) -> tuple[list[BodyPose], list[ObjectPose]]:
@@ -68,3 +69,9 @@ def nearest_object(state: WorldState, x: float, y: float) -> str | None:
 def links_of(radio: Radio, state: WorldState, receivers: Sequence[str]) -> dict[str, list[Link]]:
     """Whom each receiver can hear in this state, from its frame's poses (none listed: the radio has no range)."""
     return frame_links(radio, *poses_of(state), receivers=receivers) if radio.on else {}
+
+
+def links_before(radio: Radio, before: WorldFrame | None, scenario: Scenario) -> dict[str, list[Link]]:
+    """Whom each creature could hear when a tick began: from the frame before it, or the scenario's start."""
+    poses = (before.bodies, before.objects) if before is not None else poses_of(initial_state(scenario))
+    return frame_links(radio, *poses)

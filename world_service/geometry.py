@@ -11,6 +11,7 @@ import numpy.typing as npt
 from shapely import Polygon
 from shapely.geometry import Point
 
+from protocol.radio import circumradius
 from world_service.state import Body, Obj, Shape
 
 __all__ = [
@@ -51,7 +52,7 @@ class Footprint(NamedTuple):
 
 def cc_radius_of(shape: Shape, size: float) -> float:
     """Radius of the circle circumscribing a shape of that size about its centre."""
-    return size * math.sqrt(2.0) if shape == "block" else size
+    return circumradius(shape, size)
 
 
 def cc_radius(o: Obj) -> float:

@@ -5,11 +5,9 @@ from __future__ import annotations
 from coop_actors.audit.transcript import Transcript
 from protocol.faults import decide
 from protocol.messages import Link
-from protocol.radio import frame_links
 from protocol.summary import Finding
 from world_service.checkers import RfLedger
-from world_service.frames import poses_of
-from world_service.state import initial_state
+from world_service.frames import links_before
 
 __all__ = ["check_ledger", "check_lockstep"]
 
@@ -46,9 +44,7 @@ class _Reach:
 
     def links(self, tick: int) -> dict[str, list[Link]]:
         if tick not in self.cache:
-            before = self.tr.frames.get(tick - 1)
-            poses = (before.bodies, before.objects) if before is not None else poses_of(initial_state(self.tr.scenario))
-            self.cache[tick] = frame_links(self.radio, *poses)
+            self.cache[tick] = links_before(self.radio, self.tr.frames.get(tick - 1), self.tr.scenario)
         return self.cache[tick]
 
     def loss(self, sender: str, receiver: str, tick: int) -> float:

@@ -107,21 +107,18 @@ def check_tasks(tr: Transcript, retrieve_speed: float) -> list[Finding]:
 
 
 def _retrieve_done(tr: Transcript, name: str, obj: str, start: int, t: int) -> list[Finding]:
-    held = [k for k in range(start, t + 1) if _holder(tr.frames.get(k), obj, name) == name]
+    held = [k for k in range(start, t + 1) if _holds(tr.frames.get(k), obj, name)]
     if not held:
         return [Finding("tasks", t, f"{name} reported retrieving {obj} without ever holding it", [name])]
-    later = [_holder(tr.frames.get(k), obj, name) for k in range(t, t + RELEASE_WITHIN + 1) if k in tr.frames]
-    if len(later) == RELEASE_WITHIN + 1 and all(h == name for h in later):  # (a run that ended there: unknown)
+    later = [_holds(tr.frames.get(k), obj, name) for k in range(t, t + RELEASE_WITHIN + 1) if k in tr.frames]
+    if len(later) == RELEASE_WITHIN + 1 and all(later):  # (a run that ended there: unknown)
         return [Finding("tasks", t, f"{name} reported retrieving {obj} but still holds it", [name])]
     return []
 
 
-def _holder(f: WorldFrame | None, obj: str, name: str) -> str | None:
-    """`name` if it holds `obj` in frame f, else another holder of it or None."""
-    if f is None:
-        return None
-    who = [b.name for b in f.bodies if b.holding == obj]
-    return name if name in who else (who[0] if who else None)
+def _holds(f: WorldFrame | None, obj: str, name: str) -> bool:
+    """Whether `name` holds `obj` in frame f (alone, or as one of several under the paper's rule)."""
+    return f is not None and any(b.name == name and b.holding == obj for b in f.bodies)
 
 
 def check_sensing(tr: Transcript) -> list[Finding]:
@@ -146,7 +143,7 @@ def check_sensing(tr: Transcript) -> list[Finding]:
                 if distance_to_object(b.x, b.y, _obj(p)) > b.radius + ROUNDING:
                     continue  # not touching
                 ob = objs_before.get(p.name)
-                if prev is None or ob is None or _holder(before, p.name, b.name) == b.name:
+                if prev is None or ob is None or _holds(before, p.name, b.name):
                     continue  # new, or its own tow a tick before (the ring is mounted to ignore the tow)
                 if distance_to_object(*prev, ob) > reach - ROUNDING:
                     continue  # out of the ring's range a tick before: nothing to have sensed

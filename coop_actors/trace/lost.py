@@ -15,10 +15,8 @@ from coop_actors.trace.rows import Row, addressee, describe_rf
 from coop_actors.trace.stats import LastCounters, TraceStats
 from protocol.faults import FaultPlan, decide
 from protocol.messages import Bye, HelpClaim, HelpRequest, LocateReply, LocateRequest, RfMsg
-from protocol.radio import frame_links
 from protocol.scenario import parse_scenario
-from world_service.frames import poses_of
-from world_service.state import initial_state
+from world_service.frames import links_before
 
 __all__ = ["lost"]
 
@@ -228,11 +226,7 @@ def _reach(reader: TraceReader, meta: Any, plan: FaultPlan | None) -> Callable[[
     def loss(m: RfMsg, receiver: str) -> float:
         if m.tick not in cache:
             before = next((f for _t, f in frames(reader, (m.tick - 1, m.tick - 1))), None)
-            if before is None:
-                poses = poses_of(initial_state(parse_scenario(meta.scenario_data)))
-            else:
-                poses = (before.bodies, before.objects)
-            links = frame_links(plan.radio, *poses)
+            links = links_before(plan.radio, before, parse_scenario(meta.scenario_data))
             cache[m.tick] = {r: {link.sender: link.loss for link in row} for r, row in links.items()}
         return cache[m.tick].get(receiver, {}).get(m.sender, 1.0)
 
