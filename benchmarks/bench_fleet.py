@@ -23,9 +23,11 @@ from pathlib import Path
 from typing import Any, cast
 
 import msgspec
-from floor import bench_router, floor_run, stop_processes
+from fleet_figures import carried, cpu_per_tick, everywhere_row, everywhere_text, heard
+from floor import bench_router, floor_options, floor_run, options_table, stop_processes
 
 from coop_actors.launcher import ZENOH_RUNTIME, BusProfile, RunConfig, launch, new_run_id
+from coop_actors.process import RF_EVERYWHERE_ENV
 from coop_actors.roles import LOOP_ENV
 from coop_actors.spawners import SpawnMode
 from protocol.notation import parse_radio
@@ -211,26 +213,6 @@ def _floor(n: int, ticks: int, repeat: int) -> dict[str, Any]:
     return out
 
 
-def _options(sizes: list[int], ticks: int, repeat: int) -> list[dict[str, Any]]:
-    """The zero-work floor under each transport and event loop, medians over repeats, beside tcp + asyncio."""
-    rows: list[dict[str, Any]] = []
-    for n in sizes:
-        base = 0.0
-        for transport in ("tcp", "unixsock"):
-            for loop_impl in ("asyncio", "uvloop"):
-                runs = [
-                    floor_run(n, ticks, "loop", transport=transport, loop_impl=loop_impl)["ticks_per_s"]
-                    for _ in range(repeat)
-                ]
-                med = statistics.median(runs)
-                base = base or med
-                rows.append(
-                    {"creatures": n, "transport": transport, "loop": loop_impl, "ticks_per_s": med, "runs": runs}
-                )
-                rows[-1]["over_tcp_asyncio"] = round(med / base, 2)
-    return rows
-
-
 def _bench(args: argparse.Namespace) -> int:
     # With --json, stdout holds the JSON document alone: the human lines go to stderr.
     stream = sys.stderr if args.json else sys.stdout
@@ -268,12 +250,19 @@ def _bench(args: argparse.Namespace) -> int:
             f" period {parts.get('period_us')}",
         )
     if args.options:
-        out["options"] = _options(sizes, args.ticks or 600, args.repeat)
+        out["options"] = floor_options(sizes, args.ticks or 600, args.repeat)
         for row in out["options"]:
             say(
-                f"zero-work lockstep of {row['creatures']:>3} processes, {row['transport']:>8} + {row['loop']:<7}:"
-                f" {row['ticks_per_s']:8.1f} ticks/s ({row['over_tcp_asyncio']:.2f}x tcp + asyncio)"
+                f"zero-work lockstep of {row['creatures']:>3} processes, {row['option']:<21}: {row['ticks_per_s']:8.1f}"
+                f" ticks/s ({row['over_tcp_asyncio']:.2f}x tcp + asyncio, {row['over_tcp_uvloop']:.2f}x tcp + uvloop;"
+                f" runs {row['spread'][0]}-{row['spread'][1]}), answers a tick {row['answers_per_tick']}, CPU a tick:"
+                f" driver {row['driver_cpu_us_per_tick']} us, router {row['router_cpu_us_per_tick']} us,"
+                f" ticks re-sent {row['repeats']}"
+                + (f", processes short of a full mesh {row['unmeshed']}" if row["unmeshed"] is not None else "")
             )
+        say(f"zero-work lockstep, ticks/s (x tcp + uvloop; range of {args.repeat} runs, alternating):")
+        for line in options_table(out["options"]):
+            say(line)
     buses = args.bus.split(",")
     out["floors"] = []
     for n, bus in [(n, b) for n in sizes for b in buses if b == "router" or n <= args.peer_max]:
@@ -288,7 +277,16 @@ def _bench(args: argparse.Namespace) -> int:
                 f" {floor['thread']['ticks_per_s']:8.1f} ticks/s answering on Zenoh's callback thread"
                 f" (ticks re-sent for a missing answer: {floor['loop']['repeats'] + floor['thread']['repeats']})",
             )
-        runs = [fleet_run(n, ticks, bus, chirp_every=args.chirp_every, radio=args.radio) for _ in range(args.repeat)]
+        runs: list[RunSummary] = []
+        everywhere: list[RunSummary] = []  # with a range: the same fleet with every message carried to every creature
+        for _ in range(args.repeat):
+            runs.append(fleet_run(n, ticks, bus, chirp_every=args.chirp_every, radio=args.radio))
+            if args.radio:
+                os.environ[RF_EVERYWHERE_ENV] = "1"
+                try:
+                    everywhere.append(fleet_run(n, ticks, bus, chirp_every=args.chirp_every, radio=args.radio))
+                finally:
+                    del os.environ[RF_EVERYWHERE_ENV]
         plain: list[float] = []
         if args.options:
             # The same fleet on asyncio's own loop, beside the default uvloop.
@@ -307,10 +305,12 @@ def _bench(args: argparse.Namespace) -> int:
         rf_per_tick = statistics.median(
             sum(c.rf_delivered for c in r.counters.values()) / max(1, r.ticks) for r in runs
         )
-        # Bytes: what the creatures' radios sent, and what the bus carried to them (every message reaches
-        # every creature process; a range only drops it at the receiver's injector).
+        # Bytes: what the creatures' radios sent, and what the bus carried to them: the messages each creature
+        # heard (rf_heard, counted by its loop; with a range only those sent in range reach it) at the mean size.
         sent_b = statistics.median(sum(c.rf_bytes for c in r.counters.values()) / max(1, r.ticks) for r in runs)
-        cpu = [sum(r.cpu_ms.values()) / max(1, len(r.cpu_ms)) / max(1, r.ticks) * 1000 for r in runs if r.cpu_ms]
+        carried_b = carried(runs)
+        heard_n = heard(runs)
+        cpu = cpu_per_tick(runs)
         med = statistics.median(tps)
         period_us = 1e6 / med if med else float("inf")
         # The floor runs through a router, so it bounds the router profile's fleets.
@@ -330,23 +330,28 @@ def _bench(args: argparse.Namespace) -> int:
             "missed_ticks": missed,
             "rf_deliveries_per_tick": round(rf_per_tick, 1),
             "rf_bytes_sent_per_tick": round(sent_b, 1),
-            "rf_bytes_carried_per_tick": round(sent_b * (n - 1), 1),
+            "rf_bytes_carried_per_tick": round(carried_b, 1),
+            "rf_heard_per_tick": round(heard_n, 1),
             "cpu_us_per_tick_per_process": round(statistics.median(cpu), 1) if cpu else None,
             "radio": args.radio,
             "ticks_per_s_on_asyncio": round(statistics.median(plain), 1) if plain else None,
             "of_zero_work_floor": round(med / floor_tps, 2) if floor_tps else None,
         }
+        if everywhere:
+            row["rf_everywhere"] = everywhere_row(runs, everywhere)
         out["fleets"].append(row)
         say(
             f"fleet of {n:>3} creature processes, {bus:>6} bus: {med:8.1f} ticks/s (period {period_us:7.0f} us ="
             f" {row['period_over_round_trip']}x the {bus} round trip), first tick {row['startup_s']} s after launch"
             f" ({n + 2} processes), peak RSS per creature {row['peak_rss_mb_median']} MB median /"
             f" {row['peak_rss_mb_max']} MB max, RF deliveries per tick {row['rf_deliveries_per_tick']}"
-            f" ({row['rf_bytes_sent_per_tick']:.0f} B sent, {row['rf_bytes_carried_per_tick']:.0f} B carried),"
+            f" ({row['rf_bytes_sent_per_tick']:.0f} B sent; {row['rf_heard_per_tick']} messages heard,"
+            f" {row['rf_bytes_carried_per_tick']:.0f} B carried),"
             f" CPU per tick per creature {row['cpu_us_per_tick_per_process']} us,"
             f" missed ticks {missed}"
             + (f", {row['of_zero_work_floor']:.0%} of the zero-work floor" if floor_tps else "")
-            + (f"; on asyncio's own loop {row['ticks_per_s_on_asyncio']} ticks/s" if plain else ""),
+            + (f"; on asyncio's own loop {row['ticks_per_s_on_asyncio']} ticks/s" if plain else "")
+            + (f"; {everywhere_text(row['rf_everywhere'])}" if everywhere else ""),
         )
     if args.json:
         print(json.dumps(out))
@@ -380,7 +385,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--options",
         action="store_true",
-        help="also measure the zero-work floor over a unix socket and with uvloop, beside tcp and asyncio",
+        help="also measure the zero-work floor under each option side by side (tcp or a unix socket to the router,"
+        " asyncio or uvloop, express or batched puts, one hop as peers or with the driver as the router)",
     )
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", default=None)

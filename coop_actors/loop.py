@@ -20,6 +20,7 @@ import msgspec
 
 from coop_actors.behaviours import Memory, Persona, decide, initial_memory, trim_memory
 from coop_actors.behaviours.tunables import RF_BYTES_PER_OP
+from coop_actors.counts import Counts
 from protocol.codec import encode
 from protocol.faults import FaultPlan
 from protocol.faults import decide as fault_decide
@@ -66,6 +67,7 @@ class TickOutput:
     rf: list[tuple[str, bytes]]
     act: Act
     faults: FaultDecisions | None
+    to: tuple[str, ...] = ()  # with a radio range: the creatures in range, the only ones the rf goes to
 
 
 def _kind(msg: RfMsg) -> str:
@@ -90,7 +92,8 @@ class CreatureLoop:
         self._undecided: list[RfMsg] = []
         self._outbox: list[RfMsg] = []
         self.rf_count = 0
-        self.c = _Counts()
+        self.c = Counts()
+        self.scoped = plan.radio.on  # the bus carries a message only to those in range (see TickOutput.to)
         self.last_tick = 0
         self.last_act: Act | None = None
         # What the run id adds to each encoded message. It names the run on a shared bus, not anything a
@@ -114,8 +117,12 @@ class CreatureLoop:
             link = self.links[key] = _Link()
         if not link.add(msg.seq):
             return  # the bus itself repeated it; only injected copies count as duplicates
-        if self.plan.radio.on and msg.tick not in self._hears and msg.tick > self.last_tick:
-            self._undecided.append(msg)  # sent in a tick whose observation has not come yet
+        self.c.rf_heard += 1
+        if msg.tick > self.last_tick:
+            # Sent in a tick this creature has not acted on: its links (the radio's range) and the fault plan
+            # (an operator may change it live) come with that tick, so the decision waits for it. It loses
+            # nothing: a message sent at t is due at t + 1 at the soonest.
+            self._undecided.append(msg)
             return
         self._decide(msg)
 
@@ -133,12 +140,18 @@ class CreatureLoop:
         for copy, due in enumerate(d.due):
             heapq.heappush(self._due, (due, msg.sender, msg.inc, msg.seq, copy, msg))
 
-    def missing(self, tick: Tick) -> int:
-        """How many messages the tick's manifest names that have not been heard yet."""
-        return sum(self.unheard(tick).values())
+    def missing(self, tick: Tick, obs: Observation | None = None) -> int:
+        """How many messages the tick's manifest (with a radio range: the observation's owed) names not heard yet."""
+        return sum(self.unheard(tick, obs).values())
 
-    def unheard(self, tick: Tick) -> dict[str, int]:
-        """Per sender incarnation (``name.inc``), the messages the tick's manifest names not heard yet."""
+    def unheard(self, tick: Tick, obs: Observation | None = None) -> dict[str, int]:
+        """Per sender incarnation (``name.inc``), the messages the tick's manifest names not heard yet.
+
+        With a radio range a creature hears only what was sent where it could hear it: it waits for what its
+        observation says it is owed, not for every sender's count in the public manifest.
+        """
+        if self.scoped and obs is not None:
+            return self._unheard_owed(obs)
         missing: dict[str, int] = {}
         me = self.persona.name
         if self.last_tick == 0:
@@ -158,15 +171,41 @@ class CreatureLoop:
                 missing[f"{sc.sender}.{sc.inc}"] = n
         return missing
 
+    def _unheard_owed(self, obs: Observation) -> dict[str, int]:
+        if self.last_tick == 0:
+            return {}  # a first tick: what was owed went out before this incarnation listened (see unheard)
+        missing: dict[str, int] = {}
+        for r in obs.owed:
+            link = self.links.get((r.sender, r.inc))
+            seqs = range(r.first, r.first + r.count)
+            n = r.count if link is None else sum(1 for q in seqs if q >= link.contiguous and q not in link.ahead)
+            if n > 0:
+                key = f"{r.sender}.{r.inc}"
+                missing[key] = missing.get(key, 0) + n
+        return missing
+
+    def _settle_owed(self, obs: Observation) -> None:
+        """After acting: nothing up to what was owed is waited for again (the rest went where this one was not)."""
+        for r in obs.owed:
+            if len(self.links) < MAX_SEEN_SENDERS or (r.sender, r.inc) in self.links:
+                self.links.setdefault((r.sender, r.inc), _Link()).skip_to(r.first + r.count)
+
     # ------------------------------------------------------------------ one tick
 
     def step(self, tick: Tick, obs: Observation, missing: int = 0) -> TickOutput:
         """Run the brain for tick (all messages due are in hand, or `missing` were given up on)."""
         t = tick.tick
         self.c.rf_missing += missing
+        if tick.faults is not None:
+            self.plan = tick.faults  # changed live; a change only reaches forward, so the newest plan decides all
+        to: tuple[str, ...] = ()
         if self.plan.radio.on:
             self._hear(t, obs)
-            obs = msgspec.structs.replace(obs, links=[])  # the brain never learns who is near
+            if self.scoped:
+                self._settle_owed(obs)
+                to = tuple(sorted(self._hears[t]))  # links are symmetric: whom it hears is who hears it
+            obs = msgspec.structs.replace(obs, links=[], owed=[])  # the brain never learns who is near
+        self._decide_waiting(t)
         inbox: list[RfMsg] = []
         delivered: list[MsgId] = []
         while self._due and self._due[0][0] <= t:
@@ -221,13 +260,16 @@ class CreatureLoop:
         )
         self.last_tick = t
         self.last_act = act
-        return TickOutput(rf=rf, act=act, faults=faults)
+        return TickOutput(rf=rf, act=act, faults=faults, to=to)
 
     def _hear(self, t: int, obs: Observation) -> None:
-        """Note whom this creature can hear at tick t, and decide what was waiting for it."""
+        """Note whom this creature can hear at tick t."""
         self._hears[t] = {link.sender: link.loss for link in obs.links}
         for old in [k for k in self._hears if k < t - LINK_TICKS]:
             del self._hears[old]
+
+    def _decide_waiting(self, t: int) -> None:
+        """Decide what was heard before its tick came, once that tick is here."""
         waiting, self._undecided = self._undecided, []
         for msg in waiting:
             if msg.tick <= t:
@@ -313,49 +355,3 @@ def _placeholder(msg: RfMsg) -> RfMsg:
     from protocol.messages import Chirp
 
     return Chirp(run=msg.run, sender=msg.sender, inc=msg.inc, seq=msg.seq, tick=msg.tick, x=0, y=0)
-
-
-@dataclass(slots=True)
-class _Counts:
-    """Mutable counters behind the immutable Counters snapshot sent with each act."""
-
-    rf_sent: int = 0
-    rf_bytes: int = 0
-    rf_delivered: int = 0
-    rf_dropped: int = 0
-    rf_duplicated: int = 0
-    rf_deferred: int = 0
-    rf_late: int = 0
-    ops_overruns: int = 0
-    state_overruns: int = 0
-    rf_overruns: int = 0
-    rejected: int = 0
-    queue_overflow: int = 0
-    rf_missing: int = 0
-    inbox_deferred: int = 0
-    inbox_dropped: int = 0
-    plan_degraded: int = 0
-    upkeep_deferred: int = 0
-    state_trims: int = 0
-
-    def snapshot(self) -> Counters:
-        return Counters(
-            self.rf_sent,
-            self.rf_bytes,
-            self.rf_delivered,
-            self.rf_dropped,
-            self.rf_duplicated,
-            self.rf_deferred,
-            self.rf_late,
-            self.ops_overruns,
-            self.state_overruns,
-            self.rf_overruns,
-            self.rejected,
-            self.queue_overflow,
-            self.rf_missing,
-            self.inbox_deferred,
-            self.inbox_dropped,
-            self.plan_degraded,
-            self.upkeep_deferred,
-            self.state_trims,
-        )

@@ -94,6 +94,29 @@ def _build(args: argparse.Namespace, run: str) -> Any:
         return AddObstacle(**env, name=args.name, shape=args.shape, size=args.size, x=args.x, y=args.y)
     if verb == "remove":
         return RemoveObject(**env, name=args.name)
+    return _build_fault(args, env)
+
+
+def _build_fault(args: argparse.Namespace, env: dict[str, Any]) -> Any:
+    from protocol.messages import Heal, KillCreature, RestartCreature, SetFaults, StartPartition
+    from protocol.notation import parse_groups, parse_probability, parse_range
+
+    verb = args.verb
+    if verb == "kill":
+        return KillCreature(**env, creature=args.creature)
+    if verb == "restart":
+        return RestartCreature(**env, creature=args.creature)
+    if verb == "faults":
+        lo, hi = parse_range(args.latency, "--latency", maximum=1000)
+        p: dict[str, Any] = {k: parse_probability(getattr(args, k), f"--{k}") for k in ("loss", "dup", "reorder")}
+        return SetFaults(**env, **p, latency_lo=lo, latency_hi=hi)
+    if verb == "partition":
+        groups, oneway = parse_groups(args.groups)
+        if args.ticks < 1:
+            raise CoopError(f"--ticks {args.ticks}: a partition lasts at least 1 tick")
+        return StartPartition(**env, groups=groups, ticks=args.ticks, oneway=oneway)
+    if verb == "heal":
+        return Heal(**env)
     raise CoopError(f"unknown verb {verb!r}")
 
 
@@ -140,8 +163,8 @@ def _cmd(args: argparse.Namespace) -> int:
 def add_operator_parsers(sub: Any) -> None:
     """The ``cmd`` and ``world`` sub-commands."""
     for group, verbs in (
-        ("cmd", ("retrieve", "move", "sleep", "wakeup")),
-        ("world", ("move-object", "add-obstacle", "remove")),
+        ("cmd", ("retrieve", "move", "sleep", "wakeup", "kill", "restart")),
+        ("world", ("move-object", "add-obstacle", "remove", "faults", "partition", "heal")),
     ):
         p = sub.add_parser(group, help=f"send a {'creature' if group == 'cmd' else 'world'} command to a live run")
         p.add_argument("--run", default=None, help="run id (default: the only live run)")
@@ -156,7 +179,7 @@ def add_operator_parsers(sub: Any) -> None:
         vs = p.add_subparsers(dest="verb", required=True)
         for verb in verbs:
             v = vs.add_parser(verb)
-            if verb in ("retrieve", "move", "sleep", "wakeup"):
+            if verb in ("retrieve", "move", "sleep", "wakeup", "kill", "restart"):
                 v.add_argument("creature")
             if verb == "retrieve":
                 v.add_argument("object")
@@ -168,6 +191,15 @@ def add_operator_parsers(sub: Any) -> None:
             if verb in ("move", "move-object", "add-obstacle"):
                 v.add_argument("x", type=int)
                 v.add_argument("y", type=int)
+            if verb == "faults":
+                # Every link's faults from the next tick on, in place of the run's (kind overrides still add).
+                v.add_argument("--loss", default="0", help="probability 0..1 (default 0)")
+                v.add_argument("--latency", default="1", help="ticks, N or A..B (default 1)")
+                v.add_argument("--dup", default="0", help="probability 0..1 (default 0)")
+                v.add_argument("--reorder", default="0", help="probability 0..1 (default 0)")
+            if verb == "partition":
+                v.add_argument("groups", help="G1/G2[/G3...][:oneway], e.g. b1,b2/r1,r2,r3")
+                v.add_argument("--ticks", type=int, default=100, help="how long it lasts (default 100)")
 
 
 OPERATOR_COMMANDS = {"cmd": _cmd, "world": _cmd}

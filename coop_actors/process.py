@@ -26,7 +26,7 @@ from protocol.messages import Bye, FaultDecisions, FaultItem, Hello, Observation
 from protocol.scenario import Scenario
 from protocol.transport import Bus, Clock, Handoff, MonotonicClock, PhaseMarks, Waker, client_config
 
-__all__ = ["CreatureOptions", "run_creature"]
+__all__ = ["RF_EVERYWHERE_ENV", "CreatureOptions", "run_creature"]
 
 log = structlog.get_logger("coop.creature")
 
@@ -35,6 +35,9 @@ FAULTS_EVERY = 50  # ticks between fault-trace batches: the trace is not on the 
 WORLD_SILENCE_S = 30.0  # a world gone this long means the run is over for us
 RF_IDLE_WAKE_AT = 256  # RF samples that wake an idle creature anyway (keeps its backlog bounded)
 OBS_IDLE_WAKE_AT = 256  # the same for observations: each is taken when its tick comes, and that wakes the loop
+RF_EVERYWHERE_ENV = "COOP_RF_EVERYWHERE"
+"""``1``: with a radio range, the bus still carries every message to every creature, whose injector drops what is
+out of range (how fleets ran before, for comparison: the same digests, N times the messages)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,6 +64,8 @@ class _Shell:
         spec = scenario.creature(opts.name)
         self.persona = persona_from_spec(spec, opts.run_id, opts.inc, opts.seed)
         self.loop = CreatureLoop(self.persona, spec.budget, scenario.faults, opts.seed)
+        if os.environ.get(RF_EVERYWHERE_ENV) == "1":
+            self.loop.scoped = False  # a baseline: every message to every creature, out of range dropped on arrival
         self.bus = bus
         self.ticks: dict[int, Tick] = {}
         self.obs: dict[int, Observation] = {}
@@ -152,7 +157,12 @@ class _Shell:
         self.obs_in = self.bus.subscribe(self.keys.obs(me), obs_codec, self.on_obs)
         self.obs_in.wake_at = OBS_IDLE_WAKE_AT
         self.bus.subscribe(self.keys.tick, tick_codec, self.on_tick)
-        rf_in = self.bus.subscribe(self.keys.rf_all, rf_codec, self.on_rf, sender_from_key=self.keys.sender_in_rf)
+        if self.loop.scoped:
+            # A radio with a range: only the copies addressed to this creature, sent where it could hear them.
+            key, sender_of = self.keys.rf_to_me(me), self.keys.sender_in_rf_to
+        else:
+            key, sender_of = self.keys.rf_all, self.keys.sender_in_rf
+        rf_in = self.bus.subscribe(key, rf_codec, self.on_rf, sender_from_key=sender_of)
         # RF alone never wakes this loop: it is taken when a tick is, and waited for only when a
         # tick's manifest names messages not here yet. At 50 creatures that saves most wake-ups.
         rf_in.wake_at = RF_IDLE_WAKE_AT
@@ -175,7 +185,7 @@ class _Shell:
                 continue
             tick, obs = self.ticks[t], self.obs[t]
             # Take the RF that came; if the manifest names more, only the last of it wakes the loop.
-            unheard = functools.partial(self.loop.missing, tick)
+            unheard = functools.partial(self.loop.missing, tick, obs)
             missing = rf_in.expect(unheard)
             if missing:
                 deadline = self.clock.now() + self.opts.rf_wait_s
@@ -183,7 +193,7 @@ class _Shell:
                     await self.clock.wait(self.waker, deadline - self.clock.now())
                     missing = rf_in.expect(unheard)
                 if missing:
-                    self.log.warning("rf_missing", tick=t, missing=missing, unheard=self.loop.unheard(tick))
+                    self.log.warning("rf_missing", tick=t, missing=missing, unheard=self.loop.unheard(tick, obs))
             rf_in.wake_at = RF_IDLE_WAKE_AT
             for old in [k for k in self.ticks if k <= t]:
                 del self.ticks[old]
@@ -196,7 +206,9 @@ class _Shell:
             # RF may be batched (not express): nobody acts on it before the next tick, whose express
             # put flushes it on the router's links; batched, it costs receivers a third of the CPU.
             for kind, data in out.rf:
-                self.bus.put_bytes(self.keys.rf(me, kind), data, express=False)
+                self.bus.put_bytes(self.keys.rf(me, kind), data, express=False)  # with a range: the recorder's
+                for receiver in out.to:
+                    self.bus.put_bytes(self.keys.rf_to(receiver, me, kind), data, express=False)
             self.bus.put(self.keys.act(me), out.act)
             self.phases.mark("act", t)
             if out.faults is not None:

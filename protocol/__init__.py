@@ -21,7 +21,7 @@ from protocol.errors import (
     ScenarioError,
     StoppedError,
 )
-from protocol.faults import Decision, FaultPlan, Kill, LinkFaults, Partition, decide
+from protocol.faults import Decision, FaultPlan, Kill, LinkFaults, LinkPhase, Partition, decide
 from protocol.keys import Keys, check_name, check_run_id
 from protocol.scenario import (
     Budget,
@@ -47,6 +47,7 @@ __all__ = [
     "Keys",
     "Kill",
     "LinkFaults",
+    "LinkPhase",
     "ObjectSpec",
     "Partition",
     "Scenario",

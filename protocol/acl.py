@@ -50,8 +50,8 @@ _PUT = ("put", "delete")
 
 
 def _creature(name: str) -> list[_Grant]:
-    own = (f"act/{name}", f"rf/{name}/**", f"trace/faults/{name}")
-    heard = ("world/tick", f"world/obs/{name}", "rf/**")
+    own = (f"act/{name}", f"rf/{name}/**", f"rfto/*/{name}/**", f"trace/faults/{name}")
+    heard = ("world/tick", f"world/obs/{name}", "rf/**", f"rfto/{name}/**")
     return [
         ("ingress", _PUT, own),
         ("ingress", ("liveliness_token",), (f"alive/{name}",)),

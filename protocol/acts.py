@@ -65,6 +65,7 @@ class Counters(Struct, frozen=True):
     plan_degraded: UInt32 = 0  # ticks whose plan could not be afforded: survival, else the last heading slowed
     upkeep_deferred: UInt32 = 0  # ticks whose protocol upkeep (hop and help timers) waited for the next tick
     state_trims: UInt32 = 0  # passes that dropped the oldest memories to fit the state budget
+    rf_heard: UInt32 = 0  # messages the bus brought (a radio with a range brings only those sent in range)
 
 
 class Event(Struct, frozen=True, omit_defaults=True):

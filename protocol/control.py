@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
-from msgspec import Struct
+from msgspec import Meta, Struct
 
 from protocol.envelope import Msg
 from protocol.wire import Degrees, Int16, Name, UInt16, UInt32
@@ -14,14 +14,20 @@ __all__ = [
     "CmdMsg",
     "CmdReply",
     "Command",
+    "FaultCommand",
+    "Heal",
+    "KillCreature",
     "MoveObject",
     "MoveTo",
     "ProcDone",
     "ProcMsg",
     "ProcRequest",
     "RemoveObject",
+    "RestartCreature",
     "Retrieve",
+    "SetFaults",
     "Sleep",
+    "StartPartition",
     "Wakeup",
 ]
 
@@ -81,7 +87,62 @@ class RemoveObject(Msg, frozen=True, tag="remove_object"):
     name: Name
 
 
-Command = Retrieve | MoveTo | Sleep | Wakeup | MoveObject | AddObstacle | RemoveObject
+# Faults changed live. The world applies each at the tick it opens next, and from then on every tick carries
+# the changed plan, so every receiver's injector and the world's RF ledger switch at the same tick.
+
+Probability = Annotated[float, Meta(ge=0.0, le=1.0)]
+Ticks = Annotated[int, Meta(ge=1, le=1_000_000)]
+
+
+class SetFaults(Msg, frozen=True, tag="set_faults"):
+    """Operator: every link's loss, latency (lo..hi ticks), duplication and reordering from the next tick on."""
+
+    loss: Probability = 0.0
+    latency_lo: Annotated[int, Meta(ge=1, le=1000)] = 1
+    latency_hi: Annotated[int, Meta(ge=1, le=1000)] = 1
+    dup: Probability = 0.0
+    reorder: Probability = 0.0
+
+
+class StartPartition(Msg, frozen=True, tag="partition"):
+    """Operator: groups that cannot hear each other for the next `ticks` ticks (oneway: only the first is cut)."""
+
+    groups: list[list[Name]]
+    ticks: Ticks
+    oneway: bool = False
+
+
+class Heal(Msg, frozen=True, tag="heal"):
+    """Operator: end every partition in force."""
+
+
+class KillCreature(Msg, frozen=True, tag="kill"):
+    """Operator: SIGKILL a creature's process; the world treats it as a scheduled kill."""
+
+    creature: Name
+
+
+class RestartCreature(Msg, frozen=True, tag="restart"):
+    """Operator: start a new incarnation of a creature (a live one is killed first)."""
+
+    creature: Name
+
+
+FaultCommand = SetFaults | StartPartition | Heal | KillCreature | RestartCreature
+Command = (
+    Retrieve
+    | MoveTo
+    | Sleep
+    | Wakeup
+    | MoveObject
+    | AddObstacle
+    | RemoveObject
+    | SetFaults
+    | StartPartition
+    | Heal
+    | KillCreature
+    | RestartCreature
+)
 CmdMsg = Command
 
 

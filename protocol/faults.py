@@ -10,6 +10,7 @@ import hashlib
 import struct
 from typing import Annotated, get_args
 
+import msgspec
 from msgspec import Meta, Struct, field
 
 from protocol.radio import Radio
@@ -23,12 +24,16 @@ __all__ = [
     "FaultPlan",
     "Kill",
     "LinkFaults",
+    "LinkPhase",
     "Partition",
     "cut_by_partition",
     "decide",
+    "healed",
     "range_draw",
     "reorder_draws",
     "unit_draws",
+    "with_link_phase",
+    "with_partition",
 ]
 
 Probability = Annotated[float, Meta(ge=0.0, le=1.0)]
@@ -69,6 +74,20 @@ class Partition(Struct, frozen=True, forbid_unknown_fields=True):
     oneway: bool = False
 
 
+class LinkPhase(Struct, frozen=True, forbid_unknown_fields=True):
+    """Link faults for every kind from tick start on, in place of the plan's own (until a later phase).
+
+    An operator's live change becomes one: it starts at the tick being opened, so it never alters a
+    decision about a message sent before it, and the newest plan decides every message of the run.
+    """
+
+    start: TickCount
+    loss: Probability = 0.0
+    latency: Latency = (1, 1)
+    dup: Probability = 0.0
+    reorder: Probability = 0.0
+
+
 class Kill(Struct, frozen=True, forbid_unknown_fields=True):
     """SIGKILL a creature at a tick, optionally restart it later with a new incarnation."""
 
@@ -97,9 +116,10 @@ class FaultPlan(Struct, frozen=True, forbid_unknown_fields=True):
     kills: list[Kill] = field(default_factory=list)
     reorder: Probability = 0.0
     radio: Radio = Radio()  # the medium's range (off by default: every creature hears every other)
+    phases: list[LinkPhase] = field(default_factory=list)  # in start order; live changes append to it
 
-    def link(self, kind: str) -> LinkFaults:
-        """The link faults of one message kind: the plan's own, plus the kind's override when it has one.
+    def link(self, kind: str, tick: int = 0) -> LinkFaults:
+        """The link faults of one message kind sent at tick: the plan's own (or its phase's), plus the kind's override.
 
         An override adds to the plan's faults and never takes any away. Loss, duplication and reordering
         are independent draws, so a kind's probability a and the plan's b combine as 1 - (1 - a)(1 - b).
@@ -109,6 +129,10 @@ class FaultPlan(Struct, frozen=True, forbid_unknown_fields=True):
         one, gets exactly the plan's own faults.
         """
         plan = LinkFaults(loss=self.loss, latency=self.latency, dup=self.dup, reorder=self.reorder)
+        for phase in reversed(self.phases):
+            if phase.start <= tick:
+                plan = LinkFaults(loss=phase.loss, latency=phase.latency, dup=phase.dup, reorder=phase.reorder)
+                break
         extra = self.kinds.get(kind)
         if extra is None:
             return plan
@@ -123,6 +147,7 @@ class FaultPlan(Struct, frozen=True, forbid_unknown_fields=True):
     def last_fault_tick(self) -> int:
         """The last tick at which a scheduled partition or kill is still in force."""
         ticks = [p.end for p in self.partitions] + [k.restart or k.tick for k in self.kills]
+        ticks += [p.start for p in self.phases]
         return max(ticks, default=0)
 
     @property
@@ -136,6 +161,7 @@ class FaultPlan(Struct, frozen=True, forbid_unknown_fields=True):
             and not self.partitions
             and not self.kills
             and not self.radio.on
+            and not self.phases
         )
 
 
@@ -230,7 +256,7 @@ def decide(
         return Decision(due=(), cause="out_of_range")
     if range_loss > 0.0 and range_draw(seed, sender, inc, seq, receiver) < range_loss:
         return Decision(due=(), cause="range_loss")
-    link = plan.link(kind)
+    link = plan.link(kind, sent_tick)
     u_loss, u_lat, u_dup, u_lat2 = unit_draws(seed, sender, inc, seq, receiver)
     if u_loss < link.loss:
         return Decision(due=(), cause="loss")
@@ -248,3 +274,23 @@ def decide(
             due = tuple(t + hold for t in due)
             cause = "reorder" if cause == "deliver" else "duplicate+reorder"
     return Decision(due=due, cause=cause)
+
+
+# ---------------------------------------------------------------- live changes (each only reaches forward)
+
+
+def with_link_phase(plan: FaultPlan, phase: LinkPhase) -> FaultPlan:
+    """The plan with link faults changed from phase.start on (a phase already starting there is replaced)."""
+    kept = [p for p in plan.phases if p.start < phase.start]
+    return msgspec.structs.replace(plan, phases=[*kept, phase])
+
+
+def with_partition(plan: FaultPlan, partition: Partition) -> FaultPlan:
+    """The plan with one more partition."""
+    return msgspec.structs.replace(plan, partitions=[*plan.partitions, partition])
+
+
+def healed(plan: FaultPlan, tick: int) -> FaultPlan:
+    """The plan with every partition in force at tick ended there (scheduled later ones are kept)."""
+    parts = [msgspec.structs.replace(p, end=tick) if p.start <= tick < p.end else p for p in plan.partitions]
+    return msgspec.structs.replace(plan, partitions=parts)

@@ -73,6 +73,13 @@ class Keys:
     def rf_all(self) -> str:
         return f"{self.root}/rf/**"
 
+    def rf_to(self, receiver: str, sender: str, kind: str) -> str:
+        """A copy addressed to one receiver in range (a radio with a range carries a message only that far)."""
+        return f"{self.root}/rfto/{check_name(receiver)}/{check_name(sender)}/{kind}"
+
+    def rf_to_me(self, receiver: str) -> str:
+        return f"{self.root}/rfto/{check_name(receiver)}/**"
+
     # presence
     def alive(self, name: str) -> str:
         return f"{self.root}/alive/{check_name(name)}"
@@ -118,3 +125,8 @@ class Keys:
         """The sender chunk of an ``rf/<sender>/<kind>`` key."""
         parts = key.split("/")
         return parts[3] if len(parts) >= 5 else ""
+
+    def sender_in_rf_to(self, key: str) -> str:
+        """The sender chunk of an ``rfto/<receiver>/<sender>/<kind>`` key."""
+        parts = key.split("/")
+        return parts[4] if len(parts) >= 6 else ""

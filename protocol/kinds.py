@@ -40,6 +40,7 @@ EventKind = Literal[
     "slept",
     "woke",
     "intervention",
+    "faults_changed",  # an operator changed the faults live (reason: what they are now)
     # only the synthetic traces that load-test the trace tools tell these
     "help_confirmed",
     "unstuck",

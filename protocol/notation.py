@@ -33,6 +33,7 @@ __all__ = [
     "normal_kill",
     "normal_kind",
     "normal_partition",
+    "parse_groups",
     "parse_kill",
     "parse_kind",
     "parse_kinds",
@@ -155,13 +156,24 @@ def parse_partition(spec: str) -> Partition:
     start, end = int(m.group(1)), int(m.group(2))
     if end <= start:
         raise ScenarioError(f"{where}: end {end} must come after start {start}")
-    groups = [[_name(n, where) for n in g.split(",") if n] for g in m.group(3).split("/")]
+    return Partition(start=start, end=end, groups=_groups(m.group(3), where), oneway=m.group(4) is not None)
+
+
+def _groups(text: str, where: str) -> list[list[str]]:
+    groups = [[_name(n, where) for n in g.split(",") if n] for g in text.split("/")]
     if len(groups) < 2 or any(not g for g in groups):
         raise ScenarioError(f"{where}: a partition needs at least two non-empty groups separated by '/'")
     names = [n for g in groups for n in g]
     if len(set(names)) != len(names):
         raise ScenarioError(f"{where}: a creature is in two groups")
-    return Partition(start=start, end=end, groups=groups, oneway=m.group(4) is not None)
+    return groups
+
+
+def parse_groups(spec: str, option: str = "partition") -> tuple[list[list[str]], bool]:
+    """``b1,b2/r1,r2[:oneway]``, a live partition's groups, as (groups, oneway)."""
+    text = spec.strip()
+    oneway = text.endswith(":oneway")
+    return _groups(text.removesuffix(":oneway"), f"{option} {spec!r}"), oneway
 
 
 def format_partition(p: Partition) -> str:

@@ -19,8 +19,7 @@ from typing import Annotated, Literal
 
 from msgspec import Meta, Struct
 
-from protocol.ticks import Link
-from protocol.trace import BodyPose, ObjectPose
+from protocol.poses import BodyPose, Link, ObjectPose
 
 __all__ = [
     "LINK_TICKS",

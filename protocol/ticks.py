@@ -6,6 +6,8 @@ from msgspec import Struct
 
 from protocol.control import Command
 from protocol.envelope import Msg
+from protocol.faults import FaultPlan
+from protocol.poses import Link
 from protocol.wire import Degrees, Int16, Name, UInt16, UInt32
 
 __all__ = [
@@ -15,6 +17,7 @@ __all__ = [
     "Ping",
     "RunEnd",
     "SentCount",
+    "SentRange",
     "Tick",
     "TickMsg",
     "TowPing",
@@ -28,6 +31,15 @@ class SentCount(Struct, frozen=True, array_like=True):
     sender: Name
     inc: UInt16
     count: UInt32
+
+
+class SentRange(Struct, frozen=True, array_like=True):
+    """Messages first..first+count-1 of one incarnation, sent where the receiver could hear them: it is owed them."""
+
+    sender: Name
+    inc: UInt16
+    first: UInt32
+    count: UInt16
 
 
 class Ping(Struct, frozen=True, array_like=True):
@@ -49,13 +61,6 @@ class TowPing(Struct, frozen=True, array_like=True):
     distance: UInt16
     away: Degrees
     gap: UInt16
-
-
-class Link(Struct, frozen=True, array_like=True):
-    """One sender a receiver can hear at a tick, and the probability the medium loses its message."""
-
-    sender: Name
-    loss: float
 
 
 class VisionResult(Struct, frozen=True):
@@ -93,6 +98,9 @@ class Observation(Msg, frozen=True, tag="obs"):
     to: Name | None = None
     tow_proximity: TowPing | None = None
     links: list[Link] = []  # who this creature can hear at this tick: for its radio's injector, not its brain
+    # With a radio range, what the world learned was sent since the last tick by those this creature could hear
+    # at their send tick: the messages it waits for (the public manifest counts every sender's, heard or not).
+    owed: list[SentRange] = []
 
 
 ObsMsg = Observation
@@ -108,6 +116,10 @@ class Tick(Msg, frozen=True, tag="tick"):
 
     sent: list[SentCount] = []
     roster: list[Name] = []
+    # The run's fault plan once an operator changed it live (None: the scenario's). Every tick carries it from
+    # then on, so a restarted creature knows it too; a change only reaches forward, so the newest plan decides
+    # every message, and a receiver decides a message only once it holds the tick it was sent in.
+    faults: FaultPlan | None = None
 
 
 class RunEnd(Msg, frozen=True, tag="run_end"):

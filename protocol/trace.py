@@ -6,8 +6,10 @@ from msgspec import Struct
 
 from protocol.acts import Event
 from protocol.envelope import Msg, MsgId
+from protocol.faults import FaultPlan
+from protocol.poses import BodyPose, ObjectPose
 from protocol.ticks import RunEnd
-from protocol.wire import Degrees, Int16, Name, UInt16, UInt32
+from protocol.wire import Name, UInt16, UInt32
 
 __all__ = [
     "BodyPose",
@@ -38,32 +40,6 @@ class FaultDecisions(Msg, frozen=True, tag="faults"):
     items: list[FaultItem] = []
 
 
-class BodyPose(Struct, frozen=True, array_like=True):
-    """A creature's pose in a world frame."""
-
-    name: Name
-    x: Int16
-    y: Int16
-    heading: Degrees
-    radius: UInt16
-    arm_extended: bool
-    arm_direction: Degrees
-    holding: Name | None
-    alive: bool
-
-
-class ObjectPose(Struct, frozen=True, array_like=True):
-    """An object's pose in a world frame."""
-
-    name: Name
-    shape: str
-    size: UInt16
-    x: Int16
-    y: Int16
-    heading: Degrees
-    held_by: Name | None
-
-
 class WorldFrame(Msg, frozen=True, tag="frame"):
     """The world after a step: poses, grasps, events, and the running digest."""
 
@@ -73,6 +49,7 @@ class WorldFrame(Msg, frozen=True, tag="frame"):
     events: list[Event] = []
     digest: str = ""
     plans: dict[str, str] = {}
+    faults: FaultPlan | None = None  # the run's fault plan, on the frame of a tick an operator changed it live
 
 
 class Verdict(Struct, frozen=True, array_like=True):

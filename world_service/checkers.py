@@ -7,6 +7,7 @@ delivered exactly at each tick it was due, as often as it was due, and never whe
 
 from __future__ import annotations
 
+import bisect
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -19,6 +20,8 @@ from world_service.geometry import cc_radius, circle_inside_area, circle_overlap
 from world_service.state import WorldState
 
 __all__ = ["RfLedger", "Violation", "safety_violations"]
+
+_Key = tuple[str, int, int, str, int]  # sender, inc, seq, receiver, tick
 
 
 # One failed check (checker, tick, detail): the very struct the world publishes in its Verdicts.
@@ -44,6 +47,7 @@ class RfLedger:
     # The radio's range: the last ticks' links, and each sender's (whom it could reach) when it sent.
     recent: dict[int, dict[str, list[Link]]] = field(default_factory=dict)
     reach: dict[tuple[str, int], dict[str, float]] = field(default_factory=dict)
+    late_ok: bool = False  # a wall-clock run: a copy delivered after its due tick is late, not wrong
 
     def on_links(self, tick: int, links: dict[str, list[Link]]) -> None:
         """Whom each creature can hear at a tick (links are symmetric: also whom each one reaches)."""
@@ -66,7 +70,7 @@ class RfLedger:
 
     def on_act(self, receiver: str, inc: int, tick: int, delivered: list[MsgId]) -> None:
         self.acted.setdefault(receiver, []).append((tick, inc))
-        self.joined.setdefault((receiver, inc), tick)
+        self.joined[(receiver, inc)] = min(tick, self.joined.get((receiver, inc), tick))  # late acts come out of order
         if delivered:
             self.delivered[(receiver, tick)] = list(delivered)
 
@@ -78,6 +82,7 @@ class RfLedger:
             for mid in ids:
                 got[(mid.sender, mid.inc, mid.seq, receiver, tick)] += 1
         acted_at = {r: dict(ticks) for r, ticks in self.acted.items()}
+        acted_order = {r: sorted(ticks) for r, ticks in acted_at.items()}
         checked = 0
         expected: Counter[tuple[str, int, int, str, int]] = Counter()
         for (sender, inc, seq), s in sorted(self.sent.items()):
@@ -87,16 +92,23 @@ class RfLedger:
                 loss = self.range_loss(sender, receiver, s.tick)
                 d = decide(self.plan, self.seed, s.kind, sender, inc, seq, receiver, s.tick, loss)
                 for due in d.due:
-                    r_inc = ticks.get(due)
-                    # Only audit receivers that acted at the due tick in an incarnation that was
-                    # already listening when the message went out.
-                    if r_inc is None or due > last_tick or self.joined.get((receiver, r_inc), 10**9) > s.tick:
+                    if due > last_tick:
                         continue
-                    expected[(sender, inc, seq, receiver, due)] += 1
+                    # On a wall clock a receiver may skip the due tick (it acts on the newest): the message
+                    # is then handed over at the next tick it acts on.
+                    at = due if due in ticks else _next_after(acted_order[receiver], due)
+                    r_inc = ticks.get(at) if at is not None else None
+                    # Only audit receivers that acted in an incarnation already listening when it went out.
+                    if r_inc is None or at is None or self.joined.get((receiver, r_inc), 10**9) > s.tick:
+                        continue
+                    expected[(sender, inc, seq, receiver, at)] += 1
                 checked += 1
+        if self.late_ok:
+            for key, n in _late_matches(expected, got).items():
+                expected[key] += n  # a late copy counts as the one due; what is left unmatched is reported below
         for key, n in expected.items():
             have = got.get(key, 0)
-            if have != n:
+            if have != n and n > 0:
                 sender, inc, seq, receiver, due = key
                 what = "never delivered" if have == 0 else f"delivered {have} times, due {n}"
                 violations.append(Violation("rf_delivery", due, f"{sender}.{inc}.{seq} to {receiver}: {what}"))
@@ -119,6 +131,37 @@ class RfLedger:
                 )
         violations.sort(key=lambda v: (v.tick, v.detail))
         return checked, violations
+
+
+def _late_matches(expected: Counter[_Key], got: Counter[_Key]) -> Counter[_Key]:
+    """Match each copy delivered after its due tick to the earliest copy due before it and not delivered then.
+
+    On a wall clock a receiver acts when the period is up, not when the message is in: a copy may come a
+    tick or more late, and the creature counts it (rf_late). Returns the moves: +1 at the tick delivered,
+    -1 at the tick it was due.
+    """
+    wanted: dict[tuple[str, int, int, str], list[int]] = {}  # (message, receiver) -> ticks due, not delivered then
+    for (sender, inc, seq, receiver, t), n in expected.items():
+        wanted.setdefault((sender, inc, seq, receiver), []).extend(
+            [t] * max(0, n - got.get((sender, inc, seq, receiver, t), 0))
+        )
+    moves: Counter[_Key] = Counter()
+    for (sender, inc, seq, receiver, t), n in sorted(got.items()):
+        pair = (sender, inc, seq, receiver)
+        extra = n - expected.get((sender, inc, seq, receiver, t), 0)
+        due = sorted(wanted.get(pair, []))
+        while extra > 0 and due and due[0] < t:
+            d = due.pop(0)
+            moves[(sender, inc, seq, receiver, t)] += 1
+            moves[(sender, inc, seq, receiver, d)] -= 1
+            extra -= 1
+        wanted[pair] = due
+    return moves
+
+
+def _next_after(ticks: list[int], t: int) -> int | None:
+    i = bisect.bisect_right(ticks, t)
+    return ticks[i] if i < len(ticks) else None
 
 
 def safety_violations(state: WorldState) -> list[Violation]:

@@ -101,6 +101,8 @@ async def run_lockstep(
         cmds, refused = core.take_commands(t)
         for exc in refused:
             log.warning("intervention_refused", run=core.run_id, creature=WORLD, error=str(exc), tick=t)
+        if core.procs:
+            await _live_procs(core, port, clock, pacing, stop, t)
         port.publish_tick(*core.tick_message(t, cmds, core.roster()))
         mark("published", t)
         if t == 1:
@@ -152,12 +154,32 @@ async def _process_faults(
     core: WorldCore, port: LockstepPort, clock: Clock, pacing: Pacing, stop: Stop, t: int
 ) -> None:
     for k in core.sc.faults.kills:
-        if core.kill_due(k, t):
-            core.killing(k.creature)
-            await port.proc("kill", k.creature, 0)
-            core.killed(k.creature, t)
-        if core.restart_due(k, t):
-            inc = core.restarting(k.creature)
-            await port.proc("restart", k.creature, inc)
-            await until(lambda k=k: core.joined(k.creature), pacing.startup_timeout_s, clock, stop)  # type: ignore[misc]
-            core.restarted(k.creature, t)
+        if k.tick == t and core.members[k.creature].alive:
+            await _kill(core, port, k.creature, t)
+        if k.restart == t and not core.members[k.creature].alive:
+            await _restart(core, port, clock, pacing, stop, k.creature, t)
+
+
+async def _live_procs(core: WorldCore, port: LockstepPort, clock: Clock, pacing: Pacing, stop: Stop, t: int) -> None:
+    """The operator's kills and restarts of tick t; a restart of a live creature kills it first."""
+    procs, core.procs = core.procs, []
+    for action, name in procs:
+        if core.members[name].alive:
+            await _kill(core, port, name, t)
+        if action == "restart":
+            await _restart(core, port, clock, pacing, stop, name, t)
+
+
+async def _kill(core: WorldCore, port: LockstepPort, name: str, t: int) -> None:
+    core.killing(name)
+    await port.proc("kill", name, 0)
+    core.killed(name, t)
+
+
+async def _restart(
+    core: WorldCore, port: LockstepPort, clock: Clock, pacing: Pacing, stop: Stop, name: str, t: int
+) -> None:
+    inc = core.restarting(name)
+    await port.proc("restart", name, inc)
+    await until(lambda: core.joined(name), pacing.startup_timeout_s, clock, stop)
+    core.restarted(name, t)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from protocol.messages import BodyPose, Event, Link, ObjectPose, WorldFrame
+from protocol.messages import BodyPose, Event, Link, ObjectPose, SentRange, WorldFrame
 from protocol.radio import Radio, frame_links
 from protocol.scenario import Scenario
 from protocol.wire import to_degrees, to_int16
@@ -75,3 +75,14 @@ def links_before(radio: Radio, before: WorldFrame | None, scenario: Scenario) ->
     """Whom each creature could hear when a tick began: from the frame before it, or the scenario's start."""
     poses = (before.bodies, before.objects) if before is not None else poses_of(initial_state(scenario))
     return frame_links(radio, *poses)
+
+
+def owed_of(
+    sent: dict[tuple[str, int, int], tuple[int, int]], reach: dict[tuple[str, int], dict[str, float]]
+) -> dict[str, list[SentRange]]:
+    """Per receiver, the messages sent where it could hear them: (sender, inc, first) -> (count, send tick) in."""
+    owed: dict[str, list[SentRange]] = {}
+    for (sender, inc, first), (count, tick) in sorted(sent.items()):
+        for receiver in sorted(reach.get((sender, tick), {})):
+            owed.setdefault(receiver, []).append(SentRange(sender, inc, first, count))
+    return owed

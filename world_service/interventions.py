@@ -98,5 +98,7 @@ def check_command_target(state: WorldState, cmd: Command) -> None:
         elif isinstance(cmd, MoveTo) and math.hypot(cmd.x, cmd.y) > state.radius:
             raise InterventionError(f"({cmd.x}, {cmd.y}) is outside the work area of radius {_fmt(state.radius)}")
         return
+    if not isinstance(cmd, MoveObject | AddObstacle | RemoveObject):
+        raise InterventionError(f"{type(cmd).__name__} is not a creature command or an intervention")
     # An intervention is valid exactly when it can be applied; the result is thrown away.
     apply_intervention(state, cmd)

@@ -10,102 +10,48 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any, Literal
 
 import msgspec
 
 from protocol.codec import encode
-from protocol.faults import Kill
+from protocol.faults import FaultPlan
 from protocol.messages import (
     Act,
     AddObstacle,
     Bye,
     Command,
-    Counters,
     Event,
     Hello,
+    KillCreature,
     MoveObject,
     MoveTo,
-    Observation,
     RemoveObject,
     Retrieve,
     RunEnd,
     SentCount,
+    SentRange,
     Sleep,
     Tick,
     Verdicts,
     Wakeup,
     WorldFrame,
 )
-from protocol.scenario import Scenario, ScheduledCommand
-from protocol.summary import (
-    CheckResult,
-    Checks,
-    CreatureTally,
-    Finding,
-    Outcome,
-    RunSummary,
-    Timing,
-    WorldTally,
-)
+from protocol.scenario import Scenario
+from protocol.summary import CheckResult, Checks, CreatureTally, Finding, Outcome, RunSummary, Timing, WorldTally
 from world_service.checkers import RfLedger, Violation, safety_violations
-from world_service.frames import frame_of, links_of, nearest_object
+from world_service.commands import FAULT_COMMANDS, PLAN_COMMANDS, check_fault_command, live_plan, scheduled_to_command
+from world_service.frames import frame_of, links_of, nearest_object, owed_of
 from world_service.interventions import InterventionError, apply_intervention, check_command_target
+from world_service.members import Member, TickOut
 from world_service.physics import step
 from world_service.sensing import observe
 from world_service.state import WorldState, initial_state, set_alive
 from world_service.tasks import TaskBook
 
-__all__ = ["WORLD", "Member", "TickOut", "WorldCore", "scheduled_to_command"]
+__all__ = ["WORLD", "Member", "TickOut", "WorldCore"]
 
 WORLD = "world"
-
-
-def scheduled_to_command(run: str, sc: ScheduledCommand, seq: int) -> Command:
-    """Turn a scenario's scheduled command into the wire command the operator CLI would send."""
-    env: dict[str, Any] = {"run": run, "sender": "operator", "inc": 0, "seq": seq, "tick": sc.tick}
-    x, y = round(sc.x), round(sc.y)
-    match sc.cmd:
-        case "retrieve":
-            return Retrieve(**env, creature=sc.creature or "", object=sc.object or "")
-        case "move":
-            return MoveTo(**env, creature=sc.creature or "", x=x, y=y)
-        case "sleep":
-            return Sleep(**env, creature=sc.creature or "")
-        case "wakeup":
-            return Wakeup(**env, creature=sc.creature or "")
-        case "move-object":
-            return MoveObject(**env, name=sc.object or "", x=x, y=y)
-        case "add-obstacle":
-            return AddObstacle(**env, name=sc.object or "", shape=sc.shape, size=round(sc.size), x=x, y=y)
-        case "remove":
-            return RemoveObject(**env, name=sc.object or "")
-    raise AssertionError(sc.cmd)
-
-
-class TickOut(NamedTuple):
-    """One tick as the world sends it: the tick every creature hears, and each target's observation (its own key)."""
-
-    tick: Tick
-    obs: dict[str, Observation]
-
-
-@dataclass(slots=True)
-class Member:
-    """What the world knows of one creature: its incarnation, whether it is here, its counters."""
-
-    name: str
-    kind: str
-    inc: int
-    alive: bool = True
-    joined: bool = False
-    pid: int = 0
-    counters: Counters = field(default_factory=Counters)
-    missed: int = 0
-    rf_count: int = 0
-    asleep: bool = False
-    killing: bool = False
 
 
 class WorldCore:
@@ -135,6 +81,13 @@ class WorldCore:
         self.byes: dict[str, Bye] = {}  # each incarnation's last word: its peak RSS and CPU time
         self.audit: tuple[int, list[Violation]] = (0, [])
         self.ended = False  # RunEnd sent: creatures now leave, and leaving is not dying
+        self.plan: FaultPlan = scenario.faults  # changed only by an operator's live fault commands
+        self.plan_changed = 0  # the tick it last changed at
+        self.procs: list[tuple[Literal["kill", "restart"], str]] = []  # live kills and restarts, due now
+        # With a radio range: the batches of messages sent since the last tick, (sender, inc, first) -> (count,
+        # send tick), which become each receiver's `owed`; and the owed of the tick being sent (its resends too).
+        self._fresh: dict[tuple[str, int, int], tuple[int, int]] = {}
+        self._owed: tuple[int, dict[str, list[SentRange]]] = (0, {})
 
     # ------------------------------------------------------------------ what arrives between ticks
 
@@ -154,12 +107,21 @@ class WorldCore:
         first = msg.rf_count - len(msg.rf_kinds)
         for i, kind in enumerate(msg.rf_kinds):
             self.ledger.on_sent(msg.sender, msg.inc, first + i, kind, msg.tick)
+        if msg.rf_kinds and self.sc.faults.radio.on:
+            self._fresh[(msg.sender, msg.inc, first)] = (len(msg.rf_kinds), msg.tick)
         m.rf_count = max(m.rf_count, msg.rf_count)
         m.counters = msg.counters
         if msg.tick == self.tick:
             self.acts[msg.sender] = msg
-        else:
-            self.late_acts += 1
+            return
+        self.late_acts += 1
+        if m.acted < msg.tick < self.tick:
+            # On a wall clock the world does not wait: the act's motion is lost, its events are not (once,
+            # though the creature may repeat the act).
+            m.acted = msg.tick
+            self.ledger.on_act(msg.sender, msg.inc, msg.tick, msg.delivered)
+            for ev in msg.events:
+                self._event(ev)
 
     def on_bye(self, msg: Bye) -> None:
         m = self.members[msg.sender]
@@ -184,7 +146,11 @@ class WorldCore:
 
     def validate(self, cmd: Command) -> None:
         """Raise InterventionError when an operator command names nothing that exists."""
-        check_command_target(self.state, cmd)
+        if isinstance(cmd, FAULT_COMMANDS):
+            alive = [n for n, m in self.members.items() if m.alive]
+            check_fault_command(self.members, alive, cmd)
+        else:
+            check_command_target(self.state, cmd)
 
     def accept(self, cmd: Command) -> None:
         """Queue a validated operator command for the next tick."""
@@ -214,12 +180,6 @@ class WorldCore:
         """Start the next tick; returns its number."""
         self.tick = self.state.tick + 1
         return self.tick
-
-    def kill_due(self, k: Kill, t: int) -> bool:
-        return k.tick == t and self.members[k.creature].alive
-
-    def restart_due(self, k: Kill, t: int) -> bool:
-        return k.restart == t and not self.members[k.creature].alive
 
     def killing(self, name: str) -> None:
         """A scheduled kill is under way: its liveliness going is no death."""
@@ -256,6 +216,14 @@ class WorldCore:
         per: dict[str, list[Command]] = {}
         refused: list[InterventionError] = []
         for cmd in due:
+            if isinstance(cmd, PLAN_COMMANDS):
+                self.plan, text = live_plan(self.plan, cmd, t)
+                self.ledger.plan, self.plan_changed = self.plan, t
+                self._event(Event(tick=t, kind="faults_changed", creature="operator", reason=text))
+                continue
+            if isinstance(cmd, FAULT_COMMANDS):
+                self.procs.append(("kill" if isinstance(cmd, KillCreature) else "restart", cmd.creature))
+                continue
             if isinstance(cmd, MoveObject | AddObstacle | RemoveObject):
                 try:
                     self.state = apply_intervention(self.state, cmd)
@@ -284,14 +252,19 @@ class WorldCore:
     def tick_message(self, t: int, cmds: dict[str, list[Command]], targets: Sequence[str]) -> TickOut:
         """Tick t as it leaves: the public tick (RF manifest, roster) and each target's own observation."""
         sent = [SentCount(n, m.inc, m.rf_count) for n, m in sorted(self.members.items()) if m.rf_count]
-        tick = Tick(run=self.run_id, sender=WORLD, inc=0, seq=t, tick=t, sent=sent, roster=self.roster())
+        live = self.plan if self.plan_changed else None
+        tick = Tick(run=self.run_id, sender=WORLD, inc=0, seq=t, tick=t, sent=sent, roster=self.roster(), faults=live)
         links = links_of(self.sc.faults.radio, self.state, targets)
         self.ledger.on_links(t, links)
+        if self._owed[0] != t:
+            self._owed, self._fresh = (t, owed_of(self._fresh, self.ledger.reach)), {}
+        owed = self._owed[1]
         obs = {
             n: msgspec.structs.replace(
                 observe(self.state, n, self.sense.get(n, ()), run=self.run_id, tick=t, commands=cmds.get(n, ())),
                 to=n,
                 links=links.get(n, []),
+                owed=owed.get(n, []),
             )
             for n in targets
         }
@@ -306,6 +279,7 @@ class WorldCore:
         actions = {n: a for n, a in self.acts.items() if self.members[n].alive}
         for name, act in sorted(actions.items()):
             m = self.members[name]
+            m.acted = t
             self.ledger.on_act(name, act.inc, t, act.delivered)
             for ev in act.events:
                 if ev.kind == "stuck" and ev.object is None and ev.x is not None and ev.y is not None:
@@ -322,7 +296,8 @@ class WorldCore:
             self.violations.extend(safety_violations(self.state))
         frame = frame_of(self.run_id, self.state, self._events_of(t), {n: a.plan for n, a in actions.items()})
         self._digest(t, actions, frame)
-        return msgspec.structs.replace(frame, digest=self.digest.hexdigest())
+        live = self.plan if self.plan_changed == t else None
+        return msgspec.structs.replace(frame, digest=self.digest.hexdigest(), faults=live)
 
     def _event(self, ev: Event) -> None:
         self.events.append(ev)
@@ -330,10 +305,10 @@ class WorldCore:
         self.tasks.on_event(ev)
 
     def _events_of(self, t: int) -> list[Event]:
-        """Tick t's events for its frame; older ticks' leftovers go too (their frames are out)."""
-        events = self._tick_events.pop(t, [])
-        for old in [k for k in self._tick_events if k < t]:
-            del self._tick_events[old]
+        """Tick t's events for its frame, after older ticks' leftovers (a late act's, whose frames are out)."""
+        events: list[Event] = []
+        for old in sorted(k for k in self._tick_events if k <= t):
+            events.extend(self._tick_events.pop(old))
         return events
 
     def _digest(self, t: int, actions: dict[str, Act], frame: WorldFrame) -> None:
@@ -376,7 +351,7 @@ class WorldCore:
             seed=self.seed,
             scenario=self.sc.name,
             max_ticks=self.sc.max_ticks,
-            faults=self.sc.faults,
+            faults=self.plan,
             ticks=ticks,
             outcome=outcome,
             tasks=results,

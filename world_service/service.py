@@ -206,7 +206,9 @@ async def run_world(opts: WorldOptions, scenario: Scenario) -> Outcome:
     """Run the world service until the run ends; returns the outcome."""
     loop = asyncio.get_running_loop()
     with Bus(client_config(opts.connect, opts.config_file, peer=opts.peer), opts.run_id, loop) as bus:
-        shell = WorldShell(opts, WorldCore(scenario, opts.seed, opts.run_id), bus, MonotonicClock())
+        core = WorldCore(scenario, opts.seed, opts.run_id)
+        core.ledger.late_ok = opts.realtime_hz > 0
+        shell = WorldShell(opts, core, bus, MonotonicClock())
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, shell.stop.set)
         keys = shell.keys

@@ -25,7 +25,10 @@ def transcript_of(path: str | Path) -> Transcript:
         meta = run_meta(reader)
         if not meta.scenario_data:
             raise CoopError(f"trace {str(path)!r} names no scenario")
-        tr = Transcript(msgspec.convert(meta.scenario_data, Scenario), meta.seed)
+        sc = msgspec.convert(meta.scenario_data, Scenario)
+        if meta.live_faults is not None:
+            sc = msgspec.structs.replace(sc, faults=meta.faults)  # an operator changed them during the run
+        tr = Transcript(sc, meta.seed)
         restarted: list[tuple[str, int]] = []  # (creature, tick): the new incarnation is read off its acts below
         for _, f in frames(reader):
             tr.frames[f.tick] = f

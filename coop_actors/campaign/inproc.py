@@ -69,23 +69,27 @@ class _Loops:
         return CreatureLoop(persona_from_spec(c, RUN_ID, inc, self.seed), c.budget, self.core.sc.faults, self.seed)
 
     def publish_tick(self, tick: Tick, obs: Mapping[str, Observation]) -> None:
-        heard: list[RfMsg] = []
+        heard: list[tuple[RfMsg, tuple[str, ...]]] = []
         tr = self.tr
         tr.rosters.setdefault(tick.tick, list(tick.roster))
         for name, o in obs.items():
             creature = self.loops[name]
-            out = creature.step(tick, o, creature.missing(tick))  # 0 unless the manifest names what was never sent
+            out = creature.step(tick, o, creature.missing(tick, o))  # 0 unless the manifest names what was never sent
             sent = [rf_codec.decode(data, RUN_ID) for _, data in out.rf]
-            heard.extend(sent)
+            heard.extend((msg, out.to) for msg in sent)
             self.core.on_act(out.act)
             tr.obs[(name, tick.tick)] = o
             tr.add_act(out.act)
             tr.rf.extend(sent)
             if out.faults is not None:
                 tr.decisions.extend(Decision(name, out.act.inc, item) for item in out.faults.items)
-        for msg in heard:
-            for loop in self.loops.values():
-                loop.receive(msg)
+        ranged = self.core.sc.faults.radio.on
+        for msg, to in heard:
+            # With a radio range a message goes only to the creatures in range, as on a fleet's bus.
+            for name in to if ranged else list(self.loops):
+                loop = self.loops.get(name)
+                if loop is not None:
+                    loop.receive(msg)
 
     def publish_frame(self, frame: WorldFrame) -> None:
         self.tr.frames[frame.tick] = frame

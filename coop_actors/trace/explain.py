@@ -8,6 +8,7 @@ import msgspec
 
 from coop_actors.trace.channels import tag_of
 from coop_actors.trace.load import acts, acts_of, fault_messages, frames, msg_id, rf_messages, run_meta
+from coop_actors.trace.medium import out_of_range
 from coop_actors.trace.reader import TraceError, TraceReader
 from coop_actors.trace.rows import Row, addressee, cause_of, rf_row
 from protocol.errors import CoopError
@@ -62,7 +63,7 @@ def why(reader: TraceReader, creature: str, tick: int | None = None) -> dict[str
         "open_requests": _open_requests(creature, msgs),
         "help_episodes": _episodes(creature, msgs),
         "events": _events(reader, creature, at_tick, mine)[-30:],
-        "faults": _faults(reader, creature, at_tick),
+        "faults": _faults(reader, creature, at_tick, msgs),
         "chains": _chains_back(creature, msgs, rf),
         "delivered_last": [str(i) for i in now.delivered],
         "counters": msgspec.to_builtins(now.counters),
@@ -156,9 +157,17 @@ def _events(reader: TraceReader, creature: str, at_tick: int, mine: list[Act]) -
     return [{"tick": e.tick, **msgspec.to_builtins(e)} for e in seen if e.kind not in QUIET_EVENTS]
 
 
-def _faults(reader: TraceReader, creature: str, at_tick: int) -> dict[str, Any]:
+def _faults(reader: TraceReader, creature: str, at_tick: int, msgs: dict[str, RfMsg]) -> dict[str, Any]:
     links: dict[str, dict[str, int]] = {}
     recent: list[Row] = []
+    # The radio's range never carried these, so no injector decided them: recomputed from the frames.
+    for m, r in out_of_range(reader, run_meta(reader), msgs):
+        if creature not in (m.sender, r):
+            continue
+        per = links.setdefault(f"{m.sender}->{r}", {})
+        per["out_of_range"] = per.get("out_of_range", 0) + 1
+        row = {"tick": m.tick, "msg": msg_id(m), "kind": tag_of(type(m)), "link": f"{m.sender}->{r}"}
+        recent.append({**row, "cause": "out_of_range", "due": []})
     for _t, fd in fault_messages(reader, (0, at_tick)):
         r = fd.receiver
         for (s, inc, seq), kind, _sent, due, cause in fd.items:

@@ -94,10 +94,13 @@ class RunMeta(Struct):
     seed: int = 0
     scenario: str = ""
     scenario_data: dict[str, Any] = {}
+    live_faults: dict[str, Any] | None = None  # the plan as an operator changed it live, if one did
 
     @property
     def faults(self) -> FaultPlan:
-        return msgspec.convert(self.scenario_data.get("faults", {}), FaultPlan)
+        """The run's fault plan: the last one an operator set (a change only reaches forward), or the scenario's."""
+        data = self.live_faults if self.live_faults is not None else self.scenario_data.get("faults", {})
+        return msgspec.convert(data, FaultPlan)
 
     @property
     def creatures(self) -> list[dict[str, Any]]:
@@ -127,7 +130,15 @@ def run_meta(reader: TraceReader) -> RunMeta:
         seed = int(meta.get("seed", "0"))
     except ValueError:
         seed = 0
-    return RunMeta(meta.get("run_id", ""), seed, meta.get("scenario", ""), data if isinstance(data, dict) else {})
+    live: dict[str, Any] | None = None
+    stats = reader.metadata("stats") or {}
+    if stats.get("live_faults"):
+        try:
+            live = msgspec.json.decode(stats["live_faults"])
+        except msgspec.DecodeError:
+            live = None
+    scenario_data = data if isinstance(data, dict) else {}
+    return RunMeta(meta.get("run_id", ""), seed, meta.get("scenario", ""), scenario_data, live)
 
 
 def _decode(cls: Any, data: bytes) -> Any:

@@ -10,6 +10,7 @@ import msgspec
 
 from coop_actors.trace.channels import tag_of
 from coop_actors.trace.load import ActCounters, acts, fault_messages, frames, msg_id, rf_messages, run_meta
+from coop_actors.trace.medium import out_of_range
 from coop_actors.trace.reader import TraceReader
 from coop_actors.trace.rows import Row, addressee, describe_rf
 from coop_actors.trace.stats import LastCounters, TraceStats
@@ -49,6 +50,8 @@ def lost(reader: TraceReader, kind: str | None = None, every: bool = False) -> d
     dropped_at: dict[str, list[str]] = {}
     late_decided: set[tuple[str, str]] = set()
     everything = every or kind is not None
+    ranged = bool(meta.scenario_data) and meta.faults.radio.on
+    decided: set[tuple[str, str]] = set()  # (receiver, message) pairs an injector decided, with a range only
     for _t, fd in fault_messages(reader):
         key = f"{fd.receiver}.{fd.inc}"
         cands = late.get(key)
@@ -57,6 +60,8 @@ def lost(reader: TraceReader, kind: str | None = None, every: bool = False) -> d
         for (sender, inc, seq), k, sent_tick, due, cause in fd.items:
             if cands is not None and sent_tick >= cands[0]:
                 late_decided.add((key, f"{sender}.{inc}.{seq}"))
+            if ranged:
+                decided.add((r, f"{sender}.{inc}.{seq}"))
             if due:
                 continue
             n += 1
@@ -86,6 +91,20 @@ def lost(reader: TraceReader, kind: str | None = None, every: bool = False) -> d
                 )
         if n:
             per_inc[key] = per_inc.get(key, 0) + n
+    for m, r in out_of_range(reader, meta, rf):
+        # The medium's range: never carried to r, so no injector decided it (with decided pairs of older traces).
+        ident = msg_id(m)
+        k = tag_of(type(m))
+        if (kind is not None and k != kind) or (r, ident) in decided:
+            continue
+        t3 = (k, "out_of_range", r)
+        tally[t3] = tally.get(t3, 0) + 1
+        to = addressee(m)
+        if ident in requests:
+            dropped_at.setdefault(ident, []).append(f"{r}:out_of_range")
+        if everything or (to == r if to is not None else k != "chirp"):
+            row = {"tick": m.tick, "msg": ident, "kind": k, "sender": m.sender, "receiver": r, "sent_tick": m.tick}
+            append({**row, "cause": "out_of_range", "addressed": to is None or to == r, "to": to})
     listed.sort(key=itemgetter("sent_tick"))  # stable: file order within a tick
     unanswered = _unanswered(rf, dropped_at, kind)
     return {

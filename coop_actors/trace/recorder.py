@@ -22,7 +22,7 @@ from coop_actors.trace.foxglove import SceneBuilder
 from coop_actors.trace.writer import TraceWriter
 from protocol.errors import DecodeError
 from protocol.keys import Keys
-from protocol.messages import RunEnd
+from protocol.messages import RunEnd, WorldFrame
 from protocol.transport import Bus, client_config
 
 __all__ = ["RecorderOptions", "run_recorder"]
@@ -60,6 +60,7 @@ class _Recorder:
         self.ended_at: float | None = None
         self.last_at = time.monotonic()
         self.first_at: float | None = None
+        self.live_faults = ""  # the fault plan as an operator last changed it (JSON), for the trace tools
 
     def on_raw(self, key: str, data: bytes) -> None:
         """Runs on the loop: decode by key, write; a bad payload is counted and logged, never raised."""
@@ -82,6 +83,8 @@ class _Recorder:
             self.failed += 1
             log.error("trace_write_failed", key=key, error=repr(exc))
             return
+        if isinstance(msg, WorldFrame) and msg.faults is not None:
+            self.live_faults = msgspec.json.encode(msg.faults).decode()
         if isinstance(msg, RunEnd) and key == self.keys.tick and self.ended_at is None:
             self.ended_at = now
 
@@ -129,6 +132,8 @@ async def run_recorder(opts: RecorderOptions) -> int:
     try:
         with Bus(client_config(opts.connect, opts.config_file, peer=opts.peer), opts.run_id, loop) as bus:
             rec = _Recorder(opts, writer, bus)
+            # Everything, the addressed copies of RF too (they are ignored: the broadcast copy is recorded). Separate
+            # subscriptions per channel would be cheaper, but the world's first frame then found no subscriber.
             bus.subscribe_raw(rec.keys.everything, rec.on_raw)
             sys.stdout.write(f"ready {opts.out}\n")
             sys.stdout.flush()
@@ -146,7 +151,8 @@ async def run_recorder(opts: RecorderOptions) -> int:
                 stop_task.cancel()
     finally:
         stats = rec.summary() if rec is not None else {}
-        writer.finish(recorder=msgspec.json.encode(stats).decode())
+        live = {"live_faults": rec.live_faults} if rec is not None and rec.live_faults else {}
+        writer.finish(recorder=msgspec.json.encode(stats).decode(), **live)
         log.info(
             "recorder_stopped",
             run=opts.run_id,

@@ -16,12 +16,17 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import structlog
 
 from coop_actors.exits import Handler
 from protocol.errors import CoopError, KeySchemeError, ScenarioError
+
+if TYPE_CHECKING:
+    from aiohttp.web import AppRunner
+
+    from coop_actors.view.foxglove_bridge import FoxgloveBridge
 
 __all__ = ["VIEW_COMMANDS", "ViewOptions", "add_view_parser", "serve", "view_alongside"]
 
@@ -44,6 +49,8 @@ class ViewOptions:
     wait_s: float = 30.0
     fps: float = 5.0
     parent: int | None = None
+    foxglove: int | None = None  # the port of a Foxglove WebSocket server for the live run (0: any free one)
+    page: bool = True
 
 
 def add_view_parser(sub: Any) -> None:
@@ -64,6 +71,17 @@ def add_view_parser(sub: Any) -> None:
     )
     p.add_argument("--wait", type=float, default=30.0, metavar="S", help="how long to wait for RUN_ID to start")
     p.add_argument("--fps", type=float, default=5.0, help="most scenes a second sent to each page (default 5)")
+    p.add_argument(
+        "--foxglove",
+        type=int,
+        nargs="?",
+        const=0,
+        default=None,
+        metavar="PORT",
+        help="also serve the live run to Foxglove over its WebSocket protocol (printed as 'foxglove ws://HOST:PORT'; "
+        "default: any free port); needs the foxglove extra",
+    )
+    p.add_argument("--no-page", action="store_true", help="serve no page, only --foxglove")
     p.add_argument("--parent", type=int, default=None, help=argparse.SUPPRESS)  # coop run --view: die with it
 
 
@@ -90,14 +108,38 @@ def _options(args: argparse.Namespace) -> ViewOptions:
             raise ScenarioError(f"{src!r} is neither a trace file nor a run id: {exc}") from None
     if args.connect and run is None:
         raise ScenarioError("--connect needs a RUN_ID: the router's endpoint names no run")
+    if args.foxglove is not None:
+        from coop_actors.view.foxglove_bridge import require_foxglove
+
+        if not 0 <= args.foxglove <= 65535:
+            raise ScenarioError(f"--foxglove {args.foxglove}: must be 0..65535 (0: any free port)")
+        if trace is not None:
+            raise ScenarioError("--foxglove serves live runs: open a trace in Foxglove itself")
+        require_foxglove()
+    if args.no_page and args.foxglove is None:
+        raise ScenarioError("--no-page needs --foxglove: there would be nothing to watch")
     if args.scenario:
         from coop_actors.view.live import scenario_members
 
         scenario_members(args.scenario)  # a bad name or file fails here, before anything is served
-    return ViewOptions(run, trace, args.host, args.port, args.connect, args.scenario, args.wait, args.fps, args.parent)
+    return ViewOptions(
+        run,
+        trace,
+        args.host,
+        args.port,
+        args.connect,
+        args.scenario,
+        args.wait,
+        args.fps,
+        args.parent,
+        args.foxglove,
+        not args.no_page,
+    )
 
 
-async def _attach(state: Any, info: dict[str, Any], opts: ViewOptions, stop: asyncio.Event) -> None:
+async def _attach(
+    state: Any, info: dict[str, Any], opts: ViewOptions, stop: asyncio.Event, bridge: FoxgloveBridge | None
+) -> None:
     """Show one live run until it ends (or stop): one more subscriber on its bus, nothing more."""
     from coop_actors.view.live import FLUSH_S, LiveFeed, scenario_members
     from coop_actors.view.sources import NEVER_WAKES, LiveSource
@@ -113,7 +155,8 @@ async def _attach(state: Any, info: dict[str, Any], opts: ViewOptions, stop: asy
         # What nobody waits on (world frames, decisions, verdicts) and the launcher's answers; observations only
         # of the creatures a page has selected (`LiveSource.follow`). No sample wakes the loop: the flusher
         # below takes them all, FLUSH_S apart.
-        src.handoffs = [bus.subscribe_raw(key, feed.on_raw) for key in (keys.trace_all, keys.proc)]
+        on_raw = feed.on_raw if bridge is None else bridge.attach(feed)
+        src.handoffs = [bus.subscribe_raw(key, on_raw) for key in (keys.trace_all, keys.proc)]
         for h in src.handoffs:
             h.wake_at = NEVER_WAKES
 
@@ -141,7 +184,7 @@ async def _attach(state: Any, info: dict[str, Any], opts: ViewOptions, stop: asy
         )
 
 
-async def _follow(state: Any, opts: ViewOptions, stop: asyncio.Event) -> int:
+async def _follow(state: Any, opts: ViewOptions, stop: asyncio.Event, bridge: FoxgloveBridge | None = None) -> int:
     """Show opts.run (or each run that starts) live; returns an exit code."""
     from coop_actors.view.live import find_run
     from coop_actors.view.sources import Waiting
@@ -161,17 +204,15 @@ async def _follow(state: Any, opts: ViewOptions, stop: asyncio.Event) -> int:
             sys.stderr.write(f"coop view: run {opts.run} did not start within {opts.wait_s:g} s\n")
             return 1
         seen.add(str(info["run_id"]))
-        await _attach(state, info, opts, stop)
+        await _attach(state, info, opts, stop, bridge)
         if opts.run is not None:
             await stop.wait()  # an ended run stays on the page (its controls are refused) until the view stops
     return 0
 
 
 async def serve(opts: ViewOptions) -> int:
-    """Serve the page until SIGTERM or SIGINT; returns an exit code."""
-    from aiohttp import web
-
-    from coop_actors.view.server import ViewState, make_app
+    """Serve the page (and Foxglove, if asked) until SIGTERM or SIGINT; returns an exit code."""
+    from coop_actors.view.server import ViewState
     from coop_actors.view.sources import ReplaySource, Waiting
 
     with contextlib.suppress(OSError):
@@ -196,6 +237,33 @@ async def serve(opts: ViewOptions) -> int:
                 return load_replay(reader)
 
         state.swap(ReplaySource(await asyncio.to_thread(load)))
+    runner = await _serve_page(state, opts) if opts.page else None
+    bridge: FoxgloveBridge | None = None
+    try:
+        if opts.foxglove is not None:
+            from coop_actors.view.foxglove_bridge import FoxgloveBridge
+
+            bridge = FoxgloveBridge.start(opts.host, opts.foxglove)
+            sys.stdout.write(f"foxglove {bridge.url}\n")  # after the page's line, which `view_alongside` reads first
+            sys.stdout.flush()
+        if opts.trace is not None:
+            await stop.wait()
+            return 0
+        return await _follow(state, opts, stop, bridge)
+    finally:
+        if bridge is not None:
+            bridge.close()
+        await state.close_pages()
+        if runner is not None:
+            await runner.cleanup()
+
+
+async def _serve_page(state: Any, opts: ViewOptions) -> AppRunner:
+    """Start serving the page on opts.host:opts.port and print its address; the runner, to clean up."""
+    from aiohttp import web
+
+    from coop_actors.view.server import make_app
+
     runner = web.AppRunner(make_app(state), access_log=None, handle_signals=False, shutdown_timeout=2.0)
     await runner.setup()
     try:
@@ -204,18 +272,15 @@ async def serve(opts: ViewOptions) -> int:
             await site.start()
         except OSError as exc:
             raise CoopError(f"cannot serve on {opts.host}:{opts.port}: {exc.strerror or exc}") from None
-        host, port = runner.addresses[0][:2]
-        url = f"http://{'[' + host + ']' if ':' in host else host}:{port}/"
-        sys.stdout.write(f"view {url}\n")
-        sys.stdout.flush()
-        log.info("view_ready", url=url, mode=state.source.mode)
-        if opts.trace is not None:
-            await stop.wait()
-            return 0
-        return await _follow(state, opts, stop)
-    finally:
-        await state.close_pages()
+    except BaseException:
         await runner.cleanup()
+        raise
+    host, port = runner.addresses[0][:2]
+    url = f"http://{'[' + host + ']' if ':' in host else host}:{port}/"
+    sys.stdout.write(f"view {url}\n")
+    sys.stdout.flush()
+    log.info("view_ready", url=url, mode=state.source.mode)
+    return runner
 
 
 def _cmd_view(args: argparse.Namespace) -> int:

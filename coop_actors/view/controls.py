@@ -3,8 +3,8 @@
 The page sends JSON; `parse_client` decodes it against a closed set of message shapes and
 `order_of` checks a control against what the view knows of the run (its creatures, objects,
 work area and whether it has ended). Only an order that passes becomes a wire command: the same
-operator command ``coop cmd`` and ``coop world`` send, or, for a kill, the process request the
-world itself sends the launcher. Everything refused raises `ControlError` with a reason the
+operator command ``coop cmd`` and ``coop world`` send (a kill or restart too: the world carries it
+out as it does a scheduled one). Everything refused raises `ControlError` with a reason the
 server counts and a message the page shows.
 """
 
@@ -23,18 +23,21 @@ from protocol.keys import check_name
 from protocol.messages import (
     AddObstacle,
     Command,
+    Heal,
+    KillCreature,
     MoveObject,
     MoveTo,
-    ProcRequest,
     RemoveObject,
+    RestartCreature,
     Retrieve,
+    SetFaults,
     Sleep,
+    StartPartition,
     Wakeup,
 )
-from protocol.notation import parse_partition, parse_probability, parse_range
+from protocol.notation import parse_groups, parse_probability, parse_range
 
 __all__ = [
-    "LIVE_UNSUPPORTED",
     "OPS",
     "REPLAY_UNSUPPORTED",
     "ClientMsg",
@@ -111,12 +114,23 @@ class RemoveCtl(_Control, frozen=True, tag="remove"):
 
 
 class FaultsCtl(_Control, frozen=True, tag="faults"):
+    """Every link's faults from the next tick on; an empty field is none of that fault."""
+
     loss: str = ""
     latency: str = ""
+    dup: str = ""
+    reorder: str = ""
 
 
 class PartitionCtl(_Control, frozen=True, tag="partition"):
+    """Groups (``b1,b2/r1,r2[:oneway]``) that cannot hear each other for the next `ticks` ticks."""
+
     spec: str
+    ticks: int = 100
+
+
+class HealCtl(_Control, frozen=True, tag="heal"):
+    """End every partition in force."""
 
 
 Control = (
@@ -131,6 +145,7 @@ Control = (
     | RemoveCtl
     | FaultsCtl
     | PartitionCtl
+    | HealCtl
 )
 OPS = tuple(str(c.__struct_config__.tag) for c in Control.__args__)
 
@@ -172,14 +187,6 @@ def parse_client(text: str | bytes) -> ClientMsg:
         raise ControlError("malformed", f"not a control the view knows: {exc}") from None
 
 
-LIVE_UNSUPPORTED: dict[str, str] = {
-    "restart": "a live restart is not in the operator protocol yet: the world admits a new incarnation only "
-    "for a restart the scenario schedules",
-    "faults": "loss and latency are fixed when the run starts: every receiver's injector and the world's RF "
-    "ledger recompute each decision from the scenario's fault plan and the seed",
-    "partition": "partitions are fixed when the run starts (as --partition on coop run): every injector and the "
-    "world's RF ledger recompute each decision from the scenario's fault plan",
-}
 REPLAY_UNSUPPORTED: dict[str, str] = {op: "this is a replay of a recorded run: nothing can be sent to it" for op in OPS}
 
 
@@ -193,16 +200,15 @@ class Facts:
     creatures: Mapping[str, bool]  # name -> alive (not killed, not gone)
     objects: Mapping[str, float]  # name -> circumradius
     ended: str | None = None  # the outcome, once the run has ended
-    unsupported: Mapping[str, str] = field(default_factory=lambda: dict(LIVE_UNSUPPORTED))
+    unsupported: Mapping[str, str] = field(default_factory=dict)  # op -> why it cannot be sent here
 
 
 @dataclass(frozen=True, slots=True)
 class Order:
-    """A checked control as it goes on the bus: an operator command, or a process request for a kill."""
+    """A checked control as it goes on the bus: an operator command."""
 
     text: str
-    command: Command | None = None
-    proc: ProcRequest | None = None
+    command: Command
 
 
 def _creature(facts: Facts, name: str) -> str:
@@ -249,17 +255,29 @@ def _extent(shape: str, size: float) -> float:
     return size * math.sqrt(2.0) if shape == "block" else size
 
 
-def _check_fault_values(c: FaultsCtl | PartitionCtl) -> None:
+def _faults(c: FaultsCtl, env: dict[str, Any]) -> Order:
     try:
-        if isinstance(c, PartitionCtl):
-            parse_partition(c.spec)
-            return
-        if c.loss:
-            parse_probability(c.loss, "loss")
-        if c.latency:
-            parse_range(c.latency, "latency", maximum=100)
+        lo, hi = parse_range(c.latency, "latency", maximum=1000) if c.latency else (1, 1)
+        p: dict[str, Any] = {
+            k: parse_probability(getattr(c, k), k) if getattr(c, k) else 0.0 for k in ("loss", "dup", "reorder")
+        }
     except ScenarioError as exc:
         raise ControlError("bad_value", str(exc)) from None
+    text = f"faults loss={p['loss']:g} latency={lo}..{hi} dup={p['dup']:g} reorder={p['reorder']:g}"
+    return Order(text, SetFaults(**env, **p, latency_lo=lo, latency_hi=hi))
+
+
+def _partition(c: PartitionCtl, facts: Facts, env: dict[str, Any]) -> Order:
+    try:
+        groups, oneway = parse_groups(c.spec)
+    except ScenarioError as exc:
+        raise ControlError("bad_value", str(exc)) from None
+    for name in (n for g in groups for n in g):
+        _creature(facts, name)
+    if not 1 <= c.ticks <= 1_000_000:
+        raise ControlError("bad_value", f"a partition of {c.ticks} ticks: it lasts 1 to 1000000")
+    cmd = StartPartition(**env, groups=groups, ticks=c.ticks, oneway=oneway)
+    return Order(f"partition {c.spec} for {c.ticks} ticks", cmd)
 
 
 def order_of(c: Control, facts: Facts, seq: int) -> Order:
@@ -268,8 +286,6 @@ def order_of(c: Control, facts: Facts, seq: int) -> Order:
     if facts.ended is not None:
         raise ControlError("run_ended", f"run {facts.run} has ended ({facts.ended}); nothing reaches it any more")
     if op in facts.unsupported:
-        if isinstance(c, FaultsCtl | PartitionCtl):
-            _check_fault_values(c)
         raise ControlError("unsupported", f"{op}: {facts.unsupported[op]}")
     env: dict[str, Any] = {"run": facts.run, "sender": "operator", "inc": 0, "seq": seq % 65536, "tick": facts.tick}
     if isinstance(c, RetrieveCtl):
@@ -285,8 +301,15 @@ def order_of(c: Control, facts: Facts, seq: int) -> Order:
     if isinstance(c, KillCtl):
         if not facts.creatures[_creature(facts, c.creature)]:
             raise ControlError("not_alive", f"{c.creature} is not alive in run {facts.run}")
-        action: Literal["kill"] = "kill"
-        return Order(f"kill {c.creature}", proc=ProcRequest(**env, action=action, creature=c.creature))
+        return Order(f"kill {c.creature}", KillCreature(**env, creature=c.creature))
+    if isinstance(c, RestartCtl):
+        return Order(f"restart {c.creature}", RestartCreature(**env, creature=_creature(facts, c.creature)))
+    if isinstance(c, FaultsCtl):
+        return _faults(c, env)
+    if isinstance(c, PartitionCtl):
+        return _partition(c, facts, env)
+    if isinstance(c, HealCtl):
+        return Order("heal every partition", Heal(**env))
     if isinstance(c, MoveObjectCtl):
         x, y = _point(facts, c.x, c.y, facts.objects[_object(facts, c.name)])
         return Order(f"move {c.name} to ({x}, {y})", MoveObject(**env, name=c.name, x=x, y=y))

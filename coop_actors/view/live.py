@@ -23,7 +23,7 @@ import msgspec
 
 from coop_actors.operator import live_runs
 from coop_actors.trace.channels import decode_key
-from coop_actors.view.controls import LIVE_UNSUPPORTED, Facts
+from coop_actors.view.controls import Facts
 from coop_actors.view.replay import TRAIL
 from coop_actors.view.scene import (
     FADE,
@@ -42,7 +42,7 @@ from coop_actors.view.scene import (
 )
 from protocol.errors import DecodeError
 from protocol.keys import Keys
-from protocol.messages import Counters, FaultDecisions, MsgId, Observation, ProcDone, Verdicts, WorldFrame
+from protocol.messages import Counters, FaultDecisions, MsgId, Observation, Verdicts, WorldFrame
 
 __all__ = ["FLUSH_S", "LiveFeed", "find_run", "scenario_members"]
 
@@ -94,7 +94,6 @@ class LiveFeed:
         self.events_dropped = 0  # events before events[0], left out to bound memory
         self.ended: str | None = None
         self.violations: list[dict[str, Any]] = []
-        self.proc_done: dict[tuple[str, str], asyncio.Future[ProcDone]] = {}
         self.version = 0
         self.received = 0
         self._changed = asyncio.Event()
@@ -121,10 +120,6 @@ class LiveFeed:
                 self._decided(flight_of(msg.receiver, item), item.msg)
         elif isinstance(msg, Verdicts):
             self.end(msg.outcome, [{"checker": v.checker, "tick": v.tick, "detail": v.detail} for v in msg.failed])
-        elif isinstance(msg, ProcDone):
-            fut = self.proc_done.pop((msg.action, msg.creature), None)
-            if fut is not None and not fut.done():
-                fut.set_result(msg)
 
     def _decided(self, f: Flight, mid: MsgId) -> None:
         """One injector decision: a line for the page, and the counts the creatures' own counters keep."""
@@ -255,7 +250,6 @@ class LiveFeed:
             creatures={b.name: b.alive and b.name not in self.status.gone for b in f.bodies},
             objects={o.name: o.size * extent.get(o.shape, 1.0) for o in f.objects},
             ended=self.ended,
-            unsupported=LIVE_UNSUPPORTED,
         )
 
 

@@ -11,7 +11,7 @@ from typing import Any, Protocol
 import msgspec
 import structlog
 
-from coop_actors.view.controls import LIVE_UNSUPPORTED, REPLAY_UNSUPPORTED, Control, ControlError, order_of
+from coop_actors.view.controls import REPLAY_UNSUPPORTED, Control, ControlError, order_of
 from coop_actors.view.live import LiveFeed
 from coop_actors.view.replay import Replay
 from protocol.errors import CoopError
@@ -152,7 +152,7 @@ class LiveSource:
         return self.feed.version
 
     def hello(self) -> dict[str, Any]:
-        return {"mode": self.mode, "run": self.feed.run, "unsupported": LIVE_UNSUPPORTED, "ended": self.feed.ended}
+        return {"mode": self.mode, "run": self.feed.run, "unsupported": {}, "ended": self.feed.ended}
 
     async def wait_change(self, seen: int, timeout: float) -> None:
         await self.feed.wait_change(seen, timeout)
@@ -211,32 +211,17 @@ class LiveSource:
         order = order_of(ctl, facts, self.seq)
         self.stats.sent += 1
         self.log.info("view_control_sent", tick=facts.tick, order=order.text)
-        if order.command is not None:
-            from coop_actors.operator import send_command
+        from coop_actors.operator import send_command
 
-            run, cmd, config = self.feed.run, order.command, self.config
-            reply = await asyncio.to_thread(
-                lambda: send_command(run, self.endpoint, cmd, timeout_s=CMD_WAIT_S, config_file=config)
-            )
-            if not reply.ok:
-                self.stats.refused_by_world += 1
-                self.log.warning("view_control_refused", tick=facts.tick, order=order.text, error=reply.error)
-                raise CoopError(f"the world refused {order.text}: {reply.error}")
-            return f"{order.text}: applies at tick {reply.tick}"
-        assert order.proc is not None
-        key = (order.proc.action, order.proc.creature)
-        fut: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
-        self.feed.proc_done[key] = fut
-        self.bus.put(self.feed.keys.proc, order.proc)
-        try:
-            done = await asyncio.wait_for(fut, PROC_WAIT_S)
-        except TimeoutError:
-            raise CoopError(f"{order.text}: the launcher did not confirm within {PROC_WAIT_S:g} s") from None
-        finally:
-            self.feed.proc_done.pop(key, None)
-        if not done.pid:
-            return f"{order.text}: no process of it runs on the launcher's host"
-        return f"{order.text}: done at tick {facts.tick} (pid {done.pid})"
+        run, cmd, config = self.feed.run, order.command, self.config
+        reply = await asyncio.to_thread(
+            lambda: send_command(run, self.endpoint, cmd, timeout_s=CMD_WAIT_S, config_file=config)
+        )
+        if not reply.ok:
+            self.stats.refused_by_world += 1
+            self.log.warning("view_control_refused", tick=facts.tick, order=order.text, error=reply.error)
+            raise CoopError(f"the world refused {order.text}: {reply.error}")
+        return f"{order.text}: applies at tick {reply.tick}"
 
     async def watch(self, stop: asyncio.Event) -> None:
         """Return when the run has ended (its verdicts came, or its launcher is gone) or stop is set."""

@@ -213,3 +213,46 @@ def test_a_restarted_incarnation_that_hears_its_first_ticks_rf_before_the_tick_a
     assert loop.missing(tick(101, sent=[SentCount("w2", 1, 5)])) == 1  # seq 4: sent while it listened
     loop.receive(chirp("w2", 4, 100))
     assert loop.missing(tick(101, sent=[SentCount("w2", 1, 5)])) == 0
+
+
+def test_a_message_heard_before_its_tick_is_decided_on_the_plan_that_tick_brings() -> None:
+    from protocol.faults import LinkPhase
+
+    loop = CreatureLoop(persona("w1"), Budget(), FaultPlan(), seed=3)
+    loop.step(tick(1), obs(1))
+    loop.receive(chirp("w2", 0, 1))  # sent in tick 1, which this creature has acted on: decided now
+    loop.receive(chirp("w2", 1, 2))  # sent in tick 2, heard first: an operator may have changed the faults there
+    lossy = FaultPlan(phases=[LinkPhase(start=2, loss=1.0)])
+    t2 = msgspec.structs.replace(tick(2), faults=lossy)
+    out = loop.step(t2, obs(2))
+    assert out.act.delivered == [MsgId("w2", 1, 0)]
+    assert out.faults is not None
+    assert [(i.msg.seq, i.cause) for i in out.faults.items] == [(0, "deliver"), (1, "loss")]
+    # A message of tick 1 that comes late is decided on the newest plan, which decides tick 1 as the old one did.
+    loop.receive(chirp("w2", 2, 1))
+    out = loop.step(msgspec.structs.replace(tick(3), faults=lossy), obs(3))
+    assert out.faults is not None and [(i.msg.seq, i.cause) for i in out.faults.items] == [(2, "deliver")]
+    assert loop.plan == lossy
+
+
+def test_with_a_radio_range_a_creature_sends_to_those_in_range_and_waits_only_for_what_it_is_owed() -> None:
+    from protocol.messages import SentRange
+
+    plan = FaultPlan(radio=Radio(range=300.0, certain=100.0))
+    loop = CreatureLoop(persona(), Budget(), plan, seed=3)
+    everyone = [SentCount("w2", 1, 5), SentCount("w3", 1, 9)]  # the public manifest counts every sender's
+    first = loop.step(tick(1), obs_with_links(1, [Link("w2", 0.0), Link("w3", 0.5)]))
+    assert first.to == ("w2", "w3")  # links are symmetric: whom it hears is who hears it
+    owed = msgspec.structs.replace(obs_with_links(2, [Link("w2", 0.0)]), owed=[SentRange("w2", 1, 3, 2)])
+    t2 = tick(2, sent=everyone)
+    assert loop.unheard(t2, owed) == {"w2.1": 2}  # not w3's 9, nor w2's seqs 0-2, sent out of range
+    loop.receive(chirp("w2", 4, 1))
+    assert loop.missing(t2, owed) == 1
+    loop.receive(chirp("w2", 3, 1))
+    assert loop.missing(t2, owed) == 0
+    out = loop.step(t2, owed)
+    assert out.to == ("w2",) and out.act.delivered == [MsgId("w2", 1, 3), MsgId("w2", 1, 4)]
+    # What was owed is settled: the seqs below it, sent where this creature was not, are not awaited later.
+    later = msgspec.structs.replace(obs_with_links(3, []), owed=[SentRange("w2", 1, 7, 1)])
+    assert loop.unheard(tick(3, sent=everyone), later) == {"w2.1": 1}
+    assert loop.links[("w2", 1)].contiguous == 5 and not loop.links[("w2", 1)].ahead

@@ -8,7 +8,6 @@ from dataclasses import replace
 import pytest
 
 from coop_actors.view.controls import (
-    LIVE_UNSUPPORTED,
     OPS,
     REPLAY_UNSUPPORTED,
     AddObstacleCtl,
@@ -24,7 +23,19 @@ from coop_actors.view.controls import (
     order_of,
     parse_client,
 )
-from protocol.messages import AddObstacle, MoveObject, MoveTo, ProcRequest, RemoveObject, Retrieve, Sleep
+from protocol.messages import (
+    AddObstacle,
+    Heal,
+    KillCreature,
+    MoveObject,
+    MoveTo,
+    RemoveObject,
+    RestartCreature,
+    Retrieve,
+    SetFaults,
+    Sleep,
+    StartPartition,
+)
 
 FACTS = Facts(
     run="paper-1-abc123",
@@ -112,13 +123,15 @@ def test_remove_and_sleep_name_what_they_act_on() -> None:
     assert isinstance(o.command, Sleep)
 
 
-def test_a_kill_becomes_the_process_request_the_launcher_carries_out_and_a_dead_creature_cannot_be_killed() -> None:
+def test_a_kill_and_a_restart_become_operator_commands_and_a_dead_creature_cannot_be_killed() -> None:
     o = order_of(KillCtl(creature="r1"), FACTS, 9)
-    assert o.command is None and isinstance(o.proc, ProcRequest)
-    assert (o.proc.action, o.proc.creature, o.proc.sender) == ("kill", "r1", "operator")
+    assert isinstance(o.command, KillCreature) and (o.command.creature, o.command.sender) == ("r1", "operator")
     with pytest.raises(ControlError) as info:
         order_of(KillCtl(creature="r2"), FACTS, 9)
     assert info.value.reason == "not_alive"
+    o = order('{"type": "control", "control": {"op": "restart", "creature": "r2"}}')
+    assert isinstance(o.command, RestartCreature) and o.command.creature == "r2"
+    assert refusal('{"type": "control", "control": {"op": "restart", "creature": "r9"}}').reason == "unknown_creature"
 
 
 def test_nothing_is_sent_to_a_run_that_has_ended() -> None:
@@ -127,15 +140,38 @@ def test_nothing_is_sent_to_a_run_that_has_ended() -> None:
     assert err.reason == "run_ended" and "has ended (done)" in str(err)
 
 
-def test_what_the_operator_protocol_cannot_carry_live_is_refused_saying_why() -> None:
-    assert set(LIVE_UNSUPPORTED) == {"restart", "faults", "partition"}
-    err = refusal('{"type": "control", "control": {"op": "restart", "creature": "r1"}}')
-    assert err.reason == "unsupported" and "restart" in str(err)
-    err = refusal('{"type": "control", "control": {"op": "faults", "loss": "0.2", "latency": "1..3"}}')
-    assert err.reason == "unsupported" and "fixed when the run starts" in str(err)
-    # A value that is wrong anyway is named first: the page's text says what to fix.
-    err = refusal('{"type": "control", "control": {"op": "partition", "spec": "0..x:b1/r1"}}')
-    assert err.reason == "bad_value"
+def test_faults_set_live_become_one_set_faults_command_and_an_empty_field_is_no_fault() -> None:
+    o = order('{"type": "control", "control": {"op": "faults", "loss": "0.2", "latency": "1..3"}}')
+    assert o.command == SetFaults(
+        run=FACTS.run, sender="operator", inc=0, seq=7, tick=57, loss=0.2, latency_lo=1, latency_hi=3
+    )
+    assert o.text == "faults loss=0.2 latency=1..3 dup=0 reorder=0"
+    o = order('{"type": "control", "control": {"op": "faults", "dup": "0.5"}}')
+    assert isinstance(o.command, SetFaults) and (o.command.loss, o.command.dup, o.command.latency_hi) == (0, 0.5, 1)
+
+
+def test_a_live_partition_names_known_creatures_and_lasts_the_ticks_asked() -> None:
+    o = order('{"type": "control", "control": {"op": "partition", "spec": "r1/r2,r3:oneway", "ticks": 40}}')
+    assert isinstance(o.command, StartPartition)
+    assert (o.command.groups, o.command.ticks, o.command.oneway) == ([["r1"], ["r2", "r3"]], 40, True)
+    assert isinstance(order('{"type": "control", "control": {"op": "heal"}}').command, Heal)
+
+
+@pytest.mark.parametrize(
+    ("control", "reason"),
+    [
+        ('{"op": "faults", "loss": "1.5"}', "bad_value"),
+        ('{"op": "faults", "latency": "3..1"}', "bad_value"),
+        ('{"op": "faults", "reorder": "x"}', "bad_value"),
+        ('{"op": "partition", "spec": "r1"}', "bad_value"),
+        ('{"op": "partition", "spec": "r1/r1"}', "bad_value"),
+        ('{"op": "partition", "spec": "r1/r9"}', "unknown_creature"),
+        ('{"op": "partition", "spec": "r1/r2", "ticks": 0}', "bad_value"),
+    ],
+)
+def test_a_bad_fault_control_is_refused_naming_the_value(control: str, reason: str) -> None:
+    err = refusal(f'{{"type": "control", "control": {control}}}')
+    assert err.reason == reason, str(err)
 
 
 def test_a_replay_refuses_every_control() -> None:

@@ -21,7 +21,6 @@ from protocol.messages import (
     ObjectPose,
     Observation,
     Ping,
-    ProcDone,
     Verdict,
     Verdicts,
     WorldFrame,
@@ -126,15 +125,6 @@ async def test_a_payload_of_another_run_or_of_garbage_is_rejected_and_counted_ne
     f.on_raw(K.trace_world, frame(1))
     assert f.scene_bytes() is not None  # the bad observation is dropped when the scene is built
     assert [reason for _key, reason in rejects.seen] == ["foreign_run", "malformed", "malformed"]
-
-
-async def test_a_kill_is_confirmed_by_the_launchers_answer() -> None:
-    f, _ = feed()
-    fut: asyncio.Future[ProcDone] = asyncio.get_running_loop().create_future()
-    f.proc_done[("kill", "r3")] = fut
-    done = ProcDone(run=RUN, sender="launcher", inc=0, seq=1, tick=5, action="kill", creature="r3", pid=4242)
-    f.on_raw(K.proc, encode(done))
-    assert fut.done() and fut.result().pid == 4242
 
 
 async def test_a_page_waiting_for_news_is_woken_by_the_next_frame() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 from pathlib import Path
+from typing import Any
 
 import pytest
 from fleet import COOP, coop
@@ -13,6 +14,7 @@ from coop_actors.audit.from_trace import transcript_of
 from protocol.messages import LocateReply, LocateRequest
 
 pytestmark = pytest.mark.integration
+RUN_TEXT: dict[str, Any] = {"capture_output": True, "text": True, "timeout": 60}
 
 
 def test_a_locate_request_out_of_the_beacons_range_hops_through_another_creature_and_back(tmp_path: Path) -> None:
@@ -32,8 +34,19 @@ def test_a_locate_request_out_of_the_beacons_range_hops_through_another_creature
         ("LocateReply", "b1", "r2"),
         ("LocateReply", "r2", "r1"),
     ]
-    pair = [d for d in tr.decisions if {d.item.msg.sender, d.receiver} == {"r1", "b1"} and d.item.sent_tick <= 20]
-    assert pair and {d.item.cause for d in pair} == {"out_of_range"}  # before r1 set off, they never hear each other
-    lost = subprocess.run([*COOP, "trace", "lost", str(trace), "--json"], capture_output=True, text=True, timeout=60)
+    # Before r1 set off, r1 and b1 never hear each other: the medium carries nothing between them, so no
+    # injector decides it, and the trace tools recompute those drops from the frames as out of range.
+    early = [d for d in tr.decisions if {d.item.msg.sender, d.receiver} == {"r1", "b1"} and d.item.sent_tick <= 20]
+    assert early == []
+    lost = subprocess.run(
+        [*COOP, "trace", "lost", str(trace), "--json", "--all"], capture_output=True, text=True, timeout=60
+    )
     assert lost.returncode == 0, lost.stderr
-    assert json.loads(lost.stdout)["counts"]["by_cause"].get("out_of_range", 0) > 0
+    doc_lost = json.loads(lost.stdout)
+    assert doc_lost["counts"]["by_cause"].get("out_of_range", 0) > 0
+    pair = [r for r in doc_lost["dropped"] if {r["sender"], r["receiver"]} == {"r1", "b1"} and r["sent_tick"] <= 20]
+    assert pair and {r["cause"] for r in pair} == {"out_of_range"}
+    assert doc_lost["check"]["equal"]  # the injectors' traced drops still equal their own counters
+    why = subprocess.run([*COOP, "trace", "why", str(trace), "r1", "--tick", "20", "--json"], **RUN_TEXT)
+    assert why.returncode == 0, why.stderr
+    assert json.loads(why.stdout)["faults"]["links"]["b1->r1"]["out_of_range"] > 0

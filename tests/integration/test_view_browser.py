@@ -100,8 +100,7 @@ def test_the_live_page_shows_creatures_moving_steers_them_and_refuses_bad_input(
     text = (SCENARIOS / "paper.toml").read_text()
     scenario = tmp_path / "idle.toml"  # the paper's co-op with no command: only the page will give one
     scenario.write_text(text[: text.index("[[commands]]")].replace("max_ticks = 3000", "max_ticks = 100000"))
-    # On a wall clock the world does not wait for late acts, and a late act's events miss the summary: 40 Hz
-    # leaves a loaded machine 25 ms a tick, where 100 Hz once lost r3's task_started in CI.
+    # On a wall clock the world does not wait for a late act: its motion is lost, its events are kept (once).
     with background_run(str(scenario), "--realtime", "40", "--no-trace", workdir=tmp_path / "run") as run:
         info = wait_for(lambda: registered_run(run.pid), 20, "the run to register")
         with view(info["run_id"], "--scenario", str(scenario)) as vp:
@@ -137,11 +136,29 @@ def test_the_live_page_shows_creatures_moving_steers_them_and_refuses_bad_input(
             page.mouse.click(box["x"] + 3, box["y"] + 3)  # the canvas's corner: beyond the work area's rim
             assert "outside the work area" in status_says(page, "outside the work area")
 
-            # A kill goes to the launcher as the world's own process requests do, and it confirms it.
+            # A kill and a restart go to the world, which carries them out as it does scheduled ones.
             page.select_option("#creature-select", "b2")
             page.click("#btn-kill")
-            assert "ok: kill b2: done at tick" in status_says(page, "kill b2")
+            assert "ok: kill b2: applies at tick" in status_says(page, "kill b2")
             page.wait_for_function("window.coopView.state.scene.bodies.find(b => b.name === 'b2').alive === false")
+            page.click("#btn-restart")
+            assert "ok: restart b2: applies at tick" in status_says(page, "restart b2")
+            page.wait_for_function("window.coopView.state.scene.bodies.find(b => b.name === 'b2').alive === true")
+
+            # Faults changed live: every link's loss and latency, then a partition, which a heal ends.
+            page.fill("#loss", "0.2")
+            page.fill("#latency", "1..2")
+            page.click("#btn-faults")
+            assert "applies at tick" in status_says(page, "faults loss=0.2 latency=1..2")
+            page.fill("#partition", "b1/r3")
+            page.fill("#partition-ticks", "500")
+            page.click("#btn-partition")
+            assert "applies at tick" in status_says(page, "partition b1/r3 for 500 ticks")
+            page.click("#btn-heal")
+            assert "applies at tick" in status_says(page, "heal every partition")
+            page.fill("#partition", "b1/r9")
+            page.click("#btn-partition")
+            assert "no creature named 'r9'" in status_says(page, "'r9'")
 
             # r3 brings Cylinder1 home and the run ends; the page says so and sends nothing to it any more.
             page.wait_for_function("window.coopView.state.ended === 'done'", timeout=60_000)
@@ -158,9 +175,24 @@ def test_the_live_page_shows_creatures_moving_steers_them_and_refuses_bad_input(
     # Nothing refused by the view reached the world: it rejected no command and saw none of them.
     assert doc["world"]["rejected"] == 0
     assert not [e for e in doc["events"] if e["kind"] in ("command_ignored", "intervention", "slept")]
-    assert [e["creature"] for e in doc["events"] if e["kind"] == "died"] == ["b2"]
-    assert stats["controls"]["sent"] == 2
-    assert stats["controls"]["rejected_by"] == {"unknown_creature": 1, "outside_area": 1, "run_ended": 1}
+    assert [(e["kind"], e["creature"]) for e in doc["events"] if e["kind"] in ("died", "killed", "restarted")] == [
+        ("killed", "b2"),
+        ("restarted", "b2"),
+    ]
+    assert doc["counters"]["b2"]["inc"] == 2
+    changes = [e for e in doc["events"] if e["kind"] == "faults_changed"]
+    assert [e["reason"].split()[0] for e in changes] == ["loss=0.2", "partition", "heal"]
+    (phase,) = doc["faults"]["phases"]
+    assert (phase["start"], phase["loss"], phase["latency"]) == (changes[0]["tick"], 0.2, [1, 2])
+    (part,) = doc["faults"]["partitions"]
+    assert (part["start"], part["end"], part["groups"]) == (changes[1]["tick"], changes[2]["tick"], [["b1"], ["r3"]])
+    assert doc["checks"]["rf_delivery"]["count"] == 0, doc["checks"]["rf_delivery"]  # the ledger agrees
+    assert stats["controls"]["sent"] == 6
+    assert stats["controls"]["rejected_by"] == {
+        "unknown_creature": 2,
+        "outside_area": 1,
+        "run_ended": 1,
+    }
     assert "view_control_rejected" in vp.log and "reason=unknown_creature" in vp.log
     assert vp.proc.returncode == 0
 

@@ -36,13 +36,14 @@ def test_the_policy_denies_by_default_and_zenoh_accepts_it() -> None:
 
 def test_a_creature_puts_only_on_keys_that_name_it() -> None:
     policy = access_control("run-1", ["r1", "r2"])
-    assert _allowed(policy, "r2", "ingress", "put") == {K.act("r2"), f"{K.root}/rf/r2/**", K.trace_faults("r2")}
+    own = {K.act("r2"), f"{K.root}/rf/r2/**", f"{K.root}/rfto/*/r2/**", K.trace_faults("r2")}
+    assert _allowed(policy, "r2", "ingress", "put") == own  # with a radio range, copies to those in range
     assert _allowed(policy, "r2", "ingress", "liveliness_token") == {K.alive("r2")}
 
 
 def test_a_creature_hears_the_tick_its_own_observation_and_the_radio_only() -> None:
     policy = access_control("run-1", ["r1", "r2"])
-    heard = {K.tick, K.obs("r2"), K.rf_all}
+    heard = {K.tick, K.obs("r2"), K.rf_all, K.rf_to_me("r2")}
     assert _allowed(policy, "r2", "ingress", "declare_subscriber") == heard
     assert _allowed(policy, "r2", "egress", "put") == heard
 

@@ -17,10 +17,14 @@ from protocol.faults import (
     Decision,
     FaultPlan,
     LinkFaults,
+    LinkPhase,
     Partition,
     cut_by_partition,
     decide,
+    healed,
     unit_draws,
+    with_link_phase,
+    with_partition,
 )
 from protocol.messages import Chirp, MsgId, Observation, Tick
 from protocol.scenario import Budget, load_scenario, parse_scenario
@@ -291,3 +295,64 @@ def test_the_receiver_loop_and_the_worlds_rf_ledger_agree_on_every_reordered_mes
         if any(n.sender == m.sender and n.seq > m.seq and first_heard[n] < at for n in first_heard)
     ]
     assert overtaken, "a later message from the same sender arrived first"
+
+
+# ---------------------------------------------------------------- faults changed live
+
+
+def test_a_phase_replaces_the_plans_link_faults_from_its_start_and_kind_overrides_still_add() -> None:
+    plan = FaultPlan(loss=0.1, kinds={"help_req": LinkFaults(loss=0.5)})
+    plan = with_link_phase(plan, LinkPhase(start=20, loss=0.0, latency=(2, 4)))
+    assert plan.link("chirp", 19) == LinkFaults(loss=0.1)
+    assert plan.link("chirp", 20) == LinkFaults(loss=0.0, latency=(2, 4))
+    assert plan.link("help_req", 25).loss == 0.5
+    # A second change at the same tick replaces the first; one at a later tick follows it.
+    plan = with_link_phase(with_link_phase(plan, LinkPhase(start=20, loss=1.0)), LinkPhase(start=30))
+    assert [p.start for p in plan.phases] == [20, 30] and plan.link("chirp", 29).loss == 1.0
+    assert plan.last_fault_tick == 30 and not plan.is_empty
+
+
+def test_a_heal_ends_the_partitions_in_force_and_keeps_the_ones_still_to_come() -> None:
+    plan = FaultPlan(partitions=[Partition(0, 100, [["a"], ["b"]]), Partition(200, 300, [["a"], ["c"]])])
+    assert [(p.start, p.end) for p in healed(plan, 50).partitions] == [(0, 50), (200, 300)]
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    seq=st.integers(0, 10**6),
+    change=st.integers(1, 1000),
+    before=st.integers(1, 1000),
+    loss=PROBABILITY,
+    dup=PROBABILITY,
+    reorder=PROBABILITY,
+    lo=st.integers(1, 5),
+    extra=st.integers(0, 5),
+    base_loss=PROBABILITY,
+)
+def test_a_live_change_never_alters_the_decision_about_a_message_sent_before_it(
+    seed: int,
+    seq: int,
+    change: int,
+    before: int,
+    loss: float,
+    dup: float,
+    reorder: float,
+    lo: int,
+    extra: int,
+    base_loss: float,
+) -> None:
+    plan = FaultPlan(loss=base_loss, partitions=[Partition(0, 10**6, [["a"], ["c"]])])
+    sent = max(0, change - before)
+    changed = [
+        with_link_phase(plan, LinkPhase(change, loss, (lo, lo + extra), dup, reorder)),
+        with_partition(plan, Partition(change, change + 50, [["a"], ["b"]])),
+        healed(plan, change),
+    ]
+    for receiver in ("b", "c"):
+        was = decide(plan, seed, "chirp", "a", 1, seq, receiver, sent)
+        assert all(decide(p, seed, "chirp", "a", 1, seq, receiver, sent) == was for p in changed)
+    # From the change on, the new faults decide: a lossless phase drops nothing, a healed partition cuts nothing.
+    lossless = with_link_phase(plan, LinkPhase(change))
+    assert not decide(lossless, seed, "chirp", "a", 1, seq, "b", change).dropped
+    assert decide(healed(plan, change), seed, "chirp", "a", 1, seq, "c", change).cause != "partition"

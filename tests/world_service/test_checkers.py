@@ -97,3 +97,28 @@ def test_the_ledger_names_a_duplicate_the_injector_did_not_make() -> None:
     ledger.on_act("b", 1, 2, [MsgId("a", 1, 0), MsgId("a", 1, 0)])
     _, [v] = ledger.audit(3)
     assert "delivered 2 times, due 1" in v.detail
+
+
+def _late_run(late_ok: bool, acted: tuple[int, ...], at: int) -> list[str]:
+    """a sends one message at tick 1 (due at 2); b acts at the ticks given and is handed it at `at`."""
+    ledger = RfLedger(FaultPlan(), seed=1, late_ok=late_ok)
+    ledger.on_sent("a", 1, 0, "chirp", 1)
+    for t in acted:
+        ledger.on_act("b", 1, t, [MsgId("a", 1, 0)] if t == at else [])
+    return [v.detail for v in ledger.audit(6)[1]]
+
+
+def test_on_a_wall_clock_a_message_handed_over_late_is_late_not_wrong() -> None:
+    assert _late_run(late_ok=True, acted=(1, 2, 3, 4), at=4) == []
+    # In lockstep the same delivery is a bug: the receiver acted at the due tick without it.
+    assert _late_run(late_ok=False, acted=(1, 2, 3, 4), at=4) == [
+        "a.1.0 to b: never delivered",
+        "a.1.0 delivered to b at 4 but due at [2]",
+    ]
+
+
+def test_a_receiver_that_skipped_the_due_tick_is_owed_the_message_at_the_next_tick_it_acts() -> None:
+    assert _late_run(late_ok=False, acted=(1, 3, 4), at=3) == []
+    assert _late_run(late_ok=False, acted=(1, 3, 4), at=4) != []
+    # Late is not never: a message never handed over is named on a wall clock too.
+    assert _late_run(late_ok=True, acted=(1, 2, 3, 4), at=99) == ["a.1.0 to b: never delivered"]

@@ -164,9 +164,7 @@ def test_the_spatial_index_finds_every_pair_within_the_bound_in_pair_order(
     found = list(zip(ii.tolist(), jj.tolist(), strict=True))
     assert found == sorted(found) and all(i < j for i, j in found)
     n = len(points)
-    within = {
-        (i, j) for i in range(n) for j in range(i + 1, n) if math.hypot(*(xy[i] - xy[j])) <= bound
-    }
+    within = {(i, j) for i in range(n) for j in range(i + 1, n) if math.hypot(*(xy[i] - xy[j])) <= bound}
     assert within <= set(found)
     if n >= SPATIAL_FROM:  # the index, not every pair: what it returns beyond the bound is only float slack
         assert all(math.hypot(*(xy[i] - xy[j])) <= bound * (1 + 1e-6) + 1e-6 for i, j in found)

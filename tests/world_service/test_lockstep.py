@@ -14,6 +14,7 @@ from coop_actors.loop import CreatureLoop
 from protocol.codec import encode, rf_codec
 from protocol.messages import Hello, Observation, Retrieve, RfMsg, Tick, WorldFrame
 from protocol.scenario import Scenario, parse_scenario
+from protocol.summary import Timing
 from protocol.transport.clock import Waker
 from world_service.driver import RESEND_S, Pacing, Stop, run_lockstep
 from world_service.lockstep import WorldCore
@@ -242,3 +243,117 @@ async def test_every_tick_of_a_run_is_public_and_a_resend_goes_with_the_waited_f
     await run_lockstep(core, port, clock, pacing, Stop())
     assert [(t, names) for t, names, _ in port.publishes][:2] == [(1, ["w1", "w2", "w3"]), (1, ["w2"])]
     assert all(set(msgspec.msgpack.decode(encode(tick))) <= TICK_FIELDS for tick in port.ticks)
+
+
+# ---------------------------------------------------------------- faults changed live
+
+
+def _op(cls: Any, **fields: Any) -> Any:
+    return cls(run=RUN, sender="operator", inc=0, seq=0, tick=0, **fields)
+
+
+async def test_faults_changed_live_reach_every_injector_and_the_ledger_from_the_next_tick_on() -> None:
+    from protocol.messages import KillCreature, RestartCreature, SetFaults
+
+    creatures = [
+        {"name": f"w{i}", "kind": "wanderer", "x": -100 + 60 * i, "y": 0, "chirp_every": 2} for i in range(1, 4)
+    ]
+    sc = parse_scenario({"name": "t", "radius": 300, "max_ticks": 40, "creatures": creatures})
+    core, port, clock, pacing = start(sc)
+    at = {10: _op(SetFaults, loss=1.0), 12: _op(KillCreature, creature="w3"), 15: _op(RestartCreature, creature="w3")}
+    at[25] = _op(SetFaults, latency_lo=2, latency_hi=3)
+    framed = port.publish_frame
+
+    def publish_frame(frame: WorldFrame) -> None:
+        framed(frame)
+        if frame.tick in at:  # an operator's command, taken between two ticks as the service takes it
+            core.validate(at[frame.tick])
+            core.accept(at[frame.tick])
+
+    port.publish_frame = publish_frame  # type: ignore[method-assign]
+    await run_lockstep(core, port, clock, pacing, Stop())
+    verdicts, _ = core.end("max_ticks")
+
+    assert [t.tick for t in port.ticks if t.faults is None] == list(range(1, 11))
+    assert [p.start for p in port.ticks[-1].faults.phases] == [11, 26]  # type: ignore[union-attr]
+    assert [f.tick for f in port.frames if f.faults is not None] == [11, 26]
+    assert port.procs == [("kill", "w3", 0), ("restart", "w3", 2)]
+    assert [(e.kind, e.tick) for e in core.events if e.creature in ("w3", "operator")] == [
+        ("faults_changed", 11),
+        ("killed", 13),
+        ("restarted", 16),
+        ("faults_changed", 26),
+    ]
+    # Nothing sent while every link lost everything was handed over; what was sent before and after was.
+    ledger = core.ledger
+    sent_at = [ledger.sent[(m.sender, m.inc, m.seq)].tick for ids in ledger.delivered.values() for m in ids]
+    assert sent_at and not [t for t in sent_at if 11 <= t < 26]
+    assert min(sent_at) < 11 and max(sent_at) >= 26
+    assert len([k for k, s in ledger.sent.items() if 11 <= s.tick < 26]) > 5
+    # The world's ledger, on the changed plan, finds every receiver's deliveries right.
+    assert verdicts.failed == [] and verdicts.checked["rf_delivery"] > 0
+    summary = core.summary("max_ticks", Timing(), 0)
+    assert summary.faults.phases == core.plan.phases and summary.faults.loss == 0.0
+
+
+def test_a_live_fault_command_naming_what_is_not_there_is_refused() -> None:
+    import pytest
+
+    from protocol.messages import KillCreature, StartPartition
+    from world_service.interventions import InterventionError
+
+    core, *_ = start(scenario(n=2))
+    with pytest.raises(InterventionError, match="no creature named 'w9'"):
+        core.validate(_op(StartPartition, groups=[["w1"], ["w9"]], ticks=5))
+    with pytest.raises(InterventionError, match="a creature is in two groups"):
+        core.validate(_op(StartPartition, groups=[["w1"], ["w1", "w2"]], ticks=5))
+    core.killed("w2", 1)
+    with pytest.raises(InterventionError, match="w2 is not alive"):
+        core.validate(_op(KillCreature, creature="w2"))
+
+
+def test_a_late_acts_motion_is_lost_but_its_events_are_kept_once() -> None:
+    from protocol.messages import Event
+
+    core, port, _clock, _pacing = start(scenario())
+    t = core.open_tick()
+    cmds, _ = core.take_commands(t)
+    out = core.tick_message(t, cmds, core.roster())
+    act = port.loops["w1"].step(out.tick, out.obs["w1"], 0).act
+    act = msgspec.structs.replace(act, events=[Event(tick=t, kind="task_started", creature="w1", object="C")])
+    core.close_tick(t)  # w1's act has not come: on a wall clock the world does not wait for it
+    core.take_commands(core.open_tick())
+    core.on_act(act)
+    core.on_act(act)  # a creature may repeat its act
+    frame = core.close_tick(2)
+    assert core.late_acts == 2
+    assert [(e.kind, e.tick) for e in core.events] == [("task_started", 1)]
+    assert [(e.kind, e.tick) for e in frame.events] == [("task_started", 1)]
+    assert core.state.tick == 2 and core.members["w1"].acted == 1
+
+
+async def test_with_a_radio_range_each_creature_is_owed_only_what_was_sent_where_it_could_hear() -> None:
+    creatures = [
+        {"name": n, "kind": "wanderer", "x": x, "y": 0, "chirp_every": 1}
+        for n, x in (("w1", -40), ("w2", 20), ("w3", 250))
+    ]
+    sc = parse_scenario(
+        {"name": "t", "radius": 300, "max_ticks": 6, "creatures": creatures, "faults": {"radio": {"range": 100}}}
+    )
+    core, port, clock, pacing = start(sc)
+    seen: list[tuple[int, dict[str, Observation]]] = []
+    publish = port.publish_tick
+
+    def publish_tick(tick: Tick, obs: Mapping[str, Observation]) -> None:
+        seen.append((tick.tick, dict(obs)))
+        publish(tick, obs)
+
+    port.publish_tick = publish_tick  # type: ignore[method-assign]
+    await run_lockstep(core, port, clock, pacing, Stop())
+    owed = {(t, n): sorted((r.sender, r.first, r.count) for r in o.owed) for t, obs in seen for n, o in obs.items()}
+    # Each chirps once a tick; what it sent at t - 1 is owed at t to those in range, and w3 is out of everyone's.
+    assert owed[(1, "w1")] == owed[(1, "w3")] == []
+    for t in range(2, 7):
+        assert [s for s, _first, count in owed[(t, "w1")] if count == 1] == ["w2"], t
+        assert [s for s, *_ in owed[(t, "w2")]] == ["w1"] and owed[(t, "w3")] == []
+    assert [first for _s, first, _c in (owed[(t, "w1")][0] for t in range(2, 7))] == [0, 1, 2, 3, 4]

@@ -39,7 +39,7 @@ function control(op, fields) {
 function receive(msg) {
   if (msg.type === "hello") hello(msg);
   else if (msg.type === "scene") showScene(msg);
-  else if (msg.type === "events") addEvents(msg.events, true);
+  else if (msg.type === "events") queueEvents(msg.events);
   else if (msg.type === "reply") reply(msg);
 }
 
@@ -50,6 +50,7 @@ function hello(msg) {
   $("mode").textContent = msg.mode;
   $("run").textContent = msg.run ? `run ${msg.run}` : "";
   $("timeline").replaceChildren();
+  eventQueue = [];
   $("replay-bar").hidden = !state.replay;
   $("violations-box").hidden = !state.replay;
   for (const b of document.querySelectorAll("#operator button[data-op]")) {
@@ -95,19 +96,39 @@ function showScene(scene) {
   if (state.replay) {
     fillPanels();
     replayShown(scene.tick);
-  } else if (!panelTimer) {
-    // Live, the text panels follow at most PANEL_HZ times a second: a person reads them no faster, and
-    // each update costs the browser a layout; the canvas shows every scene.
-    panelTimer = setTimeout(fillPanels, 1000 / PANEL_HZ);
+  } else {
+    schedulePanels();
   }
   draw();
 }
 
+// Live, the text panels follow at most PANEL_HZ times a second: a person reads them no faster. They are
+// filled in the frame that draws the canvas, not in a frame of their own: each frame costs a software
+// browser a composite of the whole page, which is most of what a scene costs it.
 const PANEL_HZ = 3;
 let panelTimer = null;
+let panelsStale = false;
+let panelsAt = -Infinity;
+
+function panelsIfDue(now) {
+  if (!panelsStale || now - panelsAt < 1000 / PANEL_HZ - 20) return; // 20 ms: a frame's jitter
+  fillPanels();
+}
+
+// What the next frame that draws a scene does not fill (the run paused or ended), a frame of its own does,
+// a little after the panels fell due: later than the next scene would come at the default 5 a second.
+function schedulePanels() {
+  panelsStale = true;
+  clearTimeout(panelTimer);
+  const due = Math.max(0, panelsAt + 1000 / PANEL_HZ - performance.now());
+  panelTimer = setTimeout(() => requestAnimationFrame(() => { if (panelsStale) fillPanels(); }), due + 250);
+}
 
 function fillPanels() {
-  panelTimer = null;
+  clearTimeout(panelTimer);
+  panelsStale = false;
+  panelsAt = performance.now();
+  flushEvents();
   const scene = state.scene;
   if (!scene) return;
   setText($("tps"), scene.tps ? `${scene.tps} ticks/s` : "");
@@ -126,7 +147,7 @@ let drawPending = false;
 function draw() {
   if (drawPending) return;
   drawPending = true;
-  requestAnimationFrame(() => { drawPending = false; drawNow(); });
+  requestAnimationFrame((now) => { drawPending = false; drawNow(); if (!state.replay) panelsIfDue(now); });
 }
 
 function drawNow() {
@@ -195,8 +216,24 @@ function eventText(e) {
   return `t=${e.tick} ${e.creature} ${e.kind} ${extra}`.trim();
 }
 
+// Live, events wait for the next panel update and go in at once: one change to the list, not one per event.
+let eventQueue = [];
+function queueEvents(events) {
+  for (const e of events) eventQueue.push(e);
+  if (state.replay) flushEvents();
+  else schedulePanels();
+}
+
+function flushEvents() {
+  if (!eventQueue.length) return;
+  const events = eventQueue;
+  eventQueue = [];
+  addEvents(events, true);
+}
+
 function addEvents(events, newestFirst) {
   const box = $("timeline");
+  const rows = [];
   for (const e of events) {
     if (e.kind === "encounter") continue; // every bump between two bodies: too many to read
     const li = document.createElement("li");
@@ -204,9 +241,12 @@ function addEvents(events, newestFirst) {
     li.dataset.tick = e.tick;
     li.dataset.kind = e.kind;
     if (state.replay) { li.className = "jump"; li.onclick = () => seek(e.tick); }
-    if (newestFirst) box.prepend(li); else box.append(li);
+    rows.push(li);
   }
-  while (box.children.length > 1000) (newestFirst ? box.lastChild : box.firstChild).remove();
+  const keep = 1000; // rows shown; older ones go
+  if (rows.length > keep) rows.splice(0, rows.length - keep); // the newest are kept, as below
+  if (newestFirst) box.prepend(...rows.reverse()); else box.append(...rows);
+  while (box.children.length > keep) (newestFirst ? box.lastChild : box.firstChild).remove();
 }
 
 function fillViolations(list) {
@@ -246,8 +286,13 @@ function wire() {
   $("btn-add").onclick = () => arm("add", "click where the obstacle goes");
   for (const op of ["sleep", "wakeup", "kill", "restart"]) $(`btn-${op}`).onclick = () => control(op, { creature: creature() });
   $("btn-remove").onclick = () => control("remove", { name: $("object-select").value });
-  $("btn-faults").onclick = () => control("faults", { loss: $("loss").value, latency: $("latency").value });
-  $("btn-partition").onclick = () => control("partition", { spec: $("partition").value });
+  $("btn-faults").onclick = () => control("faults", {
+    loss: $("loss").value, latency: $("latency").value, dup: $("dup").value, reorder: $("reorder").value,
+  });
+  $("btn-partition").onclick = () => control("partition", {
+    spec: $("partition").value, ticks: Number($("partition-ticks").value) || 0,
+  });
+  $("btn-heal").onclick = () => control("heal", {});
   const c = $("area");
   c.onmousedown = pressed;
   c.onmousemove = moved;
