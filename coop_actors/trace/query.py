@@ -18,6 +18,7 @@ from coop_actors.trace.load import (
     run_meta,
     scan_stats,
 )
+from coop_actors.trace.medium import out_of_range
 from coop_actors.trace.reader import TraceReader
 from coop_actors.trace.rows import Row, descendants, rf_row
 from coop_actors.trace.stats import DROPPED, REORDERED
@@ -41,6 +42,13 @@ def info(reader: TraceReader, scan: bool = False) -> dict[str, Any]:
     channels = reader.channel_counts()
     if channels is None:
         channels = {topic: sum(per.values()) for topic, per in st.counts.items()}
+    links, decided = {k: dict(v) for k, v in st.links.items()}, {k: dict(v) for k, v in st.kinds.items()}
+    if meta.scenario_data and meta.faults.radio.on:
+        # A ranged bus never carries a message out of range, so no injector decided it: recomputed from the frames.
+        rf = {msg_id(m): m for _t, m in rf_messages(reader)}
+        for m, r in out_of_range(reader, meta, rf):
+            for per in (links.setdefault(f"{m.sender}->{r}", {}), decided.setdefault(tag_of(type(m)), {})):
+                per["out_of_range"] = per.get("out_of_range", 0) + 1
     per_sender: dict[str, dict[str, int]] = {}
     kinds: dict[str, int] = {}
     for topic, per in st.counts.items():
@@ -63,8 +71,8 @@ def info(reader: TraceReader, scan: bool = False) -> dict[str, Any]:
         "channels": dict(sorted(channels.items())),
         "kinds": dict(sorted(kinds.items())),
         "senders": {s: {"total": sum(k.values()), **dict(sorted(k.items()))} for s, k in sorted(per_sender.items())},
-        "links": {name: _link_counts(per) for name, per in sorted(st.links.items())},
-        "decisions": {kind: _link_counts(per) for kind, per in sorted(st.kinds.items())},
+        "links": {name: _link_counts(per) for name, per in sorted(links.items())},
+        "decisions": {kind: _link_counts(per) for kind, per in sorted(decided.items())},
     }
 
 

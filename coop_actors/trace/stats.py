@@ -13,7 +13,7 @@ __all__ = ["DELIVERED", "DROPPED", "REORDERED", "LastCounters", "TraceStats", "l
 
 # The injector's decision causes (protocol.faults.Decision): dropped ones, delivered ones, and the
 # delivered ones that were held back so that later messages from their sender could overtake them.
-DROPPED = ("loss", "partition")
+DROPPED = ("loss", "partition", "out_of_range", "range_loss")
 REORDERED = ("reorder", "duplicate+reorder")
 DELIVERED = ("deliver", "duplicate", *REORDERED)
 

@@ -50,3 +50,7 @@ def test_a_locate_request_out_of_the_beacons_range_hops_through_another_creature
     why = subprocess.run([*COOP, "trace", "why", str(trace), "r1", "--tick", "20", "--json"], **RUN_TEXT)
     assert why.returncode == 0, why.stderr
     assert json.loads(why.stdout)["faults"]["links"]["b1->r1"]["out_of_range"] > 0
+    info = subprocess.run([*COOP, "trace", "info", str(trace), "--json"], **RUN_TEXT)
+    assert info.returncode == 0, info.stderr
+    link = json.loads(info.stdout)["links"]["r1->b1"]
+    assert link["out_of_range"] > 0 and link["dropped"] >= link["out_of_range"]
