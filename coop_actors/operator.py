@@ -99,7 +99,7 @@ def _build(args: argparse.Namespace, run: str) -> Any:
 
 def _build_fault(args: argparse.Namespace, env: dict[str, Any]) -> Any:
     from protocol.messages import Heal, KillCreature, RestartCreature, SetFaults, StartPartition
-    from protocol.notation import parse_groups, parse_probability, parse_range
+    from protocol.notation import parse_groups, parse_link_faults
 
     verb = args.verb
     if verb == "kill":
@@ -107,9 +107,7 @@ def _build_fault(args: argparse.Namespace, env: dict[str, Any]) -> Any:
     if verb == "restart":
         return RestartCreature(**env, creature=args.creature)
     if verb == "faults":
-        lo, hi = parse_range(args.latency, "--latency", maximum=1000)
-        p: dict[str, Any] = {k: parse_probability(getattr(args, k), f"--{k}") for k in ("loss", "dup", "reorder")}
-        return SetFaults(**env, **p, latency_lo=lo, latency_hi=hi)
+        return SetFaults(**env, **parse_link_faults(args.loss, args.latency, args.dup, args.reorder, "--"))
     if verb == "partition":
         groups, oneway = parse_groups(args.groups)
         if args.ticks < 1:

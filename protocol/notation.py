@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable, Iterable
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from protocol.errors import ScenarioError
 from protocol.faults import MAX_LATENCY, RF_KINDS, Kill, LinkFaults, Partition
@@ -37,6 +37,7 @@ __all__ = [
     "parse_kill",
     "parse_kind",
     "parse_kinds",
+    "parse_link_faults",
     "parse_list",
     "parse_partition",
     "parse_positive",
@@ -311,3 +312,13 @@ def format_radio(r: Radio) -> str:
     """The spec string of a Radio (parse_radio's inverse)."""
     spec = f"{r.range:g}:{r.certain:g}:{r.model}"
     return spec + (f":walls={format_probability(r.wall_loss)}" if r.wall_loss else "")
+
+
+def parse_link_faults(loss: str, latency: str, dup: str, reorder: str, prefix: str = "") -> dict[str, Any]:
+    """Every link's faults as an operator gives them live (an empty value: none of that fault), as SetFaults fields."""
+    lo, hi = parse_range(latency, f"{prefix}latency", maximum=1000) if latency else (1, 1)
+    p = {
+        k: parse_probability(v, f"{prefix}{k}") if v else 0.0
+        for k, v in (("loss", loss), ("dup", dup), ("reorder", reorder))
+    }
+    return {**p, "latency_lo": lo, "latency_hi": hi}

@@ -27,7 +27,7 @@ from world_service.interventions import InterventionError
 __all__ = ["FAULT_COMMANDS", "PLAN_COMMANDS", "check_fault_command", "live_plan", "scheduled_to_command"]
 
 PLAN_COMMANDS = (SetFaults, StartPartition, Heal)
-FAULT_COMMANDS = (*PLAN_COMMANDS, KillCreature, RestartCreature)
+FAULT_COMMANDS = (*PLAN_COMMANDS, KillCreature, RestartCreature)  # protocol.messages.FaultCommand, as a tuple
 
 
 def scheduled_to_command(run: str, sc: ScheduledCommand, seq: int) -> Command:

@@ -132,8 +132,8 @@ async def run_recorder(opts: RecorderOptions) -> int:
     try:
         with Bus(client_config(opts.connect, opts.config_file, peer=opts.peer), opts.run_id, loop) as bus:
             rec = _Recorder(opts, writer, bus)
-            # Everything, the addressed copies of RF too (they are ignored: the broadcast copy is recorded). Separate
-            # subscriptions per channel would be cheaper, but the world's first frame then found no subscriber.
+            # Everything, the addressed copies of RF too (ignored: the broadcast copy is recorded). With one
+            # subscription per channel instead, every trace lost the world's first frame (found, not yet explained).
             bus.subscribe_raw(rec.keys.everything, rec.on_raw)
             sys.stdout.write(f"ready {opts.out}\n")
             sys.stdout.flush()

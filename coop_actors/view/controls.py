@@ -35,7 +35,7 @@ from protocol.messages import (
     StartPartition,
     Wakeup,
 )
-from protocol.notation import parse_groups, parse_probability, parse_range
+from protocol.notation import parse_groups, parse_link_faults
 
 __all__ = [
     "OPS",
@@ -257,14 +257,12 @@ def _extent(shape: str, size: float) -> float:
 
 def _faults(c: FaultsCtl, env: dict[str, Any]) -> Order:
     try:
-        lo, hi = parse_range(c.latency, "latency", maximum=1000) if c.latency else (1, 1)
-        p: dict[str, Any] = {
-            k: parse_probability(getattr(c, k), k) if getattr(c, k) else 0.0 for k in ("loss", "dup", "reorder")
-        }
+        f = parse_link_faults(c.loss, c.latency, c.dup, c.reorder)
     except ScenarioError as exc:
         raise ControlError("bad_value", str(exc)) from None
-    text = f"faults loss={p['loss']:g} latency={lo}..{hi} dup={p['dup']:g} reorder={p['reorder']:g}"
-    return Order(text, SetFaults(**env, **p, latency_lo=lo, latency_hi=hi))
+    lat = f"{f['latency_lo']}..{f['latency_hi']}"
+    text = f"faults loss={f['loss']:g} latency={lat} dup={f['dup']:g} reorder={f['reorder']:g}"
+    return Order(text, SetFaults(**env, **f))
 
 
 def _partition(c: PartitionCtl, facts: Facts, env: dict[str, Any]) -> Order:

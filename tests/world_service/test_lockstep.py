@@ -357,3 +357,12 @@ async def test_with_a_radio_range_each_creature_is_owed_only_what_was_sent_where
         assert [s for s, _first, count in owed[(t, "w1")] if count == 1] == ["w2"], t
         assert [s for s, *_ in owed[(t, "w2")]] == ["w1"] and owed[(t, "w3")] == []
     assert [first for _s, first, _c in (owed[(t, "w1")][0] for t in range(2, 7))] == [0, 1, 2, 3, 4]
+
+
+def test_the_worlds_fault_commands_are_the_protocols() -> None:
+    from typing import get_args
+
+    from protocol.messages import FaultCommand
+    from world_service.commands import FAULT_COMMANDS
+
+    assert set(FAULT_COMMANDS) == set(get_args(FaultCommand))
