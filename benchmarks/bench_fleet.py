@@ -4,7 +4,7 @@ Figures are medians over repeats; the machine is shared, so ratios matter more t
 absolute numbers.
 """
 
-# Run: python benchmarks/bench_fleet.py [--sizes 5,20,50] [--ticks N] [--repeat 3] [--bus router,peer] [--json]
+# Run: python benchmarks/bench_fleet.py [--sizes 5,20,50] [--ticks N] [--repeat 3] [--bus router,peer,world] [--json]
 #        (or `make bench`); --help lists the rest.
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from typing import Any, cast
 
 import msgspec
 from fleet_figures import carried, cpu_per_tick, everywhere_row, everywhere_text, heard
-from floor import bench_router, floor_options, floor_run, options_table, stop_processes
+from floor import FLOOR_TRANSPORT, FLOOR_VIA, bench_router, floor_options, floor_run, options_table, stop_processes
 
 from coop_actors.launcher import ZENOH_RUNTIME, BusProfile, RunConfig, launch, new_run_id
 from coop_actors.process import RF_EVERYWHERE_ENV
@@ -199,11 +199,11 @@ def _startup(n: int, repeat: int) -> dict[str, Any]:
     return out
 
 
-def _floor(n: int, ticks: int, repeat: int) -> dict[str, Any]:
-    """The zero-work lockstep of n processes, both hand-offs, medians over repeats."""
-    out: dict[str, Any] = {"creatures": n, "ticks": ticks}
+def _floor(n: int, ticks: int, repeat: int, bus: str = "router") -> dict[str, Any]:
+    """The zero-work lockstep of n processes over bus's hops, both hand-offs, medians over repeats."""
+    out: dict[str, Any] = {"creatures": n, "ticks": ticks, "bus": bus}
     for mode in ("loop", "thread"):
-        runs = [floor_run(n, ticks, mode) for _ in range(repeat)]
+        runs = [floor_run(n, ticks, mode, transport=FLOOR_TRANSPORT[bus], loop_impl="uvloop") for _ in range(repeat)]
         tps = [r["ticks_per_s"] for r in runs]
         out[mode] = {
             "ticks_per_s": round(statistics.median(tps), 1),
@@ -265,15 +265,16 @@ def _bench(args: argparse.Namespace) -> int:
             say(line)
     buses = args.bus.split(",")
     out["floors"] = []
-    for n, bus in [(n, b) for n in sizes for b in buses if b == "router" or n <= args.peer_max]:
+    for n, bus in [(n, b) for n in sizes for b in buses if b != "peer" or n <= args.peer_max]:
         rt = out["round_trip"]["peer" if bus == "peer" else "router"]["median_us"]
         ticks = args.ticks if args.ticks else max(300, 3000 // max(1, n // 5))
-        if args.floor and not any(f["creatures"] == n for f in out["floors"]):
-            floor = _floor(n, ticks, args.repeat)
+        if args.floor and not any(f["creatures"] == n and f["bus"] == bus for f in out["floors"]):
+            floor = _floor(n, ticks, args.repeat, bus)
             out["floors"].append(floor)
             say(
-                f"zero-work lockstep of {n:>3} processes via the router: {floor['loop']['ticks_per_s']:8.1f} ticks/s"
-                f" handing each sample to the asyncio loop (as every creature and the world do),"
+                f"zero-work lockstep of {n:>3} processes via {FLOOR_VIA[bus]}:"
+                f" {floor['loop']['ticks_per_s']:8.1f} ticks/s"
+                f" handing each sample to the event loop, uvloop (as every creature and the world do),"
                 f" {floor['thread']['ticks_per_s']:8.1f} ticks/s answering on Zenoh's callback thread"
                 f" (ticks re-sent for a missing answer: {floor['loop']['repeats'] + floor['thread']['repeats']})",
             )
@@ -313,9 +314,10 @@ def _bench(args: argparse.Namespace) -> int:
         cpu = cpu_per_tick(runs)
         med = statistics.median(tps)
         period_us = 1e6 / med if med else float("inf")
-        # The floor runs through a router, so it bounds the router profile's fleets.
-        floor_tps = next((f["loop"]["ticks_per_s"] for f in out["floors"] if f["creatures"] == n), None)
-        floor_tps = floor_tps if bus == "router" else None
+        # Each profile's fleets against the floor of the same hops.
+        floor_tps = next(
+            (f["loop"]["ticks_per_s"] for f in out["floors"] if f["creatures"] == n and f["bus"] == bus), None
+        )
         row = {
             "creatures": n,
             "bus": bus,
@@ -342,7 +344,8 @@ def _bench(args: argparse.Namespace) -> int:
         out["fleets"].append(row)
         say(
             f"fleet of {n:>3} creature processes, {bus:>6} bus: {med:8.1f} ticks/s (period {period_us:7.0f} us ="
-            f" {row['period_over_round_trip']}x the {bus} round trip), first tick {row['startup_s']} s after launch"
+            f" {row['period_over_round_trip']}x the {'peer' if bus == 'peer' else 'router'} round trip),"
+            f" first tick {row['startup_s']} s after launch"
             f" ({n + 2} processes), peak RSS per creature {row['peak_rss_mb_median']} MB median /"
             f" {row['peak_rss_mb_max']} MB max, RF deliveries per tick {row['rf_deliveries_per_tick']}"
             f" ({row['rf_bytes_sent_per_tick']:.0f} B sent; {row['rf_heard_per_tick']} messages heard,"

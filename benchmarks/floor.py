@@ -47,6 +47,8 @@ from protocol.errors import BusError
 from protocol.transport import Bus, Waker, client_config, free_port, router_config
 
 __all__ = [
+    "FLOOR_TRANSPORT",
+    "FLOOR_VIA",
     "OPTIONS",
     "FloorMode",
     "LoopImpl",
@@ -73,6 +75,9 @@ OPTIONS: tuple[Option, ...] = (
     ("peer", "uvloop", False),
     ("direct", "uvloop", False),
 )
+# The floor of each bus profile of a fleet: the same hops (a fleet runs on uvloop, so its floor does too).
+FLOOR_TRANSPORT: dict[str, Transport] = {"router": "tcp", "world": "direct", "peer": "peer"}
+FLOOR_VIA = {"router": "the router", "world": "the driver's session as router", "peer": "peer links"}
 TICK_BYTES = 64
 ANSWER_BYTES = 44
 READY_S = 60.0  # 50 processes importing zenoh on two busy cores take a while

@@ -20,6 +20,7 @@ __all__ = ["BENCHMARKS", "BENCH_COMMANDS", "add_bench_parser"]
 
 BENCHMARKS = {
     "fleet": "fleets of 5 to 200 creature processes beside their zero-work floor (the default)",
+    "paper": "the paper's 5-creature fleet on the router and world buses beside their floors",
     "world": "the world's pure tick per creature, with and without the spatial index",
     "secure": "the same fleets with and without --secure",
     "campaign": "campaign runs a minute, forked and exec'd",
@@ -37,7 +38,7 @@ def add_bench_parser(sub: Any) -> None:
     listing = "; ".join(f"{k}: {v}" for k, v in BENCHMARKS.items())
     p = sub.add_parser(
         "bench",
-        help="run a benchmark of the source checkout (fleet, world, secure, campaign, cluster, trace)",
+        help="run a benchmark of the source checkout (fleet, paper, world, secure, campaign, cluster, trace)",
         description=f"Benchmarks: {listing}. Options after WHICH go to the benchmark (try WHICH --help).",
     )
     p.add_argument("which", nargs="?", default="fleet", metavar="WHICH", help="which benchmark (default fleet)")

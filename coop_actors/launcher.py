@@ -51,7 +51,7 @@ ZENOH_RUNTIME = (
 )
 
 
-BusProfile = Literal["router", "peer"]
+BusProfile = Literal["router", "peer", "world"]
 
 
 def new_run_id(scenario: str, seed: int) -> str:
@@ -74,7 +74,7 @@ class RunConfig:
     workdir: str | None = None
     keep_workdir: bool = False
     spawn: SpawnMode = "fork"  # fork children from a fork server, or exec each (the slower baseline)
-    bus: BusProfile = "router"  # every session a client of the router, or peers sending directly
+    bus: BusProfile = "router"  # clients of the router, peers sending directly, or clients of the world as router
     listen_host: str = "127.0.0.1"  # the router's address; another one lets creatures on other hosts in
     remote: tuple[str, ...] = ()  # creatures started on other hosts, by whoever runs them there
     secure: str | None = None  # a `coop keys` folder: the router on mutual TLS, each process on its role's key
@@ -168,7 +168,7 @@ class Fleet:
             args.append("--peer")
         return args
 
-    async def start_world(self, launch_time: float) -> Child:
+    def _world_argv(self, launch_time: float) -> list[str]:
         args = [
             "world-service",
             *self._common("world"),
@@ -179,7 +179,27 @@ class Fleet:
         ]
         if self.cfg.realtime_hz:
             args += ["--realtime", str(self.cfg.realtime_hz)]
-        return await self._spawn("world", "world", args)
+        return args
+
+    async def start_world(self, launch_time: float) -> Child:
+        return await self._spawn("world", "world", self._world_argv(launch_time))
+
+    async def start_world_router(self, launch_time: float) -> Child:
+        """The world bus profile: the world's session is the run's router, on a free port, started first."""
+
+        async def spawn(argv: list[str]) -> Child:
+            return await self._spawn("world", "world", argv, stdout=True)
+
+        async def discard(child: Child) -> None:
+            await self._stop(child)
+            self.children.remove(child)
+
+        def argv_of(endpoint: str) -> list[str]:
+            self.endpoint = endpoint
+            return [*self._world_argv(launch_time), "--listen", endpoint]
+
+        child, self.endpoint = await start_router(spawn, discard, self.cfg.listen_host, argv_of=argv_of)
+        return child
 
     async def start_creature(self, name: str, inc: int) -> Child:
         args = ["creature", *self._common(name), "--name", name, "--inc", str(inc)]
@@ -263,7 +283,11 @@ class Fleet:
 async def _run_fleet(fleet: Fleet, launch_time: float, interrupted: asyncio.Event) -> None:
     """Start router, recorder, world and creatures; return when the world has ended the run and all have stopped."""
     cfg = fleet.cfg
-    await fleet.start_router()
+    world: Child | None = None
+    if cfg.bus == "world":
+        world = await fleet.start_world_router(launch_time)
+    else:
+        await fleet.start_router()
     if cfg.secure:
         sys.stderr.write(f"secure run: the router listens on {fleet.endpoint} (mutual TLS, keys in {cfg.secure})\n")
         sys.stderr.flush()
@@ -284,7 +308,8 @@ async def _run_fleet(fleet: Fleet, launch_time: float, interrupted: asyncio.Even
             if cfg.trace:
                 rec = await fleet.start_recorder(cfg.trace)
                 await asyncio.wait_for(rec.proc.readline(), READY_S)
-            world = await fleet.start_world(launch_time)
+            if world is None:
+                world = await fleet.start_world(launch_time)
             for name in cfg.remote:
                 # The launcher cannot start (or stop) a process on another host: it says how, and the
                 # world waits for its hello as for any other creature (the scenario's startup timeout).
@@ -295,7 +320,7 @@ async def _run_fleet(fleet: Fleet, launch_time: float, interrupted: asyncio.Even
             local = [c.name for c in cfg.scenario.creatures if c.name not in cfg.remote]
             await asyncio.gather(*(fleet.start_creature(name, 1) for name in local))
             world_done = tg.create_task(world.proc.wait())
-            router = fleet.children[0]
+            router = fleet.children[0]  # the world itself in the world bus profile
             router_done = tg.create_task(router.proc.wait())
             stop_wait = tg.create_task(interrupted.wait())
             await asyncio.wait({world_done, router_done, stop_wait}, return_when=asyncio.FIRST_COMPLETED)

@@ -48,6 +48,9 @@ def add_role_parsers(sub: Any) -> None:
     world.add_argument("--summary", required=True)
     world.add_argument("--launch-time", type=float, default=0.0)
     world.add_argument("--realtime", type=float, default=0.0)
+    world.add_argument(
+        "--listen", action="append", default=[], help="be the run's router, listening here (the world bus profile)"
+    )
 
     router = sub.add_parser("router", help="a Zenoh router for one run (started by the launcher)")
     router.add_argument("--listen", action="append", required=True)
@@ -143,6 +146,7 @@ def _cmd_world(args: argparse.Namespace) -> int:
         args.launch_time,
         args.realtime,
         peer=args.peer,
+        listen=tuple(args.listen),
     )
 
     outcome = run_role(run_world(opts, sc), "")

@@ -12,11 +12,10 @@ from typing import Any, Protocol, TypeVar
 
 from coop_actors.exits import EXIT_FAILED, EXIT_OK
 from protocol.errors import CoopError
-from protocol.transport import free_port, router_config
+from protocol.transport import READY, free_port, router_config
 
 __all__ = ["ATTEMPTS", "READY", "READY_S", "endpoint_on", "router_argv", "serve_router", "start_router"]
 
-READY = b"ready"  # the first line a router prints once it listens
 READY_S = 10.0
 CLOSE_S = 2.0  # how long a stopping router waits for its session to close
 ATTEMPTS = 5
@@ -60,18 +59,22 @@ async def start_router(
     gossip: bool = False,
     config_file: str | None = None,
     acl: list[str] | None = None,
+    argv_of: Callable[[str], list[str]] | None = None,
 ) -> tuple[H, str]:
     """Start a router (spawn runs ``coop ARGV``, its stdout read) on a free port; the child and its endpoint.
 
     A port found free can be taken before the router binds it, so a router that does not say
     ready within READY_S is discarded and another port tried, ATTEMPTS times in all. With acl (the
-    run's creature names), the router denies every message the run's policy does not allow.
+    run's creature names), the router denies every message the run's policy does not allow. With
+    argv_of, another process that says ready the same way (the world as the run's router) is started
+    with the arguments argv_of gives for the endpoint.
     """
     for _attempt in range(ATTEMPTS):
         # A config file with TLS in it (a secure run's) listens on TLS only: no plain TCP endpoint at all.
         scheme = "tls" if config_file is not None and _has_tls(config_file) else "tcp"
         endpoint = endpoint_on(host, free_port(host), scheme)
-        child = await spawn(router_argv(endpoint, run_id, gossip, config_file, acl))
+        argv = argv_of(endpoint) if argv_of else router_argv(endpoint, run_id, gossip, config_file, acl)
+        child = await spawn(argv)
         try:
             line = await asyncio.wait_for(child.readline(), READY_S)
         except TimeoutError:

@@ -74,9 +74,10 @@ def add_run_parser(sub: Any) -> None:
     run.add_argument("--workdir", default=None, help="keep process logs and the summary in this folder")
     run.add_argument(
         "--bus",
-        choices=("router", "peer"),
+        choices=("router", "peer", "world"),
         default="router",
-        help="every session a client of the run's router (default), or peers that send to each other directly",
+        help="every session a client of the run's router (default), peers that send to each other directly,"
+        " or clients of the world service's own session as the router (one process and one hop fewer)",
     )
     run.add_argument(
         "--listen",
@@ -197,8 +198,8 @@ def _check_secure(args: argparse.Namespace, sc: Any) -> str | None:
         return None
     from coop_actors.keys import check_folder, roles_of
 
-    if args.bus == "peer":
-        raise ScenarioError("--secure: a secure run uses the router bus (peers would listen on plain TCP)")
+    if args.bus != "router":
+        raise ScenarioError(f"--secure: a secure run's router enforces its policy; use --bus router, not {args.bus}")
     if args.zenoh_config:
         raise ScenarioError("--secure: each role's Zenoh config comes from the keys folder; drop --zenoh-config")
     folder: str = os.path.abspath(str(args.secure))

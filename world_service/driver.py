@@ -94,6 +94,7 @@ async def run_lockstep(
     mark = on_phase or (lambda _phase, _tick: None)
     period = 1.0 / pacing.realtime_hz if pacing.realtime_hz > 0 else 0.0
     outcome: Outcome = "max_ticks"
+    owed = False  # a stepped tick's frame is still to be published
     while core.tick < core.sc.max_ticks and not stop.requested:
         t = core.open_tick()
         mark("start", t)
@@ -105,6 +106,11 @@ async def run_lockstep(
             await _live_procs(core, port, clock, pacing, stop, t)
         port.publish_tick(*core.tick_message(t, cmds, core.roster()))
         mark("published", t)
+        if owed:
+            # The last tick's frame (its safety checks, digest and trace) is done while the creatures work
+            # on this one: none of it feeds the tick just published.
+            port.publish_frame(core.frame_of_step())
+            owed = False
         if t == 1:
             first_tick_at = clock.now()
         if period:
@@ -113,10 +119,13 @@ async def run_lockstep(
         else:
             await _barrier(core, port, clock, pacing, stop, t, cmds)
         mark("acted", t)
-        port.publish_frame(core.close_tick(t))
+        core.step_tick(t)
+        owed = True
         if core.finished:
             outcome = "done"
             break
+    if owed:
+        port.publish_frame(core.frame_of_step())
     if stop.requested:
         outcome = "interrupted"
     return outcome, first_tick_at

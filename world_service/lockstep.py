@@ -15,6 +15,7 @@ from typing import Any, Literal
 import msgspec
 
 from protocol.codec import encode
+from protocol.errors import CoopError
 from protocol.faults import FaultPlan
 from protocol.messages import (
     Act,
@@ -43,7 +44,7 @@ from world_service.checkers import RfLedger, Violation, safety_violations
 from world_service.commands import FAULT_COMMANDS, PLAN_COMMANDS, check_fault_command, live_plan, scheduled_to_command
 from world_service.frames import frame_of, links_of, nearest_object, owed_of
 from world_service.interventions import InterventionError, apply_intervention, check_command_target
-from world_service.members import Member, TickOut
+from world_service.members import Member, Stepped, TickOut
 from world_service.physics import step
 from world_service.sensing import observe
 from world_service.state import WorldState, initial_state, set_alive
@@ -88,6 +89,7 @@ class WorldCore:
         # send tick), which become each receiver's `owed`; and the owed of the tick being sent (its resends too).
         self._fresh: dict[tuple[str, int, int], tuple[int, int]] = {}
         self._owed: tuple[int, dict[str, list[SentRange]]] = (0, {})
+        self._stepped: Stepped | None = None  # the tick stepped last, while its frame is owed
 
     # ------------------------------------------------------------------ what arrives between ticks
 
@@ -276,6 +278,11 @@ class WorldCore:
 
     def close_tick(self, t: int) -> WorldFrame:
         """Apply every act of tick t at once with the pure step; returns the tick's frame (digest in hand)."""
+        self.step_tick(t)
+        return self.frame_of_step()
+
+    def step_tick(self, t: int) -> None:
+        """Apply every act of tick t at once with the pure step; its frame is owed until frame_of_step()."""
         actions = {n: a for n, a in self.acts.items() if self.members[n].alive}
         for name, act in sorted(actions.items()):
             m = self.members[name]
@@ -292,12 +299,25 @@ class WorldCore:
         self.state, world_events = step(self.state, actions)
         for ev in world_events:
             self._event(ev)
-        if len(self.violations) < 100:
-            self.violations.extend(safety_violations(self.state))
-        frame = frame_of(self.run_id, self.state, self._events_of(t), {n: a.plan for n, a in actions.items()})
-        self._digest(t, actions, frame)
         live = self.plan if self.plan_changed == t else None
-        return msgspec.structs.replace(frame, digest=self.digest.hexdigest(), faults=live)
+        self._stepped = Stepped(t, self.state, actions, self._events_of(t), live)
+
+    def frame_of_step(self) -> WorldFrame:
+        """The frame of the tick step_tick() stepped last: its safety checks and its digest.
+
+        It reads only what the step left (the next tick's commands may already have changed the state),
+        so the tick loop can publish the next tick first and do this while the creatures work.
+        """
+        done = self._stepped
+        if done is None:
+            raise CoopError("frame_of_step: no tick stepped since the last frame")
+        self._stepped = None
+        if len(self.violations) < 100:
+            self.violations.extend(safety_violations(done.state))
+        plans = {n: a.plan for n, a in done.actions.items()}
+        frame = frame_of(self.run_id, done.state, done.events, plans)
+        self._digest(done.tick, done.actions, frame)
+        return msgspec.structs.replace(frame, digest=self.digest.hexdigest(), faults=done.live)
 
     def _event(self, ev: Event) -> None:
         self.events.append(ev)

@@ -5,9 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-from protocol.messages import Counters, Observation, Tick
+from protocol.faults import FaultPlan
+from protocol.messages import Act, Counters, Event, Observation, Tick
+from world_service.state import WorldState
 
-__all__ = ["Member", "TickOut"]
+__all__ = ["Member", "Stepped", "TickOut"]
 
 
 class TickOut(NamedTuple):
@@ -15,6 +17,16 @@ class TickOut(NamedTuple):
 
     tick: Tick
     obs: dict[str, Observation]
+
+
+class Stepped(NamedTuple):
+    """A tick just stepped, as its frame needs it: the state the step left, the acts, the events, a new plan."""
+
+    tick: int
+    state: WorldState
+    actions: dict[str, Act]
+    events: list[Event]
+    live: FaultPlan | None
 
 
 @dataclass(slots=True)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import signal
+import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +37,7 @@ from protocol.messages import (
 from protocol.runinfo import RunInfo
 from protocol.scenario import Scenario
 from protocol.summary import Outcome, RunSummary, Timing
-from protocol.transport import Bus, Clock, Handoff, MonotonicClock, PhaseMarks, client_config
+from protocol.transport import READY, Bus, Clock, Handoff, MonotonicClock, PhaseMarks, client_config, router_config
 from world_service.driver import Pacing, Stop, run_lockstep, until
 from world_service.interventions import InterventionError
 from world_service.lockstep import WORLD, WorldCore
@@ -61,6 +62,7 @@ class WorldOptions:
     launch_time: float = 0.0  # the launcher's time.monotonic() at launch (one clock for a host's processes)
     realtime_hz: float = 0.0
     peer: bool = False  # a peer session (the peer bus profile) instead of a client of the router
+    listen: tuple[str, ...] = ()  # the world's own session is the run's router, listening here (the world bus profile)
 
 
 class WorldShell:
@@ -205,7 +207,15 @@ def read_summary(path: str) -> RunSummary:
 async def run_world(opts: WorldOptions, scenario: Scenario) -> Outcome:
     """Run the world service until the run ends; returns the outcome."""
     loop = asyncio.get_running_loop()
-    with Bus(client_config(opts.connect, opts.config_file, peer=opts.peer), opts.run_id, loop) as bus:
+    if opts.listen:
+        conf = router_config(list(opts.listen), opts.config_file)
+    else:
+        conf = client_config(opts.connect, opts.config_file, peer=opts.peer)
+    with Bus(conf, opts.run_id, loop) as bus:
+        if opts.listen:
+            # The launcher starts the rest of the run once the world says it listens (as a router says).
+            sys.stdout.write(f"{READY.decode()} {' '.join(opts.listen)}\n")
+            sys.stdout.flush()
         core = WorldCore(scenario, opts.seed, opts.run_id)
         core.ledger.late_ok = opts.realtime_hz > 0
         shell = WorldShell(opts, core, bus, MonotonicClock())

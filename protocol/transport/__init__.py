@@ -8,7 +8,7 @@ The rest of ``protocol`` stays pure (no I/O, no Zenoh); a test holds it to that.
 
 from protocol.transport.bus import Bus
 from protocol.transport.clock import Clock, MonotonicClock, Waker
-from protocol.transport.config import LEASE_MS, client_config, free_port, router_config
+from protocol.transport.config import LEASE_MS, READY, client_config, free_port, router_config
 from protocol.transport.handoff import HANDOFF_LIMIT, Handoff, Inbox, RejectCounter
 from protocol.transport.phases import PHASES_ENV, PhaseMarks, tick_breakdown
 
@@ -16,6 +16,7 @@ __all__ = [
     "HANDOFF_LIMIT",
     "LEASE_MS",
     "PHASES_ENV",
+    "READY",
     "Bus",
     "Clock",
     "Handoff",

@@ -11,9 +11,10 @@ import zenoh
 
 from protocol.errors import BusError
 
-__all__ = ["LEASE_MS", "client_config", "free_port", "router_config"]
+__all__ = ["LEASE_MS", "READY", "client_config", "free_port", "router_config"]
 
 LEASE_MS = 1000  # a hung creature is noticed within about a second
+READY = b"ready"  # the first line a router (or a world that is the router) prints once it listens
 
 
 def free_port(host: str = "127.0.0.1") -> int:

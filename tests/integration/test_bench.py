@@ -48,4 +48,31 @@ def test_coop_bench_runs_the_checkouts_benchmarks_and_refuses_an_unknown_one() -
     [row] = json.loads(world.stdout)["sizes"]
     assert row["creatures"] == 5 and row["same_states"] is True
     unknown = subprocess.run([*COOP, "bench", "nope"], capture_output=True, text=True, timeout=60)
-    assert unknown.returncode == 2 and "not one of fleet, world, secure" in unknown.stderr
+    assert unknown.returncode == 2 and "not one of fleet, paper, world, secure" in unknown.stderr
+
+
+def test_the_world_bus_fleet_is_measured_beside_the_floor_of_its_own_hops() -> None:
+    doc, err = bench("--bus", "router,world")
+    rows = {r["bus"]: r for r in doc["fleets"]}  # type: ignore[attr-defined]
+    assert set(rows) == {"router", "world"} and "via the driver's session as router" in err
+    floors = {f["bus"]: f["loop"]["ticks_per_s"] for f in doc["floors"]}  # type: ignore[attr-defined]
+    for bus, row in rows.items():
+        assert row["of_zero_work_floor"] == pytest.approx(row["ticks_per_s"] / floors[bus], abs=0.01)
+        assert row["missed_ticks"] == 0
+
+
+def test_coop_bench_paper_runs_the_paper_fleet_on_both_buses_with_one_digest() -> None:
+    from fleet import COOP
+
+    proc = subprocess.run(
+        [*COOP, "bench", "paper", "--repeat", "1", "--floor-ticks", "100", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = json.loads(proc.stdout)["rows"]
+    assert [r["bus"] for r in rows] == ["router", "world"]
+    recorded = json.loads((Path(__file__).parents[1] / "data" / "digests.json").read_text())["paper 1 none"]
+    assert {d for r in rows for d in r["digests"]} == {recorded}
+    assert all(r["ticks_per_s"] > 0 and r["floor_ticks_per_s"] > 0 and r["of_floor"] > 0 for r in rows)

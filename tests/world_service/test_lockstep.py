@@ -262,15 +262,16 @@ async def test_faults_changed_live_reach_every_injector_and_the_ledger_from_the_
     core, port, clock, pacing = start(sc)
     at = {10: _op(SetFaults, loss=1.0), 12: _op(KillCreature, creature="w3"), 15: _op(RestartCreature, creature="w3")}
     at[25] = _op(SetFaults, latency_lo=2, latency_hi=3)
-    framed = port.publish_frame
+    published = port.publish_tick
 
-    def publish_frame(frame: WorldFrame) -> None:
-        framed(frame)
-        if frame.tick in at:  # an operator's command, taken between two ticks as the service takes it
-            core.validate(at[frame.tick])
-            core.accept(at[frame.tick])
+    def publish_tick(tick: Tick, obs: Mapping[str, Observation]) -> None:
+        published(tick, obs)
+        if tick.tick in at:  # an operator's command, taken while the creatures work, as the service takes it
+            cmd = at.pop(tick.tick)
+            core.validate(cmd)
+            core.accept(cmd)
 
-    port.publish_frame = publish_frame  # type: ignore[method-assign]
+    port.publish_tick = publish_tick  # type: ignore[method-assign]
     await run_lockstep(core, port, clock, pacing, Stop())
     verdicts, _ = core.end("max_ticks")
 
@@ -330,6 +331,30 @@ def test_a_late_acts_motion_is_lost_but_its_events_are_kept_once() -> None:
     assert [(e.kind, e.tick) for e in core.events] == [("task_started", 1)]
     assert [(e.kind, e.tick) for e in frame.events] == [("task_started", 1)]
     assert core.state.tick == 2 and core.members["w1"].acted == 1
+
+
+def test_a_ticks_frame_made_after_the_next_tick_began_shows_what_its_step_left() -> None:
+    import pytest
+
+    from protocol.errors import CoopError
+
+    core, port, *_ = start(scenario(n=2))
+    twin, twin_port, *_ = start(scenario(n=2))
+    for c, p in ((core, port), (twin, twin_port)):
+        t = c.open_tick()
+        cmds, _ = c.take_commands(t)
+        out = c.tick_message(t, cmds, c.roster())
+        for name, o in out.obs.items():
+            c.on_act(p.loops[name].step(out.tick, o, 0).act)
+    expected = twin.close_tick(1)
+    core.step_tick(1)
+    core.take_commands(core.open_tick())
+    core.killed("w2", 2)  # the next tick's kill, carried out before the tick loop makes tick 1's frame
+    frame = core.frame_of_step()
+    assert frame == expected  # the same bodies, events and digest as a frame made at once
+    assert [b.alive for b in frame.bodies] == [True, True]
+    with pytest.raises(CoopError, match="no tick stepped"):
+        core.frame_of_step()
 
 
 async def test_with_a_radio_range_each_creature_is_owed_only_what_was_sent_where_it_could_hear() -> None:

@@ -1,0 +1,119 @@
+"""Benchmark: the paper's 5-creature fleet on each bus profile, beside the zero-work floor of the same hops.
+
+Runs alternate (paper on the router bus, paper on the world bus, then each floor), so a busy spell of
+the machine falls on all of them alike. Each paper run is `coop run paper --seed 1 --no-trace` launched
+in this process; its ticks/s is the world's own (first tick to last). The floor is the zero-work
+lockstep of 5 answering processes on uvloop, through a router (``tcp``) or with the driver's session as
+the router (``direct``), as in `coop bench fleet --options`. Digests are printed: every run must agree.
+"""
+
+# Run: python benchmarks/bench_paper.py [--repeat 7] [--bus router,world] [--json]
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import statistics
+import sys
+from typing import Any
+
+from floor import FLOOR_TRANSPORT, floor_run
+
+from coop_actors.launcher import ZENOH_RUNTIME, BusProfile, RunConfig, launch, new_run_id
+from coop_actors.scenarios import resolve_scenario
+from protocol.summary import RunSummary
+
+__all__ = ["paper_run"]
+
+TARGET_TPS = 600.0
+
+
+def paper_run(bus: BusProfile) -> RunSummary:
+    """One `coop run paper --seed 1 --no-trace` on bus; its summary."""
+    sc = resolve_scenario("paper")
+    cfg = RunConfig(scenario=sc, seed=1, run_id=new_run_id(sc.name, 1), argv=["paper", "--seed", "1"], bus=bus)
+    return asyncio.run(launch(cfg))
+
+
+def _median(xs: list[float]) -> float:
+    return round(statistics.median(xs), 1) if xs else 0.0
+
+
+def measure(buses: list[BusProfile], repeat: int, floor_ticks: int) -> list[dict[str, Any]]:
+    """Alternating runs of the paper fleet and its floor on each bus; one row per bus."""
+    tps: dict[str, list[float]] = {b: [] for b in buses}
+    floors: dict[str, list[float]] = {b: [] for b in buses}
+    digests: dict[str, set[str]] = {b: set() for b in buses}
+    cpu: dict[str, list[float]] = {b: [] for b in buses}
+    for _ in range(repeat):
+        for b in buses:
+            s = paper_run(b)
+            tps[b].append(s.timing.ticks_per_s or 0.0)
+            digests[b].add(s.trace_digest or "")
+            cpu[b].append(sum(s.cpu_ms.values()) * 1000 / max(1, s.ticks) / max(1, len(s.cpu_ms)))
+        for b in buses:
+            floors[b].append(
+                floor_run(5, floor_ticks, "loop", transport=FLOOR_TRANSPORT[b], loop_impl="uvloop")["ticks_per_s"]
+            )
+    rows = []
+    for b in buses:
+        med, floor = _median(tps[b]), _median(floors[b])
+        rows.append(
+            {
+                "bus": b,
+                "ticks_per_s": med,
+                "runs_ticks_per_s": tps[b],
+                "floor_ticks_per_s": floor,
+                "floor_runs": floors[b],
+                "of_floor": round(med / floor, 2) if floor else None,
+                "of_target": round(med / TARGET_TPS, 2),
+                "creature_cpu_us_per_tick": _median(cpu[b]),
+                "digests": sorted(digests[b]),
+            }
+        )
+    return rows
+
+
+def _main(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--repeat", type=int, default=7)
+    p.add_argument("--bus", default="router,world", help="bus profiles (router, world)")
+    p.add_argument("--floor-ticks", type=int, default=1000)
+    p.add_argument("--json", action="store_true", help="stdout holds only the JSON document")
+    args = p.parse_args(argv)
+    os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
+    buses: list[BusProfile] = []
+    for b in args.bus.split(","):
+        if b not in ("router", "world"):
+            p.error(f"--bus {b!r}: not router or world")
+        buses.append(b)
+    rows = measure(buses, args.repeat, args.floor_ticks)
+    if args.json:
+        print(json.dumps({"repeat": args.repeat, "target_ticks_per_s": TARGET_TPS, "rows": rows}))
+        return 0
+    print(
+        f"the paper fleet (5 creatures, coop run paper --seed 1 --no-trace), medians of {args.repeat} alternating runs"
+    )
+    print("| bus | paper ticks/s | zero-work floor, same hops | share of floor | of 600 | creature CPU a tick |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        print(
+            f"| {r['bus']} | {r['ticks_per_s']} ({min(r['runs_ticks_per_s'])}-{max(r['runs_ticks_per_s'])})"
+            f" | {r['floor_ticks_per_s']} | {r['of_floor']:.0%} | {r['of_target']:.0%}"
+            f" | {r['creature_cpu_us_per_tick']:.0f} us |"
+        )
+    if len(rows) > 1:
+        base = rows[0]
+        for r in rows[1:]:
+            print(
+                f"{r['bus']} over {base['bus']}: fleet {r['ticks_per_s'] / max(1e-9, base['ticks_per_s']):.2f}x,"
+                f" floor {r['floor_ticks_per_s'] / max(1e-9, base['floor_ticks_per_s']):.2f}x"
+            )
+    print("digests:", ", ".join(f"{r['bus']} {'/'.join(r['digests'])}" for r in rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_main(sys.argv[1:]))
