@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any, cast
 
 import msgspec
-from fleet_figures import carried, cpu_per_tick, everywhere_row, everywhere_text, heard
+from fleet_figures import carried, cpu_per_tick, everywhere_row, everywhere_text, heard, pss_of
 from floor import FLOOR_TRANSPORT, FLOOR_VIA, bench_router, floor_options, floor_run, options_table, stop_processes
 
 from coop_actors.launcher import ZENOH_RUNTIME, BusProfile, RunConfig, launch, new_run_id
@@ -160,7 +160,7 @@ def round_trip(mode: str, count: int = 2000) -> dict[str, float]:
 def fleet_run(
     n: int,
     ticks: int,
-    bus: str = "router",
+    bus: str = "world",
     spawn: str = "fork",
     chirp_every: int = CHIRP_EVERY,
     radio: str | None = None,
@@ -329,6 +329,7 @@ def _bench(args: argparse.Namespace) -> int:
             "startup_s": round(statistics.median(start), 3),
             "peak_rss_mb_max": round(max(rss) / 1024, 1) if rss else None,
             "peak_rss_mb_median": round(statistics.median(rss) / 1024, 1) if rss else None,
+            "pss_mb_median": round(statistics.median(pss) / 1024, 1) if (pss := pss_of(runs)) else None,
             "missed_ticks": missed,
             "rf_deliveries_per_tick": round(rf_per_tick, 1),
             "rf_bytes_sent_per_tick": round(sent_b, 1),
@@ -346,8 +347,9 @@ def _bench(args: argparse.Namespace) -> int:
             f"fleet of {n:>3} creature processes, {bus:>6} bus: {med:8.1f} ticks/s (period {period_us:7.0f} us ="
             f" {row['period_over_round_trip']}x the {'peer' if bus == 'peer' else 'router'} round trip),"
             f" first tick {row['startup_s']} s after launch"
-            f" ({n + 2} processes), peak RSS per creature {row['peak_rss_mb_median']} MB median /"
-            f" {row['peak_rss_mb_max']} MB max, RF deliveries per tick {row['rf_deliveries_per_tick']}"
+            f" ({n + (1 if bus == 'world' else 2)} processes), peak RSS per creature {row['peak_rss_mb_median']} MB"
+            f" median / {row['peak_rss_mb_max']} MB max (PSS {row['pss_mb_median']} MB median),"
+            f" RF deliveries per tick {row['rf_deliveries_per_tick']}"
             f" ({row['rf_bytes_sent_per_tick']:.0f} B sent; {row['rf_heard_per_tick']} messages heard,"
             f" {row['rf_bytes_carried_per_tick']:.0f} B carried),"
             f" CPU per tick per creature {row['cpu_us_per_tick_per_process']} us,"
@@ -372,7 +374,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ticks", type=int, default=0, help="ticks per fleet run (default: by size)")
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--rt-count", type=int, default=2000)
-    p.add_argument("--bus", default="router,peer", help="bus profiles to measure fleets on")
+    p.add_argument("--bus", default="world,router,peer", help="bus profiles to measure fleets on")
     p.add_argument(
         "--chirp-every",
         type=int,

@@ -47,12 +47,14 @@ def measure(buses: list[BusProfile], repeat: int, floor_ticks: int) -> list[dict
     floors: dict[str, list[float]] = {b: [] for b in buses}
     digests: dict[str, set[str]] = {b: set() for b in buses}
     cpu: dict[str, list[float]] = {b: [] for b in buses}
+    pss: dict[str, list[float]] = {b: [] for b in buses}
     for _ in range(repeat):
         for b in buses:
             s = paper_run(b)
             tps[b].append(s.timing.ticks_per_s or 0.0)
             digests[b].add(s.trace_digest or "")
             cpu[b].append(sum(s.cpu_ms.values()) * 1000 / max(1, s.ticks) / max(1, len(s.cpu_ms)))
+            pss[b].extend(kb / 1024 for kb in s.pss_kb.values())
         for b in buses:
             floors[b].append(
                 floor_run(5, floor_ticks, "loop", transport=FLOOR_TRANSPORT[b], loop_impl="uvloop")["ticks_per_s"]
@@ -70,6 +72,7 @@ def measure(buses: list[BusProfile], repeat: int, floor_ticks: int) -> list[dict
                 "of_floor": round(med / floor, 2) if floor else None,
                 "of_target": round(med / TARGET_TPS, 2),
                 "creature_cpu_us_per_tick": _median(cpu[b]),
+                "creature_pss_mb": _median(pss[b]),
                 "digests": sorted(digests[b]),
             }
         )
@@ -96,13 +99,13 @@ def _main(argv: list[str]) -> int:
     print(
         f"the paper fleet (5 creatures, coop run paper --seed 1 --no-trace), medians of {args.repeat} alternating runs"
     )
-    print("| bus | paper ticks/s | zero-work floor, same hops | share of floor | of 600 | creature CPU a tick |")
-    print("|---|---|---|---|---|---|")
+    print("| bus | paper ticks/s | zero-work floor, same hops | share of floor | of 600 | creature CPU a tick | PSS |")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
         print(
             f"| {r['bus']} | {r['ticks_per_s']} ({min(r['runs_ticks_per_s'])}-{max(r['runs_ticks_per_s'])})"
             f" | {r['floor_ticks_per_s']} | {r['of_floor']:.0%} | {r['of_target']:.0%}"
-            f" | {r['creature_cpu_us_per_tick']:.0f} us |"
+            f" | {r['creature_cpu_us_per_tick']:.0f} us | {r['creature_pss_mb']} MB |"
         )
     if len(rows) > 1:
         base = rows[0]

@@ -29,7 +29,7 @@ __all__ = ["main"]
 
 
 def _run(sc: Scenario, secure: str | None) -> RunSummary:
-    cfg = RunConfig(scenario=sc, seed=1, run_id=new_run_id(sc.name, 1), secure=secure)
+    cfg = RunConfig(scenario=sc, seed=1, run_id=new_run_id(sc.name, 1), secure=secure, bus="router")
     return asyncio.run(launch(cfg))
 
 

@@ -7,7 +7,7 @@ from typing import Any
 
 from protocol.summary import RunSummary
 
-__all__ = ["carried", "cpu_per_tick", "everywhere_row", "everywhere_text", "heard"]
+__all__ = ["carried", "cpu_per_tick", "everywhere_row", "everywhere_text", "heard", "pss_of"]
 
 
 def heard(runs: list[RunSummary]) -> float:
@@ -26,6 +26,11 @@ def carried(runs: list[RunSummary]) -> float:
             for r in runs
         )
     )
+
+
+def pss_of(runs: list[RunSummary]) -> list[int]:
+    """Every creature process's proportional set size as it left, in KiB (what it alone costs the machine)."""
+    return [kb for r in runs for kb in r.pss_kb.values()]
 
 
 def cpu_per_tick(runs: list[RunSummary]) -> list[float]:

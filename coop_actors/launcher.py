@@ -74,7 +74,7 @@ class RunConfig:
     workdir: str | None = None
     keep_workdir: bool = False
     spawn: SpawnMode = "fork"  # fork children from a fork server, or exec each (the slower baseline)
-    bus: BusProfile = "router"  # clients of the router, peers sending directly, or clients of the world as router
+    bus: BusProfile = "world"  # clients of the world as router, of a router process, or peers sending directly
     listen_host: str = "127.0.0.1"  # the router's address; another one lets creatures on other hosts in
     remote: tuple[str, ...] = ()  # creatures started on other hosts, by whoever runs them there
     secure: str | None = None  # a `coop keys` folder: the router on mutual TLS, each process on its role's key
@@ -284,6 +284,8 @@ async def _run_fleet(fleet: Fleet, launch_time: float, interrupted: asyncio.Even
     """Start router, recorder, world and creatures; return when the world has ended the run and all have stopped."""
     cfg = fleet.cfg
     world: Child | None = None
+    if cfg.secure and cfg.bus != "router":
+        raise CoopError(f"a secure run's router enforces its access policy: bus {cfg.bus!r} has none")
     if cfg.bus == "world":
         world = await fleet.start_world_router(launch_time)
     else:

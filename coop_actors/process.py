@@ -26,7 +26,7 @@ from protocol.messages import Bye, FaultDecisions, FaultItem, Hello, Observation
 from protocol.scenario import Scenario
 from protocol.transport import Bus, Clock, Handoff, MonotonicClock, PhaseMarks, Waker, client_config
 
-__all__ = ["RF_EVERYWHERE_ENV", "CreatureOptions", "run_creature"]
+__all__ = ["RF_EVERYWHERE_ENV", "CreatureOptions", "pss_kb", "run_creature"]
 
 log = structlog.get_logger("coop.creature")
 
@@ -226,10 +226,23 @@ class _Shell:
             counters=self.loop.counters(),
             peak_rss_kb=usage.ru_maxrss,
             cpu_ms=min(2**32 - 1, round((usage.ru_utime + usage.ru_stime) * 1000)),
+            pss_kb=min(2**32 - 1, pss_kb()),
         )
         self.bus.put(self.keys.act(me), bye)
         self.phases.dump()
         self.log.info("creature_stopped", tick=self.loop.last_tick)
+
+
+def pss_kb(path: str = "/proc/self/smaps_rollup") -> int:
+    """This process's proportional set size in KiB; 0 where the kernel does not say (not Linux)."""
+    try:
+        with open(path, "rb") as f:
+            for line in f:
+                if line.startswith(b"Pss:"):
+                    return int(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0
 
 
 async def run_creature(opts: CreatureOptions, scenario: Scenario) -> None:

@@ -75,9 +75,10 @@ def add_run_parser(sub: Any) -> None:
     run.add_argument(
         "--bus",
         choices=("router", "peer", "world"),
-        default="router",
-        help="every session a client of the run's router (default), peers that send to each other directly,"
-        " or clients of the world service's own session as the router (one process and one hop fewer)",
+        default=None,
+        help="clients of the world service's own session as the run's router (the default: one process and one"
+        " hop fewer), clients of a router process of their own (the default with --secure), or peers that send"
+        " to each other directly",
     )
     run.add_argument(
         "--listen",
@@ -164,6 +165,9 @@ def _resolve_run(args: argparse.Namespace) -> Any:
     if args.realtime:
         argv += ["--realtime", str(args.realtime)]
     sc = parse_scenario(data)
+    if args.bus is None:
+        # A secure run's router enforces its access policy; every other run saves that process and a hop.
+        args.bus = "router" if args.secure else "world"
     remote = _check_hosts(args, sc)
     if args.listen != "127.0.0.1":
         argv += ["--listen", args.listen]

@@ -125,6 +125,9 @@ class Bye(Msg, frozen=True, tag="bye"):
     counters: Counters = Counters()
     peak_rss_kb: UInt32 = 0
     cpu_ms: UInt32 = 0  # user and system CPU the process used, in milliseconds
+    # Its proportional set size as it leaves: the RSS with each shared page (Zenoh's library, the fork
+    # server's imports) divided among the processes sharing it, so N processes cost N times this (0: unknown).
+    pss_kb: UInt32 = 0
 
 
 ActMsg = Hello | Act | Bye

@@ -110,3 +110,4 @@ class RunSummary(Struct, frozen=True, kw_only=True):
     trace: str | None = None
     engine: Literal["fleet", "inproc"] = "fleet"
     cpu_ms: dict[str, int] = {}  # each creature incarnation's CPU time (user and system), from its bye
+    pss_kb: dict[str, int] = {}  # each creature incarnation's proportional set size as it left, from its bye

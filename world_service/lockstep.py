@@ -389,4 +389,5 @@ class WorldCore:
             ),
             peak_rss_kb={k: b.peak_rss_kb for k, b in self.byes.items() if b.peak_rss_kb},
             cpu_ms={k: b.cpu_ms for k, b in self.byes.items()},
+            pss_kb={k: b.pss_kb for k, b in self.byes.items() if b.pss_kb},
         )

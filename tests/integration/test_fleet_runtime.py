@@ -157,7 +157,7 @@ def test_ctrl_c_leaves_no_child_process_and_no_listening_port(tmp_path: Path) ->
                 and descendants_of_run(info["run_id"])
             ),
             20,
-            "router, world and 5 creatures",
+            "the fork server, world and 5 creatures",
         )
         assert _listening(info["endpoint"])
         proc.send_signal(signal.SIGINT)
@@ -168,21 +168,22 @@ def test_ctrl_c_leaves_no_child_process_and_no_listening_port(tmp_path: Path) ->
     assert not _listening(info["endpoint"])
 
 
-def test_a_launcher_killed_by_sigkill_leaves_no_process_behind(tmp_path: Path) -> None:
-    with background_run("swarm", "--max-ticks", "200000", "--no-trace", workdir=tmp_path) as proc:
+@pytest.mark.parametrize(("bus", "processes"), [("world", 7), ("router", 8)])
+def test_a_launcher_killed_by_sigkill_leaves_no_process_behind(tmp_path: Path, bus: str, processes: int) -> None:
+    with background_run("swarm", "--max-ticks", "200000", "--no-trace", "--bus", bus, workdir=tmp_path) as proc:
         info = wait_for(lambda: registered_run(proc.pid), 20, "the run to register")
 
         def whole_fleet() -> list[int]:
-            # fork server, router, world and 5 creatures: 8 besides the launcher
+            # fork server, world and 5 creatures besides the launcher, and on the router bus the router
             pids = [p for p in descendants_of_run(info["run_id"]) if p != proc.pid]
-            return pids if len(pids) >= 8 else []
+            return pids if len(pids) >= processes else []
 
-        fleet = wait_for(whole_fleet, 20, "the fork server, router, world and 5 creatures")
+        fleet = wait_for(whole_fleet, 20, f"the fleet's {processes} processes")
         proc.kill()  # no handler runs: only the kernel's parent-death signals can clean up
         proc.wait(30)
         wait_for(lambda: not any(pid_alive(p) for p in fleet), 10, "every process of the fleet to die")
     assert descendants_of_run(info["run_id"]) == []
-    wait_for(lambda: not _listening(info["endpoint"]), 5, "the router's port to close")
+    wait_for(lambda: not _listening(info["endpoint"]), 5, "the port the run listened on to close")
 
 
 def test_a_bad_scenario_field_exits_2_naming_the_field(tmp_path: Path) -> None:
