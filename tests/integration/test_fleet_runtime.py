@@ -70,7 +70,8 @@ def test_the_peer_bus_and_exec_spawning_give_the_same_run_as_the_default() -> No
     assert all(p["exit_code"] == 0 for p in peer_doc["processes"])
 
 
-def test_a_scheduled_kill_and_restart_do_not_hang_the_barrier(tmp_path: Path) -> None:
+@pytest.mark.parametrize("bus", ["world", "router"])
+def test_a_scheduled_kill_and_restart_do_not_hang_the_barrier(tmp_path: Path, bus: str) -> None:
     scenario = tmp_path / "kill.toml"
     from coop_actors.scenarios import builtin_names  # noqa: F401  (the package is importable)
 
@@ -79,7 +80,7 @@ def test_a_scheduled_kill_and_restart_do_not_hang_the_barrier(tmp_path: Path) ->
         base.replace("max_ticks = 400", "max_ticks = 300")
         + '\n[faults]\nloss = 0.1\n\n[[faults.kills]]\ncreature = "w2"\ntick = 100\nrestart = 180\n'
     )
-    code, doc, err = coop("run", str(scenario), "--seed", "5", "--no-trace")
+    code, doc, err = coop("run", str(scenario), "--seed", "5", "--no-trace", "--bus", bus)
     assert code == 0, err
     kinds = [(e["kind"], e["creature"], e["tick"]) for e in doc["events"] if e["kind"] in ("killed", "restarted")]
     assert kinds == [("killed", "w2", 100), ("restarted", "w2", 180)]

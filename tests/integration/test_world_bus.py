@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 from pathlib import Path
 
@@ -36,22 +35,6 @@ def test_a_fleet_whose_world_is_the_router_gives_the_same_run_and_trace_as_one_w
     )
     info = json.loads(done.stdout)
     assert info["frames"] == info["ticks"] == world["ticks"]
-
-
-def test_a_world_bus_run_carries_out_scheduled_kills_and_restarts(tmp_path: Path) -> None:
-    scenario = tmp_path / "kill.toml"
-    base = (Path(__file__).parents[2] / "coop_actors" / "scenarios" / "swarm.toml").read_text()
-    scenario.write_text(
-        base.replace("max_ticks = 400", "max_ticks = 200")
-        + '\n[[faults.kills]]\ncreature = "w2"\ntick = 50\nrestart = 90\n'
-    )
-    code, doc, err = coop("run", str(scenario), "--seed", "5", "--no-trace", "--bus", "world")
-    assert code == 0, err
-    kinds = [(e["kind"], e["creature"], e["tick"]) for e in doc["events"] if e["kind"] in ("killed", "restarted")]
-    assert kinds == [("killed", "w2", 50), ("restarted", "w2", 90)]
-    assert doc["counters"]["w2"]["inc"] == 2 and doc["ticks"] == 200
-    killed = [p for p in doc["processes"] if p["name"] == "w2.1"]
-    assert killed and killed[0]["exit_code"] == -signal.SIGKILL
 
 
 def test_a_secure_run_refuses_the_world_bus_naming_the_router_bus_it_needs(tmp_path: Path) -> None:
