@@ -195,7 +195,7 @@ class Fleet:
             self.children.remove(child)
 
         def argv_of(endpoint: str) -> list[str]:
-            self.endpoint = endpoint
+            self.endpoint = endpoint  # the role's own --connect (which every process is given) names it too
             return [*self._world_argv(launch_time), "--listen", endpoint]
 
         child, self.endpoint = await start_router(spawn, discard, self.cfg.listen_host, argv_of=argv_of)
