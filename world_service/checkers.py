@@ -125,6 +125,16 @@ class RfLedger:
                 s = self.sent[(sender, inc, seq)]
                 loss = self.range_loss(sender, receiver, s.tick)
                 d = decide(self.plan, self.seed, s.kind, sender, inc, seq, receiver, s.tick, loss)
+                r_inc = acted_at[receiver].get(tick, 0)  # every delivery comes with an act
+                if (
+                    self.late_ok
+                    and not d.dropped
+                    and tick >= min(d.due)
+                    and self.joined.get((receiver, r_inc), 0) > s.tick
+                ):
+                    # On a wall clock a new incarnation listens some ticks before its first act: a message sent
+                    # in between may or may not reach it (so it is not owed one), and one that does is not wrong.
+                    continue
                 why = f"dropped by the injector ({d.cause})" if d.dropped else f"due at {list(d.due)}"
                 violations.append(
                     Violation("rf_delivery", tick, f"{sender}.{inc}.{seq} delivered to {receiver} at {tick} but {why}")

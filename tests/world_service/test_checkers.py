@@ -122,3 +122,19 @@ def test_a_receiver_that_skipped_the_due_tick_is_owed_the_message_at_the_next_ti
     assert _late_run(late_ok=False, acted=(1, 3, 4), at=4) != []
     # Late is not never: a message never handed over is named on a wall clock too.
     assert _late_run(late_ok=True, acted=(1, 2, 3, 4), at=99) == ["a.1.0 to b: never delivered"]
+
+
+def _rejoined_run(late_ok: bool) -> list[str]:
+    """a sends at tick 3 (due at 4); b's second incarnation, listening already, first acts at 5 and has it then."""
+    ledger = RfLedger(FaultPlan(), seed=1, late_ok=late_ok)
+    ledger.on_act("b", 1, 1, [])
+    ledger.on_act("a", 1, 1, [])
+    ledger.on_sent("a", 1, 0, "chirp", 3)
+    ledger.on_act("b", 2, 5, [MsgId("a", 1, 0)])
+    return [v.detail for v in ledger.audit(6)[1]]
+
+
+def test_on_a_wall_clock_a_new_incarnation_may_hear_what_was_sent_before_its_first_act() -> None:
+    assert _rejoined_run(late_ok=True) == []
+    # In lockstep a restarted creature first acts at the tick it joins: nothing sent before can reach it.
+    assert _rejoined_run(late_ok=False) == ["a.1.0 delivered to b at 5 but due at [4]"]
