@@ -19,6 +19,7 @@ import statistics
 import sys
 from typing import Any
 
+from fleet_figures import cpu_per_tick, pss_of
 from floor import FLOOR_TRANSPORT, floor_run
 
 from coop_actors.launcher import ZENOH_RUNTIME, BusProfile, RunConfig, launch, new_run_id
@@ -53,8 +54,8 @@ def measure(buses: list[BusProfile], repeat: int, floor_ticks: int) -> list[dict
             s = paper_run(b)
             tps[b].append(s.timing.ticks_per_s or 0.0)
             digests[b].add(s.trace_digest or "")
-            cpu[b].append(sum(s.cpu_ms.values()) * 1000 / max(1, s.ticks) / max(1, len(s.cpu_ms)))
-            pss[b].extend(kb / 1024 for kb in s.pss_kb.values())
+            cpu[b].extend(cpu_per_tick([s]))
+            pss[b].extend(kb / 1024 for kb in pss_of([s]))
         for b in buses:
             floors[b].append(
                 floor_run(5, floor_ticks, "loop", transport=FLOOR_TRANSPORT[b], loop_impl="uvloop")["ticks_per_s"]

@@ -125,17 +125,18 @@ class Fleet:
         self.children.append(child)
         return child
 
+    async def _discard(self, child: Child) -> None:
+        """A listener that never said ready: stopped by its pid and forgotten, so another port is tried."""
+        await self._stop(child)
+        self.children.remove(child)
+
     async def start_router(self) -> None:
         async def spawn(argv: list[str]) -> Child:
             return await self._spawn("router", "router", argv, stdout=True)
 
-        async def discard(child: Child) -> None:
-            await self._stop(child)
-            self.children.remove(child)
-
         _child, self.endpoint = await start_router(
             spawn,
-            discard,
+            self._discard,
             self.cfg.listen_host,
             self.cfg.run_id,
             gossip=self.cfg.bus == "peer",
@@ -190,15 +191,11 @@ class Fleet:
         async def spawn(argv: list[str]) -> Child:
             return await self._spawn("world", "world", argv, stdout=True)
 
-        async def discard(child: Child) -> None:
-            await self._stop(child)
-            self.children.remove(child)
-
         def argv_of(endpoint: str) -> list[str]:
             self.endpoint = endpoint  # the role's own --connect (which every process is given) names it too
             return [*self._world_argv(launch_time), "--listen", endpoint]
 
-        child, self.endpoint = await start_router(spawn, discard, self.cfg.listen_host, argv_of=argv_of)
+        child, self.endpoint = await start_router(spawn, self._discard, self.cfg.listen_host, argv_of=argv_of)
         return child
 
     async def start_creature(self, name: str, inc: int) -> Child:
