@@ -174,6 +174,7 @@ def fleet_run(
         argv=[],
         bus=cast("BusProfile", bus),
         spawn=cast("SpawnMode", spawn),
+        audit=False,  # the bus and its processes alone, as the zero-work floor it is set beside
     )
     return asyncio.run(launch(cfg))
 

@@ -23,7 +23,16 @@ def _builtins() -> tuple[str, ...]:
 
 SCENARIOS = _builtins()
 SEEDS = (1, 2, 3)
-FAULTS: dict[str, tuple[str, ...]] = {"none": (), "faults": ("--loss", "0.2", "--latency", "1..3", "--dup", "0.1")}
+# Robot faults of every kind at once, at fair levels, over a lossy radio.
+ROBOT = (
+    "sonar_miss=0.05,sonar_phantom=0.02,sonar_noise=2,vision_fail=0.1,vision_noise=3,"
+    "slip=0.1,drift=3,stall=0.02,grasp_fail=0.2,tow_slip=0.02"
+)
+FAULTS: dict[str, tuple[str, ...]] = {
+    "none": (),
+    "faults": ("--loss", "0.2", "--latency", "1..3", "--dup", "0.1"),
+    "robot": ("--loss", "0.1", "--robot", ROBOT),
+}
 
 
 def runs() -> list[tuple[str, int, str]]:
@@ -43,10 +52,14 @@ def inproc_digest(scenario: str, seed: int, faults: str) -> str:
 
     from coop_actors.campaign.inproc import run_inproc
     from coop_actors.scenarios import resolve_scenario
+    from protocol.robot_notation import parse_robot_specs
 
     sc = resolve_scenario(scenario)
-    if faults != "none":
+    if faults == "faults":
         plan = msgspec.structs.replace(sc.faults, loss=0.2, latency=(1, 3), dup=0.1)
+        sc = msgspec.structs.replace(sc, faults=plan)
+    elif faults == "robot":
+        plan = msgspec.structs.replace(sc.faults, loss=0.1, robot=parse_robot_specs([ROBOT], sc.faults.robot))
         sc = msgspec.structs.replace(sc, faults=plan)
     summary = run_inproc(sc, seed)
     return summary.trace_digest

@@ -3,13 +3,17 @@
 A mutant is applied by recompiling the named function from its source with the edit made, so
 it is the same kind of mistake a person would make in that line. The edit must match the source
 exactly once: a refactor that moves the line makes the mutant fail loudly, never silently pass.
+A mutant of a constant (``module:NAME``) changes its value as written, in every module of the
+package that imported it; the old value must be the one the code has.
 """
 
 from __future__ import annotations
 import __future__
 
+import ast
 import importlib
 import inspect
+import pkgutil
 import textwrap
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -40,6 +44,10 @@ class Mutant:
         for part in path:
             owner = getattr(owner, part)
         original = getattr(owner, attr)
+        if not callable(original):
+            with self._constant(module_name, attr, original):
+                yield
+            return
         source = textwrap.dedent(inspect.getsource(original))
         if source.count(self.old) != 1:
             raise AssertionError(f"mutant {self.name}: {self.old!r} is not in {self.where} exactly once")
@@ -57,6 +65,23 @@ class Mutant:
             yield
         finally:
             setattr(owner, attr, original)
+
+    @contextmanager
+    def _constant(self, module_name: str, attr: str, original: object) -> Iterator[None]:
+        """Give a constant its new value wherever its package imported it (``from ... import NAME``)."""
+        if repr(original) != self.old:
+            raise AssertionError(f"mutant {self.name}: {module_name}.{attr} is {original!r}, not {self.old}")
+        package = importlib.import_module(module_name.rpartition(".")[0])
+        names = [m.name for m in pkgutil.iter_modules(package.__path__, package.__name__ + ".")]
+        holders = [mod for mod in map(importlib.import_module, names) if vars(mod).get(attr, None) == original]
+        value = ast.literal_eval(self.new)
+        for mod in holders:
+            setattr(mod, attr, value)
+        try:
+            yield
+        finally:
+            for mod in holders:
+                setattr(mod, attr, original)
 
 
 MUTANTS: tuple[Mutant, ...] = (
@@ -117,6 +142,14 @@ MUTANTS: tuple[Mutant, ...] = (
         "duplicate handling: a second copy of a message is handled like the first",
     ),
     Mutant(
+        "help_skips_duplicate_suppression",
+        "coop_actors.behaviours.brain:_handle_inbox",
+        "if mid in seen:",
+        "if mid in seen and isinstance(msg, LocateRequest | LocateReply):",
+        "duplicates",
+        "duplicate handling: only the locate chain's copies are suppressed; a copy of a help claim is confirmed again",
+    ),
+    Mutant(
         "done_when_grasped",
         "coop_actors.behaviours.retrieval:_retrieve",
         "if task.grasped and turned and distance(ctx.xy, task.old) < RETRIEVE_SPEED:",
@@ -147,6 +180,22 @@ MUTANTS: tuple[Mutant, ...] = (
         "if task.grasped and turned and distance(ctx.xy, task.old) < ctx.p.arm_length:",
         "tasks",
         "task completion: Table 2's row 1 tests home against the arm's length instead of retrieve-speed",
+    ),
+    Mutant(
+        "retrieve_speed_drifts",
+        "coop_actors.behaviours.tunables:RETRIEVE_SPEED",
+        "5.0",
+        "8.0",
+        "tasks",
+        "the brain's retrieve-speed is 8 instead of the paper's normal speed 5: a task is done short of home",
+    ),
+    Mutant(
+        "hop_timeout_drifts",
+        "coop_actors.behaviours.tunables:HOP_TIMEOUT",
+        "12",
+        "8",
+        "locate",
+        "the brain gives a locate hop 8 ticks to answer, fewer than a fair hop may take: two forwards outstanding",
     ),
     Mutant(
         "ring_blind_to_polygons",

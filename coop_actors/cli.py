@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from coop_actors import CHILD_ROLES
-from coop_actors.exits import Handler, run_handler
+from coop_actors.exits import CoopParser, Handler, run_handler
 from coop_actors.logs import configure_logging
 from coop_actors.roles import ROLE_COMMANDS, add_record_parser, add_role_parsers, preload
 
@@ -17,7 +17,9 @@ __all__ = ["build_parser", "main"]
 
 
 def _add_fork_server_parser(sub: Any) -> None:
-    fork = sub.add_parser("fork-server", help="fork a fleet's processes from one pre-imported process (launcher's)")
+    fork = sub.add_parser(
+        "fork-server", description="Fork a fleet's processes from one pre-imported process (the launcher's)."
+    )
     fork.add_argument("--parent", type=int, required=True, help="the launcher's pid: the server dies with it")
     fork.add_argument("--label", default="", help="what the server serves (for ps)")
 
@@ -31,9 +33,7 @@ def _cmd_fork_server(args: argparse.Namespace) -> int:
 
 def build_parser(children_only: bool = False) -> argparse.ArgumentParser:
     """The whole command line; with children_only, just the roles the launcher starts (they start often)."""
-    parser = argparse.ArgumentParser(
-        prog="coop", description="Creature Co-op: a robot co-op as real processes over a Zenoh RF bus."
-    )
+    parser = CoopParser(prog="coop", description="Creature Co-op: a robot co-op as real processes over a Zenoh RF bus.")
     sub = parser.add_subparsers(dest="command", required=True)
     if not children_only:
         from coop_actors.run_cli import add_run_parser
@@ -59,7 +59,13 @@ def build_parser(children_only: bool = False) -> argparse.ArgumentParser:
     add_keys_parser(sub)
     add_join_parser(sub)
     add_bench_parser(sub)
+    _hide_launchers_verbs(sub)
     return parser
+
+
+def _hide_launchers_verbs(sub: Any) -> None:
+    """List only the user's verbs in usage and errors; the launcher's (added without help) still parse."""
+    sub.metavar = "{" + ",".join(name for name in sub.choices if name not in CHILD_ROLES) + "}"
 
 
 def _handlers(children_only: bool) -> dict[str, Handler]:

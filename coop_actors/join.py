@@ -8,16 +8,35 @@ the creature's own key folder) has to reach the other host.
 from __future__ import annotations
 
 import argparse
+import re
 import time
 from pathlib import Path
 from typing import Any
 
-from coop_actors.exits import EXIT_OK
+from coop_actors.exits import EXIT_OK, one_line
 from protocol.errors import BusError, DecodeError, ScenarioError
 
-__all__ = ["JOIN_COMMANDS", "add_join_parser", "fetch_run_info"]
+__all__ = ["JOIN_COMMANDS", "add_join_parser", "check_endpoint", "fetch_run_info"]
 
 WAIT_S = 30.0  # a creature may be started before the world is up: it asks until then
+# Zenoh's link protocols; the IP ones need a port.
+PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws", "unixsock-stream", "unixpipe", "serial", "vsock")
+_IP = ("tcp", "udp", "tls", "quic", "ws")
+
+
+def check_endpoint(text: str, option: str = "ENDPOINT") -> str:
+    """A Zenoh endpoint as typed, checked for its form PROTOCOL/ADDRESS before Zenoh sees it."""
+    proto, slash, address = text.partition("/")
+    why = ""
+    if not slash or not address or not re.fullmatch(r"[^\s?#]+([?#]\S*)?", address):
+        why = "the form is PROTOCOL/ADDRESS"
+    elif proto not in PROTOCOLS:
+        why = f"no protocol {proto!r} (one of {', '.join(PROTOCOLS)})"
+    elif proto in _IP and not re.search(r":\d{1,5}([?#]|$)", address):
+        why = "the address needs a port, HOST:PORT"
+    if why:
+        raise ScenarioError(f"{option} {text!r} is not a Zenoh endpoint: {why}, e.g. tcp/10.0.0.1:7447")
+    return text
 
 
 def fetch_run_info(endpoint: str, tls: dict[str, Any] | None, run: str | None, timeout_s: float = WAIT_S) -> Any:
@@ -33,7 +52,7 @@ def fetch_run_info(endpoint: str, tls: dict[str, Any] | None, run: str | None, t
     try:
         session = zenoh.open(client_config([endpoint], tls=tls))
     except zenoh.ZError as exc:
-        raise BusError(f"cannot reach the run's router at {endpoint}: {exc}") from None
+        raise BusError(f"cannot reach the run's router at {endpoint}: {one_line(exc)}") from None
     deadline = time.monotonic() + timeout_s
     with session:
         while time.monotonic() < deadline:
@@ -74,6 +93,7 @@ def _cmd_join(args: argparse.Namespace) -> int:
     from coop_actors.roles import run_role
     from protocol.keys import check_name, check_run_id
 
+    check_endpoint(args.endpoint)
     name = check_name(args.name)
     if args.run is not None:
         check_run_id(args.run)

@@ -42,6 +42,7 @@ __all__ = ["Child", "RunConfig", "launch", "new_run_id", "reproduce_command"]
 log = structlog.get_logger("coop.launcher")
 
 STOP_GRACE_S = 3.0
+AUDIT_RECORD = "audit.mcap"  # a run without a trace is recorded here in its work folder for the checkers, then deleted
 ROUTER_STOP_S = 10.0
 # One tokio worker per Zenoh runtime pool: a fleet has dozens of processes on a few cores, and fewer
 # threads per process means fewer context switches on every tick (measured: ~30-40% more ticks/s).
@@ -71,6 +72,7 @@ class RunConfig:
     realtime_hz: float = 0.0
     config_file: str | None = None
     trace: str | None = None
+    audit: bool = True  # without a trace, record to the work folder for the checkers (off: a bare fleet's benchmark)
     workdir: str | None = None
     keep_workdir: bool = False
     spawn: SpawnMode = "fork"  # fork children from a fork server, or exec each (the slower baseline)
@@ -277,8 +279,8 @@ class Fleet:
             c.exit_code = c.proc.returncode
 
 
-async def _run_fleet(fleet: Fleet, launch_time: float, interrupted: asyncio.Event) -> None:
-    """Start router, recorder, world and creatures; return when the world has ended the run and all have stopped."""
+async def _run_fleet(fleet: Fleet, launch_time: float, interrupted: asyncio.Event, record: str | None) -> None:
+    """Start router, recorder (if record), world and creatures; return when the run has ended and all have stopped."""
     cfg = fleet.cfg
     world: Child | None = None
     if cfg.secure and cfg.bus != "router":
@@ -293,6 +295,10 @@ async def _run_fleet(fleet: Fleet, launch_time: float, interrupted: asyncio.Even
         # The policy the router enforces, for whoever reads the run's folder (deploy/secure explains it).
         policy = access_control(cfg.run_id, [c.name for c in cfg.scenario.creatures])
         (fleet.workdir / "policy.json").write_text(format_policy(policy))
+    elif cfg.listen_host != "127.0.0.1":
+        # Another host's creature needs this to join, with or without --remote.
+        sys.stderr.write(f"the router listens on {fleet.endpoint} (coop join {fleet.endpoint} --name NAME)\n")
+        sys.stderr.flush()
     register_run(cfg.run_id, fleet.endpoint, os.getpid(), cfg.secure)
     keys = Keys(cfg.run_id)
     loop = asyncio.get_running_loop()
@@ -304,8 +310,8 @@ async def _run_fleet(fleet: Fleet, launch_time: float, interrupted: asyncio.Even
                     tg.create_task(fleet.on_proc(bus, keys, msg))
 
             bus.subscribe(keys.proc, proc_codec, on_proc)
-            if cfg.trace:
-                rec = await fleet.start_recorder(cfg.trace)
+            if record:
+                rec = await fleet.start_recorder(record)
                 await asyncio.wait_for(rec.proc.readline(), READY_S)
             if world is None:
                 world = await fleet.start_world(launch_time)
@@ -346,26 +352,32 @@ async def launch(cfg: RunConfig) -> RunSummary:
     children: list[Child] = []
     # Children inherit the fork server's environment, so its Zenoh runtime is theirs.
     env = {"ZENOH_RUNTIME": os.environ.get("ZENOH_RUNTIME") or ZENOH_RUNTIME}
+    record = cfg.trace or (str(workdir / AUDIT_RECORD) if cfg.audit else None)
     try:
-        async with open_spawner(cfg.spawn, cfg.run_id, str(workdir / "fork-server.log"), env) as spawner:
-            fleet = Fleet(cfg, workdir, spawner)
-            children = fleet.children
-            try:
-                await _run_fleet(fleet, launch_time, interrupted)
-                if fleet.summary_path.exists():
-                    summary = read_summary(str(fleet.summary_path))
-            finally:
-                unregister_run(cfg.run_id)
-                await fleet.stop_all(0.0)
+        try:
+            async with open_spawner(cfg.spawn, cfg.run_id, str(workdir / "fork-server.log"), env) as spawner:
+                fleet = Fleet(cfg, workdir, spawner)
+                children = fleet.children
+                try:
+                    await _run_fleet(fleet, launch_time, interrupted, record)
+                    if fleet.summary_path.exists():
+                        summary = read_summary(str(fleet.summary_path))
+                finally:
+                    unregister_run(cfg.run_id)
+                    await fleet.stop_all(0.0)
+        finally:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                loop.remove_signal_handler(sig)
+        if summary is not None and record and os.path.exists(record):
+            summary = _audit(summary, record, wall_clock=cfg.realtime_hz > 0)
     finally:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            loop.remove_signal_handler(sig)
+        if record and not cfg.trace:
+            with contextlib.suppress(FileNotFoundError):
+                os.remove(record)
         if not cfg.keep_workdir and not cfg.workdir:
             shutil.rmtree(workdir, ignore_errors=True)
     if summary is None:
         summary = RunSummary(run_id=cfg.run_id, seed=cfg.seed, scenario=cfg.scenario.name, outcome="error")
-    elif cfg.trace and os.path.exists(cfg.trace):
-        summary = _audit(summary, cfg.trace)
     return msgspec.structs.replace(
         summary,
         outcome="interrupted" if interrupted.is_set() else summary.outcome,
@@ -375,13 +387,13 @@ async def launch(cfg: RunConfig) -> RunSummary:
     )
 
 
-def _audit(summary: RunSummary, trace: str) -> RunSummary:
+def _audit(summary: RunSummary, trace: str, wall_clock: bool) -> RunSummary:
     """The summary with the ground-truth checkers' results, read from the run's trace."""
     from coop_actors.audit import audited
     from coop_actors.audit.from_trace import transcript_of
 
     try:
-        return audited(summary, transcript_of(trace))
+        return audited(summary, transcript_of(trace, wall_clock))
     except CoopError as exc:
         log.warning("audit_skipped", run=summary.run_id, trace=trace, error=str(exc))
         return summary

@@ -68,6 +68,8 @@ class TickOutput:
     act: Act
     faults: FaultDecisions | None
     to: tuple[str, ...] = ()  # with a radio range: the creatures in range, the only ones the rf goes to
+    hold: bool = False  # the loop stalled (a robot fault): act is not published now but after the stall
+    late: Act | None = None  # the act a stall held, to publish before act: the world takes it as late
 
 
 def _kind(msg: RfMsg) -> str:
@@ -96,6 +98,8 @@ class CreatureLoop:
         self.scoped = plan.radio.on  # the bus carries a message only to those in range (see TickOutput.to)
         self.last_tick = 0
         self.last_act: Act | None = None
+        self.stalled_until = 0  # a stalled loop (a robot fault) skips every tick before this one
+        self._held: Act | None = None  # the act of the stalled tick, published when the stall ends
         # What the run id adds to each encoded message. It names the run on a shared bus, not anything a
         # creature knows or its radio would carry, so no budget counts it: were it counted, a run's
         # behaviour would depend on its id (a fleet's is longer than the in-process engine's).
@@ -195,6 +199,8 @@ class CreatureLoop:
     def step(self, tick: Tick, obs: Observation, missing: int = 0) -> TickOutput:
         """Run the brain for tick (all messages due are in hand, or `missing` were given up on)."""
         t = tick.tick
+        stall, obs = obs.stall, msgspec.structs.replace(obs, stall=0) if obs.stall else obs
+        late, self._held = self._held, None
         self.c.rf_missing += missing
         if tick.faults is not None:
             self.plan = tick.faults  # changed live; a change only reaches forward, so the newest plan decides all
@@ -224,7 +230,13 @@ class CreatureLoop:
         self.c.upkeep_deferred += out.upkeep_waited
         memory, size = self._fit_state(memory)
         self.memory = memory
-        rf, send_ops, send_cut = self._send(t, out.rf, self.budget.ops - out.ops)
+        if stall:
+            # The loop stalls before it sends: what it would say waits in the outbox for its next tick.
+            self._outbox.extend(out.rf)
+            rf: list[tuple[str, bytes]] = []
+            send_ops, send_cut = 0, False
+        else:
+            rf, send_ops, send_cut = self._send(t, out.rf, self.budget.ops - out.ops)
         if out.cut or send_cut:
             self.c.ops_overruns += 1
         faults = None
@@ -260,7 +272,15 @@ class CreatureLoop:
         )
         self.last_tick = t
         self.last_act = act
-        return TickOutput(rf=rf, act=act, faults=faults, to=to)
+        if stall:
+            # Held, it is not repeated to a world that asks again: it reaches the world only after the stall.
+            self._held, self.stalled_until, self.last_act = act, t + stall, None
+            return TickOutput(rf=[], act=act, faults=faults, to=to, hold=True, late=late)
+        return TickOutput(rf=rf, act=act, faults=faults, to=to, late=late)
+
+    def stalled(self, t: int) -> bool:
+        """Whether tick t falls in a stall of this loop (its shell skips it)."""
+        return t < self.stalled_until
 
     def _hear(self, t: int, obs: Observation) -> None:
         """Note whom this creature can hear at tick t."""

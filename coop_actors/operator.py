@@ -15,7 +15,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from protocol.errors import BusError, CoopError
+from coop_actors.exits import EXIT_OK, EXIT_USAGE, one_line
+from protocol.errors import BusError, CoopError, ScenarioError
 
 __all__ = ["OPERATOR_COMMANDS", "add_operator_parsers", "live_runs", "register_run", "runs_dir", "unregister_run"]
 
@@ -56,10 +57,14 @@ def live_runs() -> dict[str, dict[str, Any]]:
 def _endpoint(args: argparse.Namespace) -> tuple[str, str, str | None]:
     """The run, its router's endpoint and the operator's Zenoh config (a secure run's, else none)."""
     runs = live_runs()
-    if args.run is None:
-        if len(runs) != 1:
-            raise CoopError(f"--run is needed: {len(runs)} live runs ({', '.join(sorted(runs)) or 'none'})")
+    if args.run is None and args.connect is None:
+        if not runs:
+            raise ScenarioError("no live run on this machine (start one with coop run, or give --connect ENDPOINT)")
+        if len(runs) > 1:
+            raise ScenarioError(f"{len(runs)} live runs ({', '.join(sorted(runs))}): name one with --run RUN_ID")
         args.run = next(iter(runs))
+    if args.run is None:
+        raise ScenarioError("--connect: name the run too, with --run RUN_ID")
     info = runs.get(args.run, {})
     secure = args.secure or info.get("secure")
     config = None
@@ -69,9 +74,12 @@ def _endpoint(args: argparse.Namespace) -> tuple[str, str, str | None]:
         check_folder(Path(secure), ["operator"])
         config = str(Path(secure) / "operator.json5")
     if args.connect:
-        return args.run, args.connect, config
+        from coop_actors.join import check_endpoint
+
+        return args.run, check_endpoint(args.connect, "--connect"), config
     if not info:
-        raise CoopError(f"no live run {args.run!r} on this machine (live: {', '.join(sorted(runs)) or 'none'})")
+        live = f"live: {', '.join(sorted(runs))}" if runs else "start one with coop run"
+        raise ScenarioError(f"--run {args.run!r}: no such live run on this machine ({live})")
     return args.run, str(info["endpoint"]), config
 
 
@@ -111,7 +119,7 @@ def _build_fault(args: argparse.Namespace, env: dict[str, Any]) -> Any:
     if verb == "partition":
         groups, oneway = parse_groups(args.groups)
         if args.ticks < 1:
-            raise CoopError(f"--ticks {args.ticks}: a partition lasts at least 1 tick")
+            raise ScenarioError(f"--ticks {args.ticks}: a partition lasts at least 1 tick")
         return StartPartition(**env, groups=groups, ticks=args.ticks, oneway=oneway)
     if verb == "heal":
         return Heal(**env)
@@ -131,7 +139,7 @@ def send_command(run: str, endpoint: str, cmd: Any, timeout_s: float = 5.0, conf
     try:
         session = zenoh.open(client_config([endpoint], config_file))
     except zenoh.ZError as exc:
-        raise BusError(f"cannot reach run {run!r} at {endpoint}: {exc}") from None
+        raise BusError(f"cannot reach run {run!r} at {endpoint}: {one_line(exc)}") from None
     deadline = time.monotonic() + timeout_s
     with session:
         # The world's queryable may not be declared yet (a run registers as soon as its router is up).
@@ -144,18 +152,36 @@ def send_command(run: str, endpoint: str, cmd: Any, timeout_s: float = 5.0, conf
 
 
 def _cmd(args: argparse.Namespace) -> int:
+    from protocol.errors import KeySchemeError
     from protocol.keys import check_name
 
-    run, endpoint, config = _endpoint(args)
     for attr in ("creature", "object", "name"):
         if getattr(args, attr, None) is not None:
-            check_name(getattr(args, attr))
+            try:
+                check_name(getattr(args, attr))
+            except KeySchemeError as exc:  # a name typed on the command line: bad input, exit 2
+                raise ScenarioError(str(exc)) from None
+    run, endpoint, config = _endpoint(args)
     reply = send_command(run, endpoint, _build(args, run), config_file=config)
     if reply.ok:
         sys.stdout.write(f"ok: {args.verb} applies at tick {reply.tick}\n")
-        return 0
-    sys.stdout.write(f"error: {reply.error}\n")
-    return 1
+        return EXIT_OK
+    # The world refused what was asked (a name it does not know, a value out of range): the input's fault.
+    sys.stderr.write(f"coop {args.command} {args.verb}: the world refused it: {one_line(reply.error)}\n")
+    return EXIT_USAGE
+
+
+def _add_target(p: argparse.ArgumentParser, default: Any) -> None:
+    """--run, --connect and --secure: which run a command goes to."""
+    p.add_argument("--run", default=default, help="run id (default: the only live run)")
+    p.add_argument("--connect", default=default, help="router endpoint, if the run is not registered here")
+    p.add_argument(
+        "--secure",
+        default=default,
+        metavar="DIR",
+        help="the run's `coop keys` folder: the command goes on the operator's certificate "
+        "(default: the folder a secure run registered here)",
+    )
 
 
 def add_operator_parsers(sub: Any) -> None:
@@ -165,18 +191,12 @@ def add_operator_parsers(sub: Any) -> None:
         ("world", ("move-object", "add-obstacle", "remove", "faults", "partition", "heal")),
     ):
         p = sub.add_parser(group, help=f"send a {'creature' if group == 'cmd' else 'world'} command to a live run")
-        p.add_argument("--run", default=None, help="run id (default: the only live run)")
-        p.add_argument("--connect", default=None, help="router endpoint, if the run is not registered here")
-        p.add_argument(
-            "--secure",
-            default=None,
-            metavar="DIR",
-            help="the run's `coop keys` folder: the command goes on the operator's certificate "
-            "(default: the folder a secure run registered here)",
-        )
+        _add_target(p, None)
         vs = p.add_subparsers(dest="verb", required=True)
         for verb in verbs:
             v = vs.add_parser(verb)
+            # The same options after the verb too; suppressed defaults keep one given before it.
+            _add_target(v, argparse.SUPPRESS)
             if verb in ("retrieve", "move", "sleep", "wakeup", "kill", "restart"):
                 v.add_argument("creature")
             if verb == "retrieve":

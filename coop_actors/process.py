@@ -138,6 +138,14 @@ class _Shell:
             return None
         return max(held) if self.opts.realtime else min(held)
 
+    def _drop_through(self, t: int) -> None:
+        """Forget the ticks and observations up to t (acted on, or passed by in a stall)."""
+        for old in [k for k in self.ticks if k <= t]:
+            del self.ticks[old]
+        for old in [k for k in self.obs if k <= t]:
+            del self.obs[old]
+        self._arm_obs()
+
     def on_rf(self, _key: str, msg: RfMsg) -> None:
         self.loop.receive(msg)
         self.waker.set()
@@ -183,6 +191,10 @@ class _Shell:
             if t is None:
                 await self.clock.wait(self.waker, HELLO_EVERY_S if not self.started else 1.0)
                 continue
+            if self.loop.stalled(t):
+                # The loop is stalled (a robot fault): this tick passes it by, and its RF waits to be decided.
+                self._drop_through(t)
+                continue
             tick, obs = self.ticks[t], self.obs[t]
             # Take the RF that came; if the manifest names more, only the last of it wakes the loop.
             unheard = functools.partial(self.loop.missing, tick, obs)
@@ -195,21 +207,20 @@ class _Shell:
                 if missing:
                     self.log.warning("rf_missing", tick=t, missing=missing, unheard=self.loop.unheard(tick, obs))
             rf_in.wake_at = RF_IDLE_WAKE_AT
-            for old in [k for k in self.ticks if k <= t]:
-                del self.ticks[old]
-            for old in [k for k in self.obs if k <= t]:
-                del self.obs[old]
-            self._arm_obs()
+            self._drop_through(t)
             self.loop.c.rejected = self.bus.rejects.total
             self.loop.c.queue_overflow = self.bus.handoff_overflow
             out = self.loop.step(tick, obs, missing)
+            if out.late is not None:
+                self.bus.put(self.keys.act(me), out.late)  # what a stall held: the world takes it as late
             # RF may be batched (not express): nobody acts on it before the next tick, whose express
             # put flushes it on the router's links; batched, it costs receivers a third of the CPU.
             for kind, data in out.rf:
                 self.bus.put_bytes(self.keys.rf(me, kind), data, express=False)  # with a range: the recorder's
                 for receiver in out.to:
                     self.bus.put_bytes(self.keys.rf_to(receiver, me, kind), data, express=False)
-            self.bus.put(self.keys.act(me), out.act)
+            if not out.hold:
+                self.bus.put(self.keys.act(me), out.act)
             self.phases.mark("act", t)
             if out.faults is not None:
                 self._faults.extend(out.faults.items)

@@ -36,14 +36,14 @@ def _process_args(p: argparse.ArgumentParser) -> None:
 
 
 def add_role_parsers(sub: Any) -> None:
-    """The sub-commands of the processes the launcher starts (``fork-server`` is the CLI's own)."""
-    creature = sub.add_parser("creature", help="one creature process (started by the launcher)")
+    """The sub-commands of the processes the launcher starts (no help: ``coop --help`` lists the user's verbs only)."""
+    creature = sub.add_parser("creature", description="One creature process (started by the launcher).")
     _process_args(creature)
     creature.add_argument("--name", required=True)
     creature.add_argument("--inc", type=int, default=1)
     creature.add_argument("--realtime", action="store_true")
 
-    world = sub.add_parser("world-service", help="the world service process (started by the launcher)")
+    world = sub.add_parser("world-service", description="The world service process (started by the launcher).")
     _process_args(world)
     world.add_argument("--summary", required=True)
     world.add_argument("--launch-time", type=float, default=0.0)
@@ -52,7 +52,7 @@ def add_role_parsers(sub: Any) -> None:
         "--listen", action="append", default=[], help="be the run's router, listening here (the world bus profile)"
     )
 
-    router = sub.add_parser("router", help="a Zenoh router for one run (started by the launcher)")
+    router = sub.add_parser("router", description="A Zenoh router for one run (started by the launcher).")
     router.add_argument("--listen", action="append", required=True)
     router.add_argument("--run-id", default=None, help="the run this router serves (for ps and logs)")
     router.add_argument("--zenoh-config", default=None)
@@ -67,7 +67,7 @@ def add_role_parsers(sub: Any) -> None:
 
 def add_record_parser(sub: Any) -> None:
     """``coop record``: a run's bus traffic to MCAP (started by the launcher; also ``python -m coop_actors.trace``)."""
-    rec = sub.add_parser("record", help="record a run's bus traffic to MCAP (started by the launcher)")
+    rec = sub.add_parser("record", description="Record a run's bus traffic to MCAP (started by the launcher).")
     _process_args(rec)
     rec.add_argument("--out", required=True, help="the MCAP file to write")
     rec.add_argument("--no-scene", action="store_true", help="do not write the foxglove.SceneUpdate channel")

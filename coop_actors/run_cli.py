@@ -11,7 +11,8 @@ from typing import Any
 
 import msgspec
 
-from coop_actors.exits import EXIT_FAILED, EXIT_OK, Handler
+from coop_actors.exits import Handler
+from coop_actors.run_text import judged, print_summary, summary_exit
 from protocol.errors import ScenarioError
 from protocol.faults import MAX_LATENCY
 from protocol.notation import (
@@ -25,7 +26,6 @@ from protocol.notation import (
     parse_radio,
     parse_range,
 )
-from protocol.summary import RunSummary
 
 __all__ = ["RUN_COMMANDS", "add_run_parser"]
 
@@ -57,6 +57,14 @@ def add_run_parser(sub: Any) -> None:
         metavar="SPEC",
         help="RANGE[:CERTAIN][:linear|log][:walls=W]: the RF medium's range; certain delivery within CERTAIN, none "
         "beyond RANGE, loss rising with distance between, W more loss per object across the line of sight",
+    )
+    run.add_argument(
+        "--robot",
+        action="append",
+        default=None,
+        metavar="SPEC",
+        help="[NAME:]key=value[,...]: robot faults decided by the world, e.g. sonar_miss=0.05,slip=0.1,grasp_fail=0.1"
+        " or r2:stall=0.01 (repeatable; keys: see `coop faults --help`)",
     )
     run.add_argument(
         "--partition", action="append", default=None, metavar="SPEC", help="START..END:G1/G2[:oneway] (repeatable)"
@@ -142,6 +150,12 @@ def _resolve_run(args: argparse.Namespace) -> Any:
         changes["kinds"] = {**faults.kinds, **kinds}
         for kind, link in kinds.items():
             argv += ["--kind", format_kind(kind, link)]
+    if args.robot:
+        from protocol.robot_notation import format_robot, parse_robot_specs
+
+        changes["robot"] = parse_robot_specs(args.robot, faults.robot, (c.name for c in sc.creatures))
+        for spec in format_robot(changes["robot"]):
+            argv += ["--robot", spec]
     if args.partition or args.kill:
         partitions = [parse_partition(s) for s in args.partition or []]
         kills = [parse_kill(s) for s in args.kill or []]
@@ -235,49 +249,6 @@ def _check_hosts(args: argparse.Namespace, sc: Any) -> tuple[str, ...]:
     return remote
 
 
-def _print_summary(summary: RunSummary) -> None:
-    out = sys.stdout
-    timing = summary.timing
-    out.write(f"run {summary.run_id}  scenario {summary.scenario}  seed {summary.seed}\n")
-    out.write(
-        f"outcome {summary.outcome} after {summary.ticks} ticks "
-        f"({timing.ticks_per_s} ticks/s, first tick {timing.startup_s} s after launch)\n"
-    )
-    for t in summary.tasks:
-        reason = f" ({t.reason})" if t.reason else ""
-        out.write(f"  task {t.creature:>4} {t.kind:<8} {t.target:<12} {t.status}{reason} in {t.ticks} ticks\n")
-    for name, c in summary.counters.items():
-        out.write(
-            f"  {name:>4}: rf sent {c.rf_sent} delivered {c.rf_delivered} dropped {c.rf_dropped} "
-            f"duplicated {c.rf_duplicated} overruns {c.ops_overruns + c.state_overruns + c.rf_overruns} "
-            f"missed ticks {c.missed_ticks} rejected {c.rejected}"
-            f" degraded {c.plan_degraded} trims {c.state_trims} inbox waited {c.inbox_deferred}\n"
-        )
-    notable = [e for e in summary.events if e.kind != "encounter"]
-    if notable:
-        out.write(f"  {len(summary.events)} events; first ones:\n")
-        for e in notable[:12]:
-            fields = msgspec.structs.asdict(e)
-            extra = " ".join(
-                f"{k}={v}" for k, v in fields.items() if k not in ("tick", "kind", "creature") and v is not None
-            )
-            out.write(f"    t={e.tick:<5} {e.creature:>8} {e.kind} {extra}\n")
-    audit = summary.checks.audit
-    if audit:
-        failed = {name: r for name, r in audit.items() if r.count}
-        out.write(f"checkers: {len(audit) - len(failed)} of {len(audit)} ground-truth checkers found nothing\n")
-        for name, r in failed.items():
-            first = r.violations[0] if r.violations else None
-            where = f" first at t={first.tick}: {first.detail}" if first is not None else ""
-            out.write(f"  {name}: {r.count} violations;{where}\n")
-    else:
-        out.write("checkers: not run (no trace to read; see --no-trace)\n")
-    out.write(f"trace digest {summary.trace_digest}\n")
-    if summary.trace:
-        out.write(f"trace file {summary.trace}\n")
-    out.write(f"reproduce: {summary.reproduce}\n")
-
-
 def _cmd_run(args: argparse.Namespace) -> int:
     from coop_actors.launcher import launch
 
@@ -289,13 +260,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
             summary = asyncio.run(launch(cfg))
     else:
         summary = asyncio.run(launch(cfg))
+    summary = judged(summary)
     if args.json:
         sys.stdout.write(msgspec.json.encode(summary).decode() + "\n")
     else:
-        _print_summary(summary)
-    if summary.outcome in ("error", "interrupted", "startup_failed"):
-        return EXIT_FAILED
-    return EXIT_OK if all(t.status == "done" for t in summary.tasks) else EXIT_FAILED
+        print_summary(summary)
+    return summary_exit(summary)
 
 
 RUN_COMMANDS: dict[str, Handler] = {"run": _cmd_run}

@@ -117,6 +117,8 @@ class TaskResult(Struct, frozen=True):
     status: str
     ticks: UInt32 = 0
     reason: str = ""
+    by: Name | None = None  # carried on by another creature (the handover protocol): the last carrier
+    handovers: UInt16 = 0
 
 
 class Bye(Msg, frozen=True, tag="bye"):

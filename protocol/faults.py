@@ -15,6 +15,7 @@ from msgspec import Meta, Struct, field
 
 from protocol.radio import Radio
 from protocol.rf import RfMsg
+from protocol.robot import RobotPlan
 
 __all__ = [
     "MAX_LATENCY",
@@ -117,6 +118,7 @@ class FaultPlan(Struct, frozen=True, forbid_unknown_fields=True):
     reorder: Probability = 0.0
     radio: Radio = Radio()  # the medium's range (off by default: every creature hears every other)
     phases: list[LinkPhase] = field(default_factory=list)  # in start order; live changes append to it
+    robot: RobotPlan = RobotPlan()  # faults of the creatures' own hardware (protocol.robot), decided by the world
 
     def link(self, kind: str, tick: int = 0) -> LinkFaults:
         """The link faults of one message kind sent at tick: the plan's own (or its phase's), plus the kind's override.
@@ -162,6 +164,7 @@ class FaultPlan(Struct, frozen=True, forbid_unknown_fields=True):
             and not self.kills
             and not self.radio.on
             and not self.phases
+            and self.robot.is_empty
         )
 
 

@@ -28,6 +28,9 @@ EventKind = Literal[
     "help_withdrawn",
     "help_timeout",
     "help_done",
+    # an operator task carried on by a peer when its carrier fell silent (the handover protocol)
+    "task_adopted",
+    "task_yielded",
     # the world's physics
     "grasped",
     "grasp_refused",
@@ -41,6 +44,8 @@ EventKind = Literal[
     "woke",
     "intervention",
     "faults_changed",  # an operator changed the faults live (reason: what they are now)
+    "robot_fault",  # the world made a creature's hardware fail (reason: the kind, protocol.robot)
+    "late_act",  # an act reached the world after its tick (hops: the ticks it lagged)
     # only the synthetic traces that load-test the trace tools tell these
     "help_confirmed",
     "unstuck",

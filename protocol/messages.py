@@ -44,6 +44,7 @@ from protocol.rf import (
     LocateReply,
     LocateRequest,
     RfMsg,
+    TaskNote,
 )
 from protocol.ticks import (
     Link,
@@ -112,6 +113,7 @@ __all__ = [
     "SetFaults",
     "Sleep",
     "StartPartition",
+    "TaskNote",
     "TaskResult",
     "Tick",
     "TickMsg",

@@ -1,9 +1,9 @@
-"""RF messages, creature to creature: the chirp, the locate chain and `:help-with obstacle`."""
+"""RF messages, creature to creature: the chirp, the locate chain, `:help-with obstacle` and task handover."""
 
 from __future__ import annotations
 
 from protocol.envelope import Msg, MsgId
-from protocol.wire import Int16, Name, UInt16
+from protocol.wire import Int16, Name, UInt16, UInt32
 
 __all__ = [
     "Chirp",
@@ -16,6 +16,7 @@ __all__ = [
     "LocateReply",
     "LocateRequest",
     "RfMsg",
+    "TaskNote",
 ]
 
 
@@ -105,6 +106,35 @@ class HelpCancel(Msg, frozen=True, tag="help_cancel"):
     helper: Name | None = None
 
 
+class TaskNote(Msg, frozen=True, tag="task_note"):
+    """An operator task's heartbeat from the creature carrying it, so that a peer can carry it on if it falls silent.
+
+    (owner, given) names the task: the creature the operator gave it to and the tick it was given. The
+    carrier is the sender: the owner, or a peer that adopted it. `done` says the task ended: forget it.
+    """
+
+    task: str
+    owner: Name
+    given: UInt32
+    object: Name | None = None
+    home_x: Int16 = 0
+    home_y: Int16 = 0
+    goal_x: Int16 = 0
+    goal_y: Int16 = 0
+    done: bool = False
+    at_x: Int16 | None = None  # where its object was last known: its carrier's target, or the carrier's arm
+    at_y: Int16 | None = None
+
+
 RfMsg = (
-    Chirp | LocateRequest | LocateReply | HelpRequest | HelpClaim | HelpConfirm | HelpProgress | HelpDone | HelpCancel
+    Chirp
+    | LocateRequest
+    | LocateReply
+    | HelpRequest
+    | HelpClaim
+    | HelpConfirm
+    | HelpProgress
+    | HelpDone
+    | HelpCancel
+    | TaskNote
 )

@@ -158,6 +158,8 @@ def _check(sc: Scenario) -> None:
     for i, p in enumerate(sc.faults.partitions):
         if p.end <= p.start:
             raise ScenarioError(f"faults.partitions[{i}]: end {p.end} must come after start {p.start}")
+    for name in sorted(sc.faults.robot.creatures_named() - names):
+        raise ScenarioError(f"faults.robot.creatures: no creature named {name!r}")
     lo, hi = sc.faults.latency
     if hi < lo:
         raise ScenarioError(f"faults.latency: {lo}..{hi} is an empty range")

@@ -111,3 +111,7 @@ class RunSummary(Struct, frozen=True, kw_only=True):
     engine: Literal["fleet", "inproc"] = "fleet"
     cpu_ms: dict[str, int] = {}  # each creature incarnation's CPU time (user and system), from its bye
     pss_kb: dict[str, int] = {}  # each creature incarnation's proportional set size as it left, from its bye
+    # What `coop run` exits with and its name (coop_actors.exits has the table); unset in the world's own file.
+    exit_code: int | None = None
+    verdict: str = ""
+    coverage: dict[str, int] = {}  # what the run walked: probe -> times (coop_actors.audit.coverage)

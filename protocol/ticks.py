@@ -101,6 +101,9 @@ class Observation(Msg, frozen=True, tag="obs"):
     # With a radio range, what the world learned was sent since the last tick by those this creature could hear
     # at their send tick: the messages it waits for (the public manifest counts every sender's, heard or not).
     owed: list[SentRange] = []
+    # A robot fault: this creature's control loop stalls for `stall` ticks, so its act of this tick reaches the
+    # world that much late (the world does not wait for it meanwhile). For its loop, not its brain.
+    stall: int = 0
 
 
 ObsMsg = Observation

@@ -50,6 +50,7 @@ class WorldFrame(Msg, frozen=True, tag="frame"):
     digest: str = ""
     plans: dict[str, str] = {}
     faults: FaultPlan | None = None  # the run's fault plan, on the frame of a tick an operator changed it live
+    acted: dict[str, int] = {}  # creature -> the tick of the act the step applied (its own, unless a bug)
 
 
 class Verdict(Struct, frozen=True, array_like=True):

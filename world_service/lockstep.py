@@ -39,13 +39,15 @@ from protocol.messages import (
     WorldFrame,
 )
 from protocol.scenario import Scenario
-from protocol.summary import CheckResult, Checks, CreatureTally, Finding, Outcome, RunSummary, Timing, WorldTally
+from protocol.summary import Outcome
 from world_service.checkers import RfLedger, Violation, safety_violations
 from world_service.commands import FAULT_COMMANDS, PLAN_COMMANDS, check_fault_command, live_plan, scheduled_to_command
 from world_service.frames import frame_of, links_of, nearest_object, owed_of
 from world_service.interventions import InterventionError, apply_intervention, check_command_target
 from world_service.members import Member, Stepped, TickOut
 from world_service.physics import step
+from world_service.robot import RobotWorld
+from world_service.run_summary import RunSummaries
 from world_service.sensing import observe
 from world_service.state import WorldState, initial_state, set_alive
 from world_service.tasks import TaskBook
@@ -55,7 +57,7 @@ __all__ = ["WORLD", "Member", "TickOut", "WorldCore"]
 WORLD = "world"
 
 
-class WorldCore:
+class WorldCore(RunSummaries):
     """The world's state between ticks and the operations that move it from one tick to the next."""
 
     def __init__(self, scenario: Scenario, seed: int, run_id: str) -> None:
@@ -90,6 +92,7 @@ class WorldCore:
         self._fresh: dict[tuple[str, int, int], tuple[int, int]] = {}
         self._owed: tuple[int, dict[str, list[SentRange]]] = (0, {})
         self._stepped: Stepped | None = None  # the tick stepped last, while its frame is owed
+        self.robot = RobotWorld(seed, self.state)  # the robot faults' own state: batteries, what was told
 
     # ------------------------------------------------------------------ what arrives between ticks
 
@@ -122,6 +125,7 @@ class WorldCore:
             # though the creature may repeat the act).
             m.acted = msg.tick
             self.ledger.on_act(msg.sender, msg.inc, msg.tick, msg.delivered)
+            self._event(Event(tick=msg.tick, kind="late_act", creature=msg.sender, hops=self.tick - msg.tick))
             for ev in msg.events:
                 self._event(ev)
 
@@ -170,13 +174,14 @@ class WorldCore:
         return all(m.joined for m in self.members.values())
 
     def waiting(self) -> list[str]:
-        """The creatures on the roster that have not acted on this tick."""
-        return [n for n in self.roster() if n not in self.acts]
+        """The creatures on the roster that have not acted on this tick (a stalled loop's act comes late)."""
+        t = self.tick
+        return [n for n in self.roster() if n not in self.acts and not self.robot.stalled(n, self.members[n].inc, t)]
 
     @property
     def finished(self) -> bool:
         """Every task has ended and no command is still to come."""
-        return self.tasks.all_ended and not self.scheduled and not self.pending_cmds
+        return self.tasks.all_ended(self.tick) and not self.scheduled and not self.pending_cmds
 
     def open_tick(self) -> int:
         """Start the next tick; returns its number."""
@@ -270,6 +275,11 @@ class WorldCore:
             )
             for n in targets
         }
+        if not self.plan.robot.is_empty:
+            incs = {n: self.members[n].inc for n in targets}
+            obs, faults = self.robot.sense(self.plan.robot, self.state, incs, obs)
+            for ev in faults:
+                self._event(ev)
         return TickOut(tick, obs)
 
     def missed(self, names: Sequence[str]) -> None:
@@ -296,9 +306,18 @@ class WorldCore:
                     self.violations.append(Violation("asleep_acting", t, f"{name} started a task while asleep"))
                 self._event(ev)
         self.sense = {n: list(a.sense) for n, a in actions.items() if a.sense}
-        self.state, world_events = step(self.state, actions)
+        robot, before = self.plan.robot, self.state
+        if not robot.is_empty:
+            actions, faults = self.robot.act(robot, before, actions, {n: self.members[n].inc for n in actions})
+            for ev in faults:
+                self._event(ev)
+        self.state, world_events = step(before, actions)
         for ev in world_events:
             self._event(ev)
+        for ev in self.robot.drain(robot, before, self.state, world_events) if not robot.is_empty else ():
+            self._event(ev)
+            if ev.reason == "flat":
+                self.procs.append(("kill", ev.creature))  # a flat battery stops it for good, next tick
         live = self.plan if self.plan_changed == t else None
         self._stepped = Stepped(t, self.state, actions, self._events_of(t), live)
 
@@ -317,7 +336,8 @@ class WorldCore:
         plans = {n: a.plan for n, a in done.actions.items()}
         frame = frame_of(self.run_id, done.state, done.events, plans)
         self._digest(done.tick, done.actions, frame)
-        return msgspec.structs.replace(frame, digest=self.digest.hexdigest(), faults=done.live)
+        acted = {n: a.tick for n, a in done.actions.items()}
+        return msgspec.structs.replace(frame, digest=self.digest.hexdigest(), faults=done.live, acted=acted)
 
     def _event(self, ev: Event) -> None:
         self.events.append(ev)
@@ -358,36 +378,3 @@ class WorldCore:
         )
         self.ended = True
         return verdicts, RunEnd(**self.envelope(), outcome=outcome)
-
-    def summary(self, outcome: Outcome, timing: Timing, rejected: int) -> RunSummary:
-        """The run's summary as `coop run --json` prints it (without the launcher's processes)."""
-        ticks = self.state.tick
-        results = self.tasks.results(ticks)
-        if outcome in ("done", "max_ticks") and any(r.status != "done" for r in results):
-            outcome = "failed"
-        checked, rf_violations = self.audit
-        return RunSummary(
-            run_id=self.run_id,
-            seed=self.seed,
-            scenario=self.sc.name,
-            max_ticks=self.sc.max_ticks,
-            faults=self.plan,
-            ticks=ticks,
-            outcome=outcome,
-            tasks=results,
-            counters={
-                n: CreatureTally(**msgspec.structs.asdict(m.counters), missed_ticks=m.missed, inc=m.inc)
-                for n, m in sorted(self.members.items())
-            },
-            world=WorldTally(rejected=rejected, late_acts=self.late_acts),
-            events=self.events,
-            timing=timing,
-            trace_digest=self.digest.hexdigest(),
-            checks=Checks(
-                rf_delivery=CheckResult([Finding.of(v) for v in rf_violations[:100]], len(rf_violations), checked),
-                safety=CheckResult([Finding.of(v) for v in self.violations[:100]], len(self.violations), ticks),
-            ),
-            peak_rss_kb={k: b.peak_rss_kb for k, b in self.byes.items() if b.peak_rss_kb},
-            cpu_ms={k: b.cpu_ms for k, b in self.byes.items()},
-            pss_kb={k: b.pss_kb for k, b in self.byes.items() if b.pss_kb},
-        )

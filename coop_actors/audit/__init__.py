@@ -12,11 +12,14 @@ from functools import partial
 
 import msgspec
 
+from coop_actors.audit.coverage import coverage
+from coop_actors.audit.handover import check_handover
+from coop_actors.audit.model import HOP_TIMEOUT, RETRIEVE_SPEED
 from coop_actors.audit.radio import check_duplicates, check_help, check_incarnations, check_locate
+from coop_actors.audit.robot import check_late_acts, check_power, check_robot_ledger, check_tow, check_vision
 from coop_actors.audit.run import check_ledger, check_lockstep
 from coop_actors.audit.transcript import Decision, Transcript
 from coop_actors.audit.world import check_objects, check_sensing, check_tasks
-from coop_actors.behaviours.tunables import HOP_TIMEOUT, RETRIEVE_SPEED
 from protocol.summary import CheckResult, Finding, RunSummary
 
 __all__ = ["CHECKERS", "Checker", "Decision", "Transcript", "audit", "audited"]
@@ -46,6 +49,12 @@ CHECKERS: tuple[Checker, ...] = (
     _checker("objects", check_objects),
     _checker("lockstep", check_lockstep),
     _checker("rf_ledger", check_ledger),
+    _checker("robot_ledger", check_robot_ledger),
+    _checker("vision", check_vision),
+    _checker("tow", check_tow),
+    _checker("late_acts", check_late_acts),
+    _checker("power", check_power),
+    _checker("handover", check_handover),
 )
 
 
@@ -57,4 +66,5 @@ def audit(tr: Transcript) -> dict[str, list[Finding]]:
 def audited(summary: RunSummary, tr: Transcript, keep: int = 20) -> RunSummary:
     """The summary with every checker's result in ``checks.audit`` (the first `keep` violations of each)."""
     results = {name: CheckResult(found[:keep], len(found), tr.last_tick) for name, found in audit(tr).items()}
-    return msgspec.structs.replace(summary, checks=msgspec.structs.replace(summary.checks, audit=results))
+    checks = msgspec.structs.replace(summary.checks, audit=results)
+    return msgspec.structs.replace(summary, checks=checks, coverage=coverage(tr))

@@ -9,7 +9,7 @@ import itertools
 from collections import defaultdict
 
 from coop_actors.audit.transcript import Transcript, msg_id
-from protocol.messages import HelpConfirm, HelpDone, HelpProgress, LocateReply, LocateRequest, MsgId
+from protocol.messages import HelpClaim, HelpConfirm, HelpDone, HelpProgress, LocateReply, LocateRequest, MsgId
 from protocol.summary import Finding
 
 __all__ = ["check_duplicates", "check_help", "check_incarnations", "check_locate"]
@@ -139,29 +139,62 @@ def _alive(tr: Transcript, name: str, t: int) -> bool:
     return f is None or any(b.name == name and b.alive for b in f.bodies)
 
 
+_Effect = tuple[str, int, str]  # (the creature that acted, its incarnation, what it did)
+
+
 def check_duplicates(tr: Transcript) -> list[Finding]:
-    """duplicates: a message id has at most one effect on each receiver (a copy delivered twice is answered once)."""
+    """duplicates: a message handed over in several copies is acted on once (one answer, forward, confirm or help).
+
+    Acting on a message leaves effects in the transcript, each counted against the distinct messages
+    behind it: a locate request gets one reply and one forward to each next hop from its addressee; an
+    episode's confirms are at most the distinct claims its requester was handed; a helper starts one help
+    per distinct confirm naming it. More effects than that, with one of those messages handed over twice,
+    is a finding. Re-sends (claims, confirms, dones, locate retries) have ids of their own: never copies.
+    """
     out: list[Finding] = []
-    delivered = tr.deliveries()
-    seen: dict[tuple[str, str, MsgId], list[MsgId]] = defaultdict(list)  # (sender, kind, cause) -> replies
+    copies = tr.deliveries()
+    behind: dict[_Effect, set[MsgId]] = defaultdict(set)
+    effects: dict[_Effect, list[tuple[int, MsgId | None]]] = defaultdict(list)  # (tick, the message, if one)
     for m in tr.rf:
-        cause = getattr(m, "cause", None)
-        if cause is None or isinstance(m, HelpConfirm | HelpDone):
-            continue  # confirms and dones are repeated on purpose, naming the same cause, to repair losses
-        kind = type(m).__struct_config__.tag
-        replies = seen[(m.sender, str(kind), cause)]
-        replies.append(msg_id(m))
-        copies = delivered.get((m.sender, cause), [])
-        if len(replies) == 2 and len(copies) > 1 and isinstance(m, LocateReply):  # one finding per request
-            out.append(
-                Finding(
-                    "duplicates",
-                    m.tick,
-                    f"{m.sender} was handed {cause} {len(copies)} times and answered it {len(replies)} times",
-                    [m.sender],
-                    [cause, *replies],
-                )
+        if isinstance(m, HelpConfirm):
+            effects[(m.sender, m.inc, f"confirm of episode {m.episode}")].append((m.tick, msg_id(m)))
+            continue
+        if isinstance(m, LocateReply):
+            cause, key = m.cause, (m.sender, m.inc, f"reply to {m.cause}")
+        elif isinstance(m, LocateRequest) and m.cause is not None and m.cause.sender != m.sender:
+            cause, key = m.cause, (m.sender, m.inc, f"forward of {m.cause} to {m.to}")  # a retry names its own ask
+        else:
+            continue
+        behind[key].add(cause)
+        effects[key].append((m.tick, msg_id(m)))
+    by_id = tr.by_id()
+    for act in tr.all_acts():
+        for mid in act.delivered:
+            got = by_id.get(mid)
+            if isinstance(got, HelpClaim) and got.to == act.sender:
+                behind[(act.sender, act.inc, f"confirm of episode {got.episode}")].add(mid)
+            elif isinstance(got, HelpConfirm) and got.helper == act.sender:
+                behind[(act.sender, act.inc, f"help of {got.sender}")].add(mid)
+        for ev in act.events:
+            if ev.kind == "help_claimed":
+                effects[(act.sender, act.inc, f"help of {ev.other}")].append((act.tick, None))
+    for key, done in effects.items():
+        who, _inc, what = key
+        ids = behind.get(key, set())
+        twice = sorted((mid for mid in ids if len(copies.get((who, mid), [])) > 1), key=str)
+        if len(done) <= len(ids) or not twice:
+            continue
+        n = max(len(copies[(who, mid)]) for mid in twice)
+        out.append(
+            Finding(
+                "duplicates",
+                done[len(ids)][0],
+                f"{who} was handed {twice[0]} {n} times and acted on it again: {len(done)} x {what}"
+                f" from {len(ids)} message(s)",
+                [who],
+                [*twice, *(mid for _, mid in done if mid is not None)],
             )
+        )
     return out
 
 

@@ -76,7 +76,7 @@ def check_ledger(tr: Transcript) -> list[Finding]:
                     [m],
                 )
             )
-    ledger = RfLedger(plan, seed)
+    ledger = RfLedger(plan, seed, late_ok=tr.wall_clock)  # as the world's own ledger of a realtime run
     for msg in sorted(tr.rf, key=lambda m: m.tick):
         if plan.radio.on and msg.tick not in ledger.recent:
             ledger.on_links(msg.tick, reach.links(msg.tick))

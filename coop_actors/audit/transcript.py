@@ -43,6 +43,7 @@ class Transcript:
     obs: dict[tuple[str, int], Observation] = field(default_factory=dict)  # (creature, tick) -> what it sensed
     restarts: dict[tuple[str, int], int] = field(default_factory=dict)  # (creature, new inc) -> tick it restarted
     rosters: dict[int, list[str]] = field(default_factory=dict)  # tick -> the creatures its tick message named
+    wall_clock: bool = False  # a realtime run: a creature acts on the newest tick, so a copy may come late
 
     @property
     def plan(self) -> FaultPlan:

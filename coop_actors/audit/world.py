@@ -126,6 +126,8 @@ def check_sensing(tr: Transcript) -> list[Finding]:
     out: list[Finding] = []
     ring = {c.name: c.range_factor * c.radius for c in tr.scenario.creatures if c.kind != "wanderer"}
     reported: set[tuple[str, str]] = set()
+    # A reading the world's robot faults dropped (a sonar miss) was not there to have.
+    missed = {(e.creature, e.tick) for f in tr.frames.values() for e in f.events if e.reason == "sonar_miss"}
     for t in sorted(tr.frames):
         before, now = tr.frames.get(t - 1), tr.frames[t]
         if before is None:
@@ -134,7 +136,7 @@ def check_sensing(tr: Transcript) -> list[Finding]:
         for b in now.bodies:
             reach = ring.get(b.name, 0.0)
             o_seen = tr.obs.get((b.name, t))
-            if reach <= 0 or not b.alive or o_seen is None or o_seen.proximity is not None:
+            if reach <= 0 or not b.alive or o_seen is None or o_seen.proximity is not None or (b.name, t) in missed:
                 continue
             prev = _pose(before, b.name)
             for p in now.objects:

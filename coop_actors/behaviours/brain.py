@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import coop_actors.behaviours.handover as handover
 import coop_actors.behaviours.help as help
 import coop_actors.behaviours.locate as locate
 import coop_actors.behaviours.retrieval as retrieval
@@ -50,6 +51,7 @@ from protocol.messages import (
     LocateRequest,
     Observation,
     RfMsg,
+    TaskNote,
 )
 
 __all__ = ["decide"]
@@ -73,6 +75,11 @@ def _dispatch(ctx: Ctx, msg: RfMsg) -> None:
         help.on_done(ctx, msg)
     elif isinstance(msg, HelpCancel):
         help.on_cancel(ctx, msg)
+    elif isinstance(msg, TaskNote) and ctx.p.kind == "retriever" and handover.on_note(ctx, msg):
+        # Another carries this task and keeps it (the owner, or a lower name), or did it: let go of it, silently.
+        task = ctx.mem.task
+        reason = "done" if msg.done else f"{task.kind}@{handover.carried(ctx, task)[1]}" if task is not None else None
+        help.end_task(ctx, "task_yielded", announce=False, other=msg.sender, by=msg.owner, reason=reason)
 
 
 def _for_me(ctx: Ctx, msg: RfMsg) -> bool:
@@ -153,6 +160,7 @@ def _run(ctx: Ctx, inbox: Sequence[RfMsg]) -> int:
     locate.maintain(ctx)  # stage 3, checked relay by relay
     if ctx.p.kind == "retriever":
         help.maintain(ctx)
+        handover.maintain(ctx)
         retrieval.step(ctx)  # stages 4 and 5
     elif ctx.p.kind == "wanderer":
         _wanderer(ctx)

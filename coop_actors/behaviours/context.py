@@ -28,6 +28,7 @@ from protocol.messages import (
     Observation,
     RfMsg,
     SenseRequest,
+    TaskNote,
 )
 
 __all__ = ["Ctx", "Outcome", "Output", "msg_id"]
@@ -71,7 +72,17 @@ def msg_id(msg: RfMsg) -> MsgId:
 
 
 M = TypeVar(
-    "M", Chirp, LocateRequest, LocateReply, HelpRequest, HelpClaim, HelpConfirm, HelpProgress, HelpDone, HelpCancel
+    "M",
+    Chirp,
+    LocateRequest,
+    LocateReply,
+    HelpRequest,
+    HelpClaim,
+    HelpConfirm,
+    HelpProgress,
+    HelpDone,
+    HelpCancel,
+    TaskNote,
 )
 
 

@@ -6,6 +6,7 @@ from typing import Any
 
 import msgspec
 
+import coop_actors.behaviours.handover as handover
 import coop_actors.behaviours.locate as locate
 import coop_actors.behaviours.motion as motion
 from coop_actors.behaviours.context import Ctx, msg_id
@@ -63,11 +64,17 @@ def task_fields(task: Task) -> dict[str, Any]:
     return {"object": task.object}
 
 
-def end_task(ctx: Ctx, kind: EventKind | None, notify: bool = True, **fields: Any) -> None:
-    """Clear all retrieval data: withdraw help, forget locates, open the arm, emit the closing event."""
+def end_task(ctx: Ctx, kind: EventKind | None, notify: bool = True, announce: bool = True, **fields: Any) -> None:
+    """Clear all retrieval data: withdraw help, forget locates, open the arm, emit the closing event.
+
+    An operator task's end is announced to the peers watching it (handover), unless it was yielded to
+    another carrier, which keeps announcing it.
+    """
     task = ctx.mem.task
     if task is None:
         return
+    if announce:
+        handover.ended(ctx, task)
     if ctx.mem.rescue is not None:
         withdraw(ctx)
     if task.locate_key >= 0:
@@ -76,6 +83,8 @@ def end_task(ctx: Ctx, kind: EventKind | None, notify: bool = True, **fields: An
         send_done(ctx, success=False)
     if ctx.obs.holding is not None or ctx.obs.arm_extended:
         ctx.arm = ArmCommand(extend=False, release=True)
+    if kind == "task_done" and task.owner is not None:
+        fields = {**fields, "by": task.owner, "reason": f"{task.kind}@{task.given}"}  # carried on for its owner
     if kind is not None:
         ctx.event(kind, **{**task_fields(task), **fields})
     ctx.update(task=None, marks=[], marks_target=None, help_requests=0)

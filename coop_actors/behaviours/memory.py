@@ -20,6 +20,7 @@ __all__ = [
     "Relay",
     "Rescue",
     "Task",
+    "Watch",
     "initial_memory",
     "trim_memory",
 ]
@@ -70,6 +71,9 @@ class Task(Struct, frozen=True):
     done_sent: bool = False
     help_at: tuple[int, int] | None = None  # where the helped creature said the obstacle was
     held: bool = False  # the last answer saw the target in some creature's arm: row 4's object-usurped
+    owner: str | None = None  # an operator task adopted from a silent carrier: the creature it was given to
+    given: int = -1  # an adopted task: the tick the operator gave it (with owner, what names it)
+    tow_offset: tuple[int, int] | None = None  # from this creature to its tow's centre, taken at the grasp
 
 
 class Rescue(Struct, frozen=True):
@@ -144,6 +148,20 @@ class Answer(Struct, frozen=True):
     held: bool = False
 
 
+class Watch(Struct, frozen=True, array_like=True):
+    """A peer's operator task, as its notes told it: what it is, who carries it, when it was last heard."""
+
+    owner: str
+    given: int
+    carrier: str
+    task: str
+    object: str | None
+    home: tuple[int, int]
+    goal: tuple[int, int]
+    heard: int
+    at: tuple[int, int] | None = None
+
+
 class Memory(Struct, frozen=True):
     """Everything a creature remembers between ticks (measured against its state budget)."""
 
@@ -172,6 +190,10 @@ class Memory(Struct, frozen=True):
     detour_tick: int = -1000
     detours: int = 0
     help_failed: bool = False  # the last helper could not clear the way: step aside before asking again
+    watch: list[Watch] = []  # peers' operator tasks (the handover protocol)
+    note_tick: int = -1000  # when this creature last sent its own task's note
+    done_notes: list[tuple[str, int, str]] = []  # (owner, given, task) just ended: said done again next ticks
+    ended: list[tuple[str, int]] = []  # the operator tasks this creature ended, newest last (a note of one is stale)
 
 
 def initial_memory(persona: Persona) -> Memory:
@@ -206,8 +228,10 @@ def trim_memory(memory: Memory) -> Memory:
         kept: list[int] = _newer_half(others)
         gone = set(others) - set(kept)
         return _without_relays(msgspec.structs.replace(m, deferred=_newer_half(m.deferred)), gone)
-    if m.notes or m.marks:
-        return msgspec.structs.replace(m, notes=_newer_half(m.notes), marks=_newer_half(m.marks))
+    if m.notes or m.marks or m.watch:
+        return msgspec.structs.replace(
+            m, notes=_newer_half(m.notes), marks=_newer_half(m.marks), watch=_newer_half(m.watch)
+        )
     if m.relays:
         return _without_relays(m, {r.key for r in m.relays})
     if m.claim is not None:

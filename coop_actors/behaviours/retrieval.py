@@ -18,6 +18,7 @@ from coop_actors.behaviours.tunables import (
     COST_PRECONDITION,
     HELP_CLEAR,
     HELP_REFUSALS,
+    HOME_REACH,
     LOCATE_RETRY_EVERY,
     LOCATE_RETRY_MAX,
     RELOCATE_EVERY,
@@ -78,6 +79,13 @@ def apply_outcomes(ctx: Ctx) -> None:
         ctx.set_task(locate_key=-1)
         if out.found:
             ctx.event("located", object=out.object, by=out.by, hops=out.hops, x=out.x, y=out.y)
+            if task.owner is not None and not task.grasped and distance((out.x, out.y), task.old) <= HOME_REACH:
+                # An adopted retrieval whose object already lies at home: its carrier delivered it, and the
+                # notes saying so were lost. Nothing is left to do.
+                help.end_task(
+                    ctx, "task_yielded", announce=False, other=task.owner, by=task.owner, reason="already_home"
+                )
+                continue
             ctx.set_task(
                 object=task.object if task.object is not None else out.object, located_tick=ctx.now, locate_fails=0
             )
@@ -144,6 +152,9 @@ def _observe_grasp(ctx: Ctx, task: Task) -> Task:
         )
     elif grasped:
         changes.update(grasp_tick=-1)
+        if not task.grasped and task.target is not None:
+            # A tow moves with its holder: where it is now is where it was located, as seen from here then.
+            changes.update(tow_offset=(task.target[0] - ctx.obs.x, task.target[1] - ctx.obs.y))
     ctx.set_task(**changes)
     return ctx.mem.task or task
 
@@ -267,6 +278,10 @@ def step(ctx: Ctx) -> None:
     if task is None:
         if _check(ctx, ping):
             ctx.plan = "idle"  # row 6: no target-object, stay out of trouble
+            if ctx.obs.holding is not None and ctx.arm is None:
+                # No target-object, yet something in the arm: a release the world never carried out (an act
+                # that came late, after a stalled loop). Row 6 keeps nothing in tow, so it lets go again.
+                ctx.arm = ArmCommand(extend=False, release=True)
             _stay_out_of_trouble(ctx, ping)
     elif task.kind == "move":
         _directed_move(ctx, task, ping)

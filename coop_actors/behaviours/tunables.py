@@ -23,6 +23,7 @@ __all__ = [
     "HELP_CLEAR",
     "HELP_PATIENCE",
     "HELP_REFUSALS",
+    "HOME_REACH",
     "HOP_LIMIT",
     "HOP_RETRIES",
     "HOP_TIMEOUT",
@@ -35,6 +36,8 @@ __all__ = [
     "MAX_MARKS",
     "MAX_RELAYS",
     "MAX_SEEN",
+    "NOTE_EVERY",
+    "NOTE_SILENCE",
     "OBSTACLE_MEMORY",
     "PROGRESS_EVERY",
     "PROGRESS_TIMEOUT",
@@ -50,6 +53,7 @@ __all__ = [
     "TOW_MARGIN",
     "USURP_TICKS",
     "WANDER_EVERY",
+    "WATCH_MAX",
 ]
 
 RETRIEVE_SPEED = 5.0  # Table 2's retrieve-speed: the paper's normal speed
@@ -83,6 +87,10 @@ REQUEST_RESENDS = 3  # re-broadcasts of a HelpRequest before the requester steps
 MAX_EPISODES = 5  # help episodes in a row after which a stuck creature steps aside (a detour) before asking again
 DETOUR_DISTANCE = 90  # how far beside its way a detour waypoint lies (about two retrievers and an obstacle)
 DETOUR_TICKS = 60  # ticks a detour may take before the creature heads for its target again
+NOTE_EVERY = 10  # ticks between the notes of a carried operator task (the handover protocol)
+NOTE_SILENCE = 40  # ticks a task's notes may go unheard before an idle retriever takes it on (four missed)
+WATCH_MAX = 16  # peers' tasks remembered at most
+HOME_REACH = 40  # an adopted target this near its owner's home was delivered already (a body, an arm, an object)
 TOW_MARGIN = 5  # a tow reading is run away from only this near contact (one normal-speed step): closer it jams
 
 # Ops: a tick's work, charged as it is done (the budget is Budget.ops; the stages are in brain.py).

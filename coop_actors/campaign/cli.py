@@ -9,24 +9,30 @@ import argparse
 from collections.abc import Callable
 from typing import Any
 
+from coop_actors.exits import CoopParser
 from protocol.notation import FAULT_GRAMMAR
+from protocol.robot_notation import ROBOT_GRAMMAR
 
 __all__ = ["FAULTS_COMMANDS", "add_faults_parsers", "campaign_parser"]
 
-VERBS = ("replay", "shrink", "beacons")
+VERBS = ("replay", "shrink", "beacons", "coverage")
 
 CAMPAIGN_EPILOG = f"""{FAULT_GRAMMAR}
+
+{ROBOT_GRAMMAR}
 
 The grid is loss x latency x dup x reorder (each a comma list; default: the scenario's own), every point
 with the same partitions, kills and per-kind faults (--kind), every point run with every seed. Each run is
 a full fleet (`coop run`), with its own run id and router port. Results go to DIR/results.jsonl, one line
 per finished run, synced as it finishes; --resume skips runs whose key (scenario, faults, seed, tick
-limit) is already there. At the end: a table, DIR/summary.csv and PNG plots. Exit 0 when every run ran
-and no checker failed; 1 when a checker failed or the campaign was interrupted; 2 for bad arguments.
+limit) is already there. At the end: a table, DIR/summary.csv and PNG plots. Exit 0 when no run is a
+bug; 3 when any run is a bug (a checker's violation, or a task failing in a fair setting); 1 when the
+campaign was interrupted; 2 for bad arguments.
 
 other verbs:
   coop faults replay DIR RUN     rerun one recorded run (RUN: its key, or its 0-based line in results.jsonl)
-                                 and compare trace digests (exit 0 when they match)
+                                 and compare trace digests (exit 0 when they match, 1 when they differ,
+                                 3 when the rerun has checker violations)
   coop faults shrink DIR RUN     remove faults from a failing run while it still fails; print the smallest
                                  reproduction command
   coop faults beacons [...]      the paper's beacon-placement experiment (coop faults beacons --help)
@@ -44,7 +50,7 @@ CLUSTER_HELP = "run on a Dask scheduler, tcp://HOST:PORT: each run a task (defau
 
 def campaign_parser() -> argparse.ArgumentParser:
     """The parser of ``coop faults SCENARIO ...``."""
-    p = argparse.ArgumentParser(
+    p = CoopParser(
         prog="coop faults",
         description="Fault-injection campaign: a grid of fault settings x seeds, each a real fleet, every run checked.",
         epilog=CAMPAIGN_EPILOG,
@@ -60,6 +66,14 @@ def campaign_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--kind", action="append", default=None, metavar="SPEC", help="see fault specs; every run has it (repeatable)"
+    )
+    p.add_argument(
+        "--robot",
+        action="append",
+        default=None,
+        metavar="SPECS",
+        help="one point of the robot-fault axis: ';'-separated robot specs, or none (repeatable: each is a value of"
+        " the axis), e.g. --robot none --robot 'sonar_miss=0.1;r2:stall=0.02'",
     )
     p.add_argument("--partition", action="append", default=None, metavar="SPEC", help="see fault specs (repeatable)")
     p.add_argument("--kill", action="append", default=None, metavar="SPEC", help="see fault specs (repeatable)")
@@ -99,9 +113,7 @@ def campaign_parser() -> argparse.ArgumentParser:
 
 
 def _replay_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="coop faults replay", description="Rerun one recorded run and check its trace digest matches."
-    )
+    p = CoopParser(prog="coop faults replay", description="Rerun one recorded run and check its trace digest matches.")
     p.add_argument("dir", metavar="DIR")
     p.add_argument("run", metavar="RUN", help="run key, or 0-based line of DIR/results.jsonl")
     p.add_argument("--json", action="store_true")
@@ -110,7 +122,7 @@ def _replay_parser() -> argparse.ArgumentParser:
 
 
 def _shrink_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = CoopParser(
         prog="coop faults shrink",
         description="Remove faults from a failing run's schedule while it still fails (a failed checker in common, or "
         "the same task failing for the same cause): whole fault kinds, then partitions, kills and per-kind faults one "
@@ -127,7 +139,7 @@ def _shrink_parser() -> argparse.ArgumentParser:
 def _beacons_parser() -> argparse.ArgumentParser:
     from coop_actors.campaign import beacons
 
-    p = argparse.ArgumentParser(
+    p = CoopParser(
         prog="coop faults beacons",
         description="The paper's experiment: retrieval success against the number and placement of beacons.",
         epilog=beacons.__doc__,
@@ -202,6 +214,24 @@ def _add_cluster_parser(sub: Any) -> None:
     local.add_argument("--dashboard", action="store_true", help="serve Dask's dashboard (needs bokeh)")
 
 
+def _coverage_parser() -> argparse.ArgumentParser:
+    from coop_actors.campaign.coverage import add_coverage_options
+
+    p = CoopParser(
+        prog="coop faults coverage",
+        description="A built-in grid over six campaigns that walks every Table 2 row, protocol step and robot fault;"
+        " prints what each walked and how often (DIR/coverage.csv).",
+    )
+    add_coverage_options(p)
+    return p
+
+
+def _coverage_grid(ns: argparse.Namespace) -> int:
+    from coop_actors.campaign.coverage_grid import run_coverage_grid
+
+    return run_coverage_grid(ns)
+
+
 def _faults(args: argparse.Namespace) -> int:
     import coop_actors.campaign.commands as commands
 
@@ -209,6 +239,7 @@ def _faults(args: argparse.Namespace) -> int:
         "replay": (_replay_parser, commands.replay),
         "shrink": (_shrink_parser, commands.shrink),
         "beacons": (_beacons_parser, commands.beacons),
+        "coverage": (_coverage_parser, _coverage_grid),
     }
     if args.target in handlers:
         make, run = handlers[args.target]

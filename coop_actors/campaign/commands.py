@@ -24,6 +24,7 @@ from coop_actors.campaign.cluster_jobs import (
     parse_address,
 )
 from coop_actors.campaign.context import context_of
+from coop_actors.campaign.coverage import coverage_csv, coverage_table
 from coop_actors.campaign.plots import plot_beacons, plot_campaign
 from coop_actors.campaign.records import RunRecord, find_record, load_records, make_record, results_path
 from coop_actors.campaign.report import CampaignProgress, render_table
@@ -39,7 +40,9 @@ from coop_actors.campaign.settings import (
     scenario_digest,
 )
 from coop_actors.campaign.stats import SettingSummary, summarise, summary_csv
+from coop_actors.exits import EXIT_FAILED, EXIT_OK, EXIT_VIOLATIONS, exit_code, verdict_fields
 from coop_actors.spawners import SpawnMode
+from coop_actors.wording import count
 from protocol.errors import ScenarioError
 from protocol.notation import (
     format_radio,
@@ -52,12 +55,17 @@ from protocol.notation import (
 )
 from protocol.scenario import Scenario
 
-__all__ = ["beacons", "campaign", "replay", "shrink"]
-
-EXIT_OK, EXIT_FAILED = 0, 1
+__all__ = ["beacons", "campaign", "console_for", "replay", "report", "shrink"]
 
 
-def _console(to_stderr: bool) -> Console:
+def _robot_points(values: list[str] | None) -> list[tuple[str, ...]] | None:
+    """Each --robot value as one point of the axis: its ';'-separated specs (none: no robot faults)."""
+    if not values:
+        return None
+    return [() if v.strip() == "none" else tuple(p.strip() for p in v.split(";") if p.strip()) for v in values]
+
+
+def console_for(to_stderr: bool) -> Console:
     stream = sys.stderr if to_stderr else sys.stdout
     # A file or pipe gets a wide table instead of rich's 80 columns.
     return Console(file=stream, width=None if stream.isatty() else 200)
@@ -69,14 +77,14 @@ def _workers(n: int | None) -> int:
     return n or default_workers()
 
 
-def _report(records: list[RunRecord], name: str, out: Path, as_json: bool) -> list[SettingSummary]:
+def report(records: list[RunRecord], name: str, out: Path, as_json: bool) -> list[SettingSummary]:
     summaries = summarise(records)
-    con = _console(as_json)
+    con = console_for(as_json)
     con.print(render_table(summaries, f"{name}: {len(records)} runs"))
     failing = sorted((r for r in records if not r.ok), key=lambda r: r.run_class != "bug")  # bugs first
     bugs = sum(r.run_class == "bug" for r in records)
     con.print(
-        f"{bugs} bug runs, {sum(r.run_class == 'fault-explained' for r in records)} fault-explained;"
+        f"{count(bugs, 'bug run')}, {sum(r.run_class == 'fault-explained' for r in records)} fault-explained;"
         " a bug is a safety violation or a task failing in a fair setting (no partition or kill in its way,"
         " loss below 1)",
         markup=False,
@@ -91,10 +99,15 @@ def _report(records: list[RunRecord], name: str, out: Path, as_json: bool) -> li
     if len(failing) > 5:
         con.print(f"  ... and {len(failing) - 5} more failing runs in results.jsonl", markup=False)
     if as_json:
+        # Each setting's own verdict (3 when one of its runs is a bug); the campaign exits with the worst.
         for s in summaries:
-            sys.stdout.write(json.dumps(s.to_json()) + "\n")
+            code = EXIT_VIOLATIONS if s.bugs else EXIT_OK
+            sys.stdout.write(json.dumps({**s.to_json(), **verdict_fields(code)}) + "\n")
         sys.stdout.flush()
     (out / "summary.csv").write_text(summary_csv(summaries))
+    if records:
+        con.print(coverage_table(records, f"{name}: what {len(records)} runs walked"))
+        (out / "coverage.csv").write_text(coverage_csv(records))
     plots = plot_campaign(records, summaries, out, name) if records else []
     con.print(
         f"results {results_path(out)}  summary {out / 'summary.csv'}  plots {' '.join(p.name for p in plots)}",
@@ -121,6 +134,7 @@ def campaign(ns: argparse.Namespace) -> int:
         ns.max_ticks,
         parse_list(ns.reorder, "--reorder", parse_probability) if ns.reorder is not None else None,
         ns.kind,
+        _robot_points(ns.robot),
     )
     cluster = _cluster_options(ns)
     if ns.secure is not None:
@@ -146,7 +160,7 @@ def campaign(ns: argparse.Namespace) -> int:
                 _opener(cluster, plan, sc, ns.spawn) if cluster is not None else None,
             )
         )
-    _report(result.records, sc.name, out, ns.json)
+    report(result.records, sc.name, out, ns.json)
     if result.unreadable:
         sys.stderr.write(f"{results_path(out)}: {result.unreadable} lines are not a run record; skipped\n")
     took = time.monotonic() - t0
@@ -160,8 +174,8 @@ def campaign(ns: argparse.Namespace) -> int:
             f"interrupted: {len(result.records)} of {result.planned} runs are in {results_path(out)}; "
             "run the same command with --resume to finish\n"
         )
-        return EXIT_FAILED
-    return EXIT_FAILED if any(r.run_class == "bug" for r in result.records) else EXIT_OK
+    bug = any(r.run_class == "bug" for r in result.records)
+    return exit_code(failed=result.interrupted, violations=bug)
 
 
 def _secure_folder(ns: argparse.Namespace, sc: Scenario, cluster: ClusterOptions | None) -> str:
@@ -251,14 +265,20 @@ def replay(ns: argparse.Namespace) -> int:
     rec, sc = _recorded(ns)
     new = _rerun(rec, sc, rec.settings, cluster)
     same = bool(new.trace_digest) and new.trace_digest == rec.trace_digest
+    # A replay's task is to reproduce: 1 when the digests differ, even for a run whose own tasks failed
+    # (a reproduced failure is a good replay); violations in the replayed run still win.
+    broken = [v.checker for v in new.verdicts if not v.ok and v.kind == "safety"]
+    code = exit_code(failed=not same, violations=bool(broken))
     if ns.json:
         doc = {"key": rec.key, "recorded": rec.trace_digest, "replayed": new.trace_digest, "match": same}
-        sys.stdout.write(json.dumps(doc) + "\n")
+        sys.stdout.write(json.dumps({**doc, "violations": broken, **verdict_fields(code)}) + "\n")
     else:
         sys.stdout.write(f"run {rec.key}  {rec.setting}  seed {rec.seed}\n")
         sys.stdout.write(f"recorded digest {rec.trace_digest}\nreplayed digest {new.trace_digest}\n")
         sys.stdout.write(("match" if same else "MISMATCH") + f"\nreproduce: {new.reproduce}\n")
-    return EXIT_OK if same else EXIT_FAILED
+        if broken:
+            sys.stdout.write(f"checker violations in the replayed run: {', '.join(broken)}\n")
+    return code
 
 
 def _why(r: RunRecord) -> str:
@@ -277,7 +297,7 @@ def shrink(ns: argparse.Namespace) -> int:
         raise ScenarioError(f"run {rec.key} did not fail: nothing to shrink")
     original = rec.settings
     err = sys.stderr
-    err.write(f"shrinking {rec.key} ({original.fault_count} faults): {_why(rec)}\n")
+    err.write(f"shrinking {rec.key} ({count(original.fault_count, 'fault')}): {_why(rec)}\n")
     again = _rerun(rec, sc, original, cluster)
     if not same_failure(rec, again):
         err.write(f"the run does not fail the same way when rerun ({_why(again)}): not shrinkable\n")
@@ -305,9 +325,9 @@ def shrink(ns: argparse.Namespace) -> int:
         }
         sys.stdout.write(json.dumps(doc) + "\n")
     else:
-        sys.stdout.write(f"original ({original.fault_count} faults): {commands[original]}\n")
-        sys.stdout.write(f"smallest ({smallest.fault_count} faults): {commands[smallest]}\n")
-        sys.stdout.write(f"{result.runs + 1} runs\n")
+        sys.stdout.write(f"original ({count(original.fault_count, 'fault')}): {commands[original]}\n")
+        sys.stdout.write(f"smallest ({count(smallest.fault_count, 'fault')}): {commands[smallest]}\n")
+        sys.stdout.write(f"{count(result.runs + 1, 'run')}\n")
     return EXIT_OK
 
 
@@ -327,7 +347,7 @@ def beacons(ns: argparse.Namespace) -> int:
         results = run_beacons(ns, workers, out, prog)
     rows = write_beacons(results, out)
     plot = plot_beacons(rows, out / "beacons.png", f"Figure 1's co-op, one retrieval per layout ({ns.layouts} layouts)")
-    con = _console(ns.json)
+    con = console_for(ns.json)
     ranges = ", ".join(f"{v:g}" for v in ns.vision_ranges)
     radio = f", radio {format_radio(ns.radio)}" if ns.radio is not None else ""
     con.print(render_beacons(rows, f"beacons: {ns.layouts} layouts, vision ranges {ranges}{radio}, seed {ns.seed}"))

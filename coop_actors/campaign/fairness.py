@@ -8,6 +8,7 @@ The rule, as the campaign table states it:
   the run's tick limit. A fleet that crashed or hung (no summary, or a harness timeout) is a bug too.
 - ``fault-explained``: every other failure — a partition or a kill the task needed to survive,
   certain loss (a radio with a range loses everything beyond it, so a run with one is never fair),
+  a robot fault that is always on or unbounded, a battery that ran flat (the world stops the creature),
   or an operator's doing (a task superseded or given to a sleeping creature).
 """
 
@@ -18,6 +19,7 @@ from typing import Literal
 from coop_actors.campaign.checks import Verdict
 from coop_actors.campaign.classify import TaskFailure
 from coop_actors.campaign.context import RunContext, TaskWindow
+from protocol.robot import fair_robot
 
 __all__ = ["RunClass", "classify_run", "fair_for"]
 
@@ -41,6 +43,10 @@ def fair_for(ctx: RunContext, window: TaskWindow) -> tuple[bool, str]:
         if p.start <= window.end and window.start < p.end:
             return False, f"partition {p.start}..{p.end} in force"
     needed = {window.creature, *ctx.beacons}
+    for name in sorted(needed):
+        fair, why = fair_robot(ctx.plan.robot.of(name, window.start))
+        if not fair:
+            return False, f"{name}'s robot faults: {why}"
     for k in ctx.plan.kills:
         back = k.restart if k.restart is not None else ctx.max_ticks + 1
         if k.creature in needed and k.tick <= window.end and window.start < back:

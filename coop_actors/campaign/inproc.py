@@ -74,12 +74,16 @@ class _Loops:
         tr.rosters.setdefault(tick.tick, list(tick.roster))
         for name, o in obs.items():
             creature = self.loops[name]
+            tr.obs[(name, tick.tick)] = o
+            if creature.stalled(tick.tick):
+                continue  # a stalled loop (a robot fault) lets the tick pass; the world does not wait for it
             out = creature.step(tick, o, creature.missing(tick, o))  # 0 unless the manifest names what was never sent
             sent = [rf_codec.decode(data, RUN_ID) for _, data in out.rf]
             heard.extend((msg, out.to) for msg in sent)
-            self.core.on_act(out.act)
-            tr.obs[(name, tick.tick)] = o
-            tr.add_act(out.act)
+            for act in (out.late, None if out.hold else out.act):
+                if act is not None:
+                    self.core.on_act(act)  # a late one first, as a fleet's shell publishes it
+                    tr.add_act(act)
             tr.rf.extend(sent)
             if out.faults is not None:
                 tr.decisions.extend(Decision(name, out.act.inc, item) for item in out.faults.items)

@@ -89,6 +89,7 @@ class RunRecord(Struct, frozen=True, kw_only=True, omit_defaults=True):
     run_class: RunClass = "ok"  # ok, bug or fault-explained (coop_actors.campaign.fairness states the rule)
     why: str = ""  # what made it a bug, or what explains it
     reproducible: bool = True  # False when a creature acted on a tick with messages missing (a wall-clock fallback)
+    coverage: dict[str, int] = {}  # what the run walked (coop_actors.audit.coverage)
 
 
 def results_path(out_dir: str | Path) -> Path:
@@ -222,4 +223,5 @@ def make_record(
         # The lockstep checker needs the trace; the creatures' own rf_missing counters say it without one.
         reproducible=(lockstep is None or lockstep.count == 0)
         and all(c.rf_missing == 0 for c in summary.counters.values()),
+        coverage=summary.coverage,
     )

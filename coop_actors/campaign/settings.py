@@ -25,6 +25,7 @@ from protocol.notation import (
     parse_kinds,
     parse_partition,
 )
+from protocol.robot_notation import normal_robot, parse_robot_specs
 from protocol.scenario import Scenario
 
 __all__ = [
@@ -55,6 +56,7 @@ class Setting:
     kills: tuple[str, ...] = ()
     reorder: float = 0.0
     kinds: tuple[str, ...] = ()  # KIND:key=value,... faults one message kind has on top of the link's
+    robot: tuple[str, ...] = ()  # [NAME:]key=value,... robot faults (protocol.robot_notation), canonical
 
     @property
     def label(self) -> str:
@@ -65,6 +67,7 @@ class Setting:
         if self.reorder:
             parts.append(f"reorder={self.reorder:g}")
         parts += [f"kind={k}" for k in self.kinds]
+        parts += [f"robot={r}" for r in self.robot]
         parts += [f"part={p}" for p in self.partitions]
         parts += [f"kill={k}" for k in self.kills]
         return " ".join(parts)
@@ -83,6 +86,8 @@ class Setting:
             doc["reorder"] = self.reorder
         if self.kinds:
             doc["kinds"] = list(self.kinds)
+        if self.robot:
+            doc["robot"] = list(self.robot)
         return doc
 
     @property
@@ -94,6 +99,7 @@ class Setting:
             + int(self.dup > 0)
             + int(self.reorder > 0)
             + len(self.kinds)
+            + len(self.robot)
             + len(self.partitions)
             + len(self.kills)
         )
@@ -154,10 +160,12 @@ def campaign_plan(
     max_ticks: int | None = None,
     reorders: list[float] | None = None,
     kinds: list[str] | None = None,
+    robots: list[tuple[str, ...]] | None = None,
 ) -> Plan:
-    """The cross product loss x latency x dup x reorder (each defaulting to the scenario's own), x seeds.
+    """The cross product loss x latency x dup x reorder x robot faults (each defaulting to the scenario's own), x seeds.
 
     Every point has the same partitions, kills and per-kind faults (kinds: ``--kind`` specs, one per kind).
+    Each robot point is a tuple of ``--robot`` specs (empty: the scenario's own robot faults).
     """
     parts = tuple(normal_partition(p) for p in partitions or [])
     ks = tuple(normal_kill(k) for k in kills or [])
@@ -166,13 +174,20 @@ def campaign_plan(
     check_names([parse_partition(p) for p in parts], [parse_kill(k) for k in ks], (c.name for c in sc.creatures))
     if max_ticks is not None and max_ticks < 1:
         raise ScenarioError(f"--max-ticks: {max_ticks} must be >= 1")
+    names = [c.name for c in sc.creatures]
+    robot_points = [tuple(normal_robot(r) for r in point) for point in robots or [()]]
+    for point in robot_points:
+        parse_robot_specs(point, names=names)  # refuses a bad spec before anything runs
     settings = [
-        Setting(loss=loss, latency=lat, dup=dup, partitions=parts, kills=ks, reorder=reorder, kinds=kind_specs)
-        for loss, lat, dup, reorder in itertools.product(
+        Setting(
+            loss=loss, latency=lat, dup=dup, partitions=parts, kills=ks, reorder=reorder, kinds=kind_specs, robot=robot
+        )
+        for loss, lat, dup, reorder, robot in itertools.product(
             losses if losses is not None else [sc.faults.loss],
             latencies if latencies is not None else [sc.faults.latency],
             dups if dups is not None else [sc.faults.dup],
             reorders if reorders is not None else [sc.faults.reorder],
+            robot_points,
         )
     ]
     digest = scenario_digest(sc)
@@ -198,6 +213,7 @@ def fault_plan(base: FaultPlan, s: Setting) -> FaultPlan:
         kinds={**base.kinds, **parse_kinds(s.kinds)},
         partitions=[*base.partitions, *(parse_partition(p) for p in s.partitions)],
         kills=[*base.kills, *(parse_kill(k) for k in s.kills)],
+        robot=parse_robot_specs(s.robot, base.robot) if s.robot else base.robot,
     )
 
 
@@ -225,6 +241,8 @@ def coop_run_argv(
         argv += ["--reorder", format_probability(s.reorder)]
     for k in s.kinds:
         argv += ["--kind", k]
+    for r in s.robot:
+        argv += ["--robot", r]
     for p in s.partitions:
         argv += ["--partition", p]
     for k in s.kills:

@@ -86,6 +86,7 @@ def shrink(setting: Setting, fails: Callable[[Setting], bool], max_runs: int = 4
         ("dup", {"dup": 0.0}),
         ("reorder", {"reorder": 0.0}),
         ("kind faults", {"kinds": ()}),
+        ("robot faults", {"robot": ()}),
         ("partitions", {"partitions": ()}),
         ("kills", {"kills": ()}),
     ]

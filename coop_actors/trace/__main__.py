@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import argparse
 import logging
 
-from coop_actors.exits import run_handler
+from coop_actors.exits import CoopParser, run_handler
 from coop_actors.logs import configure_logging
 from coop_actors.roles import ROLE_COMMANDS, add_record_parser
 from coop_actors.trace.cli import TRACE_COMMANDS, add_trace_parser
@@ -13,7 +12,7 @@ from coop_actors.trace.cli import TRACE_COMMANDS, add_trace_parser
 
 def main() -> int:
     """Parse and run one trace command."""
-    parser = argparse.ArgumentParser(prog="coop-trace")
+    parser = CoopParser(prog="coop-trace")
     sub = parser.add_subparsers(dest="command", required=True)
     add_record_parser(sub)
     add_trace_parser(sub)

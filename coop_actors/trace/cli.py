@@ -7,7 +7,7 @@ import os
 import sys
 from typing import Any
 
-from coop_actors.exits import Handler
+from coop_actors.exits import EXIT_FAILED, EXIT_OK, EXIT_VIOLATIONS, Handler, verdict_fields
 from protocol.notation import parse_range
 
 __all__ = ["TRACE_COMMANDS", "add_trace_parser"]
@@ -85,6 +85,8 @@ def _cmd_trace(args: argparse.Namespace) -> int:
             out = lost.lost(r, args.kind, every=args.all)
         elif verb == "why":
             out = explain.why(r, args.creature, args.tick)
+            # The trace's verdict, whichever creature it names: a script asking why learns that it broke.
+            out.update(verdict_fields(EXIT_VIOLATIONS if out["violations_in_trace"] else EXIT_OK))
         elif verb == "diff":
             with TraceReader(args.other) as other:
                 out = explain.diff(r, other)
@@ -106,8 +108,8 @@ def _cmd_trace(args: argparse.Namespace) -> int:
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115
         return 0
     if verb == "diff":
-        return 0 if out["same"] else 1
-    return 0
+        return EXIT_OK if out["same"] else EXIT_FAILED
+    return int(out["exit_code"]) if verb == "why" else EXIT_OK
 
 
 TRACE_COMMANDS: dict[str, Handler] = {"trace": _cmd_trace}

@@ -67,25 +67,26 @@ def why(reader: TraceReader, creature: str, tick: int | None = None) -> dict[str
         "chains": _chains_back(creature, msgs, rf),
         "delivered_last": [str(i) for i in now.delivered],
         "counters": msgspec.to_builtins(now.counters),
-        "violations": _violations(reader, creature),
+        **_violations(reader, creature),
     }
 
 
-def _violations(reader: TraceReader, creature: str) -> list[Row]:
-    """Every ground-truth checker's violation that names the creature, with its tick and message ids."""
+def _violations(reader: TraceReader, creature: str) -> dict[str, Any]:
+    """The ground-truth checkers' violations that name the creature (tick, message ids), and how many in all."""
     from coop_actors.audit import audit
     from coop_actors.audit.from_trace import transcript_of
 
     try:
         found = audit(transcript_of(reader.path))
     except CoopError:
-        return []  # a trace without its scenario cannot be checked
-    return [
+        return {"violations": [], "violations_in_trace": 0}  # a trace without its scenario cannot be checked
+    mine = [
         {"checker": name, "tick": v.tick, "detail": v.detail, "messages": [str(m) for m in v.messages]}
         for name, vs in found.items()
         for v in vs
         if creature in v.creatures or not v.creatures
     ]
+    return {"violations": mine, "violations_in_trace": sum(len(vs) for vs in found.values())}
 
 
 def _open_requests(creature: str, msgs: dict[str, RfMsg]) -> list[Row]:
@@ -186,7 +187,19 @@ def _faults(reader: TraceReader, creature: str, at_tick: int, msgs: dict[str, Rf
                 }
             )
     recent.sort(key=lambda r: (r["tick"], r["msg"]))
-    return {"links": dict(sorted(links.items())), "recent": recent[-12:]}
+    return {"links": dict(sorted(links.items())), "recent": recent[-12:], **_robot_faults(reader, creature, at_tick)}
+
+
+def _robot_faults(reader: TraceReader, creature: str, at_tick: int) -> dict[str, Any]:
+    """The world's robot-fault decisions about the creature (from the frames): counts by kind, and the latest."""
+    kinds: dict[str, int] = {}
+    latest: list[Row] = []
+    for _t, f in frames(reader, (0, at_tick)):
+        for e in f.events:
+            if e.kind == "robot_fault" and e.creature == creature:
+                kinds[e.reason or ""] = kinds.get(e.reason or "", 0) + 1
+                latest.append({"tick": e.tick, "fault": e.reason, "object": e.object, "magnitude": e.x})
+    return {"robot": dict(sorted(kinds.items())), "robot_recent": latest[-12:]}
 
 
 def _chain(start: RfMsg, msgs: dict[str, RfMsg], rf: dict[str, tuple[int, RfMsg]]) -> list[Row]:

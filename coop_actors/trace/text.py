@@ -7,6 +7,9 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
+from coop_actors.trace.plain import faults_text, value_text
+from coop_actors.wording import count
+
 __all__ = ["TEXT"]
 
 Out = dict[str, Any]
@@ -25,8 +28,7 @@ def _info(out: Out, _args: argparse.Namespace) -> None:
         f"ticks {out['ticks']} ({out['frames']} world frames)  outcome {out['outcome'] or '-'}  "
         f"messages {out['messages']}  (counts from {out['source']})"
     )
-    faults = {k: v for k, v in out["faults"].items() if v not in ([], {}, 0.0, [1, 1], (1, 1))}
-    _w("faults " + (" ".join(f"{k}={v}" for k, v in faults.items()) if faults else "none"))
+    _w("faults " + faults_text(out["faults"]))
     _w("channels:")
     for topic, n in out["channels"].items():
         _w(f"  {topic:<22} {n:>9}")
@@ -114,6 +116,11 @@ def _why(out: Out, _args: argparse.Namespace) -> None:
     _w("faults on its links:" if links else "faults on its links: none")
     for link, per in links.items():
         _w(f"  {link:<14} " + " ".join(f"{k}={v}" for k, v in per.items()))
+    robot = out["faults"].get("robot", {})
+    _w("robot faults the world made: " + (" ".join(f"{k}={v}" for k, v in robot.items()) or "none"))
+    for r in out["faults"].get("robot_recent", [])[-5:]:
+        what = " ".join(f"{k}={v}" for k, v in r.items() if k not in ("tick", "fault") and v is not None)
+        _w(f"  t={r['tick']:<6} {r['fault']} {what}".rstrip())
     for n, chain in enumerate(out["chains"]):
         _w(
             "causal chain back from its last message:"
@@ -129,6 +136,9 @@ def _why(out: Out, _args: argparse.Namespace) -> None:
     for v in found:
         ids = f" [{' '.join(v['messages'])}]" if v["messages"] else ""
         _w(f"  t={v['tick']:<6} {v['checker']}: {v['detail']}{ids}")
+    total = out.get("violations_in_trace", 0)
+    if total:
+        _w(f"the trace's checkers found {count(total, 'violation')} in all (exit code {out['exit_code']})")
 
 
 def _diff(out: Out, _args: argparse.Namespace) -> None:
@@ -137,16 +147,26 @@ def _diff(out: Out, _args: argparse.Namespace) -> None:
         return
     _w(f"traces diverge at tick {out['first_tick']}")
     for d in out["differences"]:
+        name = f" {d['name']}" if "name" in d else ""
         if d["what"] == "act" and "fields" in d:
             for k, v in d["fields"].items():
-                _w(f"  act {d['name']}.{k}: {v['a']} | {v['b']}")
+                _w(f"  act {d['name']}.{k}: {value_text(v['a'])} | {value_text(v['b'])}")
+        elif isinstance(d.get("a"), dict) and isinstance(d.get("b"), dict):
+            # Two versions of one body or object: only what differs.
+            a, b = d["a"], d["b"]
+            changed = [k for k in dict.fromkeys([*a, *b]) if a.get(k) != b.get(k)]
+            pairs = (f"{k} {_or_none(a.get(k))} | {_or_none(b.get(k))}" for k in changed)
+            _w(f"  {d['what']}{name}: " + ", ".join(pairs))
         else:
-            name = f" {d['name']}" if "name" in d else ""
-            _w(f"  {d['what']}{name}: {d.get('a')} | {d.get('b')}")
+            _w(f"  {d['what']}{name}: {_or_none(d.get('a'))} | {_or_none(d.get('b'))}")
+
+
+def _or_none(v: Any) -> str:
+    return "(none)" if v is None else value_text(v)
 
 
 def _render(out: Out, _args: argparse.Namespace) -> None:
-    _w(f"wrote {out['frames']} pictures to {out['out']}")
+    _w(f"wrote {count(out['frames'], 'picture')} to {out['out']}")
 
 
 TEXT: dict[str, Callable[[Out, argparse.Namespace], None]] = {

@@ -4,14 +4,19 @@ from __future__ import annotations
 
 from typing import Any
 
+import msgspec
+
 from coop_actors.audit import CHECKERS, Transcript
 from coop_actors.audit.radio import check_duplicates, check_help, check_incarnations, check_locate
-from coop_actors.audit.run import check_lockstep
+from coop_actors.audit.run import check_ledger, check_lockstep
 from coop_actors.audit.world import check_objects
 from protocol.messages import (
     Act,
     BodyPose,
+    Chirp,
     Counters,
+    Event,
+    HelpClaim,
     HelpConfirm,
     HelpProgress,
     LocateReply,
@@ -61,6 +66,12 @@ def test_every_checker_has_a_name_and_a_one_line_statement() -> None:
         "objects",
         "lockstep",
         "rf_ledger",
+        "robot_ledger",
+        "vision",
+        "tow",
+        "late_acts",
+        "power",
+        "handover",
     ]
     assert all(c.statement and "\n" not in c.statement for c in CHECKERS)
 
@@ -119,6 +130,51 @@ def test_a_request_handed_over_twice_and_answered_twice_is_a_duplicate_effect() 
     assert v.creatures == ["b1"] and v.messages[0] == MsgId("r1", 1, 1)
 
 
+def _claim(seq: int, tick: int) -> HelpClaim:
+    return HelpClaim(**env("r2", seq, tick), to="r1", episode=1, cause=MsgId("r1", 1, 1))
+
+
+def _confirm(seq: int, tick: int) -> HelpConfirm:
+    return HelpConfirm(**env("r1", seq, tick), helper="r2", episode=1, cause=MsgId("r2", 1, 1))
+
+
+def test_a_claim_handed_over_twice_and_confirmed_twice_is_a_duplicate_effect() -> None:
+    tr = tr_with(_claim(1, 10), _confirm(2, 11), _confirm(3, 11))
+    tr.add_act(act("r1", 11, [MsgId("r2", 1, 1), MsgId("r2", 1, 1)]))
+    [v] = check_duplicates(tr)
+    assert (v.tick, v.creatures) == (11, ["r1"]) and "2 x confirm of episode 1 from 1 message(s)" in v.detail
+    assert v.messages == [MsgId("r2", 1, 1), MsgId("r1", 1, 2), MsgId("r1", 1, 3)]
+
+
+def test_a_claim_and_its_re_send_confirmed_once_each_are_no_duplicate_even_with_a_copy_of_each() -> None:
+    tr = tr_with(_claim(1, 10), _confirm(2, 11), _claim(2, 18), _confirm(3, 19))
+    tr.add_act(act("r1", 11, [MsgId("r2", 1, 1), MsgId("r2", 1, 1)]))
+    tr.add_act(act("r1", 19, [MsgId("r2", 1, 2), MsgId("r2", 1, 2)]))
+    assert check_duplicates(tr) == []
+
+
+def test_a_confirm_handed_over_twice_that_starts_two_helps_is_a_duplicate_effect() -> None:
+    tr = tr_with(_confirm(2, 11))
+    claimed = Event(tick=12, kind="help_claimed", creature="r2", other="r1")
+    for t in (12, 13):
+        tr.add_act(msgspec.structs.replace(act("r2", t, [MsgId("r1", 1, 2)]), events=[claimed]))
+    [v] = check_duplicates(tr)
+    assert v.tick == 13 and "2 x help of r1 from 1 message(s)" in v.detail
+
+
+def test_a_request_forwarded_twice_to_one_hop_after_two_copies_is_a_duplicate_and_to_two_hops_is_not() -> None:
+    asked = MsgId("r1", 1, 1)
+    fwd = [
+        LocateRequest(**env("r2", s, 12), to=to, origin="r1", object="A", visited=["r1", "r2"], cause=asked)
+        for s, to in ((1, "b1"), (2, "b1"), (3, "r3"))
+    ]
+    tr = tr_with(LocateRequest(**env("r1", 1, 10), to="r2", origin="r1", object="A"), *fwd)
+    tr.add_act(act("r2", 11, [asked, asked]))
+    [v] = check_duplicates(tr)
+    assert "2 x forward of r1.1.1 to b1" in v.detail
+    assert v.messages == [asked, MsgId("r2", 1, 1), MsgId("r2", 1, 2)]
+
+
 def test_answering_a_dead_incarnation_after_its_restart_is_an_incarnation_violation_and_before_is_not() -> None:
     req = LocateRequest(**env("r1", 1, 10), to="b1", origin="r1", object="A")
     early = LocateReply(**env("b1", 1, 12), to="r1", cause=MsgId("r1", 1, 1), found=True)
@@ -134,6 +190,19 @@ def test_acting_with_manifest_messages_missing_is_a_lockstep_violation_once_per_
     for t, missing in ((1, 0), (2, 2), (3, 2), (4, 3)):
         tr.add_act(act("r1", t, missing=missing))
     assert [v.tick for v in check_lockstep(tr)] == [2, 4]
+
+
+def test_a_copy_handed_over_a_tick_late_breaks_the_rf_ledger_of_a_lockstep_run_but_not_of_a_realtime_one() -> None:
+    def run(wall_clock: bool) -> list[str]:
+        tr = tr_with(Chirp(**env("r1", 0, 1), x=0, y=0))
+        tr.wall_clock = wall_clock
+        for t in (1, 2, 3, 4):
+            tr.add_act(act("r1", t))
+            tr.add_act(act("r2", t, [MsgId("r1", 1, 0)] if t == 4 else []))
+        tr.frames.update({t: WorldFrame(**env("world", t, t), radius=300) for t in (1, 2, 3, 4)})
+        return [f.detail for f in check_ledger(tr)]
+
+    assert run(wall_clock=False) != [] and run(wall_clock=True) == []
 
 
 def test_two_objects_overlapping_in_a_frame_are_reported_once_at_the_first_tick() -> None:

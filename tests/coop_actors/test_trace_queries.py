@@ -39,6 +39,8 @@ from protocol.messages import (
     Tick,
     WorldFrame,
 )
+from protocol.notation import parse_kinds, parse_partition
+from protocol.radio import Radio
 
 RUN = "hand-1-000000"
 NAMES = ("b1", "r1", "r2", "r3")
@@ -338,13 +340,49 @@ def test_every_verb_prints_text_and_json_from_the_command_line(
 ) -> None:
     f = hand.path
     for verb in (["info", f], ["show", f], ["lost", f], ["why", f, "r3"], ["diff", f, f]):
+        # The hand-made injector decisions are not the seed's: the RF ledger flags them, so why exits 3.
+        want = 3 if verb[0] == "why" else 0
         code, text = run_cli(["trace", *verb], capsys)
-        assert code == 0 and text.strip(), verb
+        assert code == want and text.strip(), verb
         code, doc = run_cli(["trace", *verb, "--json"], capsys)
-        assert code == 0 and isinstance(json.loads(doc), dict), verb
+        assert code == want and isinstance(json.loads(doc), dict), verb
     _code, text = run_cli(["trace", "why", f, "r3"], capsys)
     assert "waiting-for-help" in text and "claimed by r2" in text and "r3->b1" in text
     _code, text = run_cli(["trace", "lost", f], capsys)
     assert "r3.1.0" in text and "loss" in text and "(equal)" in text
     code, text = run_cli(["trace", "render", f, "--out", str(tmp_path / "x.gif"), "--every", "5"], capsys)
     assert code == 0 and "wrote 4 pictures" in text  # ticks 1, 6, 11 and the last one
+
+
+def test_a_single_picture_is_one_picture(hand: TraceReader, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    code, text = run_cli(["trace", "render", hand.path, "--ticks", "5", "--out", str(tmp_path / "t5.png")], capsys)
+    assert code == 0 and text.startswith("wrote 1 picture to ")
+
+
+def test_info_prints_the_faults_as_the_options_of_coop_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    plan = FaultPlan(
+        loss=0.3,
+        latency=(1, 3),
+        radio=Radio(range=400.0, certain=200.0),
+        kinds=parse_kinds(["help_req:loss=0.5"]),
+        partitions=[parse_partition("10..20:b1/r1")],
+    )
+    _code, text = run_cli(["trace", "info", str(write(tmp_path / "faulty.mcap", [frame(1)], faults=plan))], capsys)
+    [line] = [s for s in text.splitlines() if s.startswith("faults ")]
+    assert line == (
+        "faults --loss 0.3 --latency 1..3 --radio 400:200:linear --kind help_req:loss=0.5 --partition 10..20:b1/r1"
+    )
+
+
+def test_diff_prints_an_act_only_one_trace_has_as_short_text(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def run(r2_acts_until: int) -> list[Msg]:
+        r2 = [[act("r2", t, plan="homing")] if t <= r2_acts_until else [] for t in range(4)]
+        return [m for t in range(1, 4) for m in (act("r1", t, plan="idle"), *r2[t], frame(t))]
+
+    a, b = write(tmp_path / "a.mcap", run(3)), write(tmp_path / "b.mcap", run(1))
+    code, text = run_cli(["trace", "diff", str(a), str(b)], capsys)
+    assert code == 1 and "traces diverge at tick 2" in text
+    [line] = [s for s in text.splitlines() if s.startswith("  act r2")]
+    assert line.endswith(" | (none)") and "plan=homing" in line and "{" not in line, line

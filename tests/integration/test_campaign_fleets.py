@@ -47,9 +47,9 @@ def test_a_four_run_campaign_writes_four_checked_lines_a_summary_and_plots(campa
     assert {(r["settings"]["loss"], r["seed"]) for r in records} == {(0.0, 1), (0.0, 2), (0.3, 1), (0.3, 2)}
     assert len({r["run_id"] for r in records}) == 4, "every run is its own fleet"
     for r in records:
-        # The world's and the liveness checkers (9), then the nine ground-truth ones read from the trace.
+        # The world's and the liveness checkers (9), then every ground-truth one read from the trace.
         checkers = [v["checker"] for v in r["verdicts"]]
-        assert len(checkers) == 18 and {c.name for c in CHECKERS} <= set(checkers)
+        assert len(checkers) == 9 + len(CHECKERS) and {c.name for c in CHECKERS} <= set(checkers)
         assert r["trace_digest"] and r["reproduce"].startswith("coop run paper --seed")
     typed = read_results(out / "results.jsonl")
     assert typed.unreadable == 0 and [r.key for r in typed.records] == [r["key"] for r in records]

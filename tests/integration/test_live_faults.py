@@ -46,11 +46,11 @@ def test_faults_changed_live_switch_every_injector_and_the_ledger_at_one_tick(tm
         cut = applied_at("world", *run, "partition", "b1/b2,r1,r2,r3", "--ticks", "100000")
         healed = applied_at("world", *run, "heal")
         # Bad ones are refused with the value named, and nothing reaches the world.
-        assert operator("world", *run, "partition", "b1/r9")[0] == 1
+        assert operator("world", *run, "partition", "b1/r9")[0] == 2
         code, out = operator("world", *run, "faults", "--loss", "2")
         assert code == 2 and "--loss: 2.0 is outside 0..1" in out
         code, out = operator("cmd", *run, "kill", "r9")
-        assert code == 1 and "no creature named 'r9'" in out
+        assert code == 2 and "no creature named 'r9'" in out
         killed = applied_at("cmd", *run, "kill", "r2")
         restarted = applied_at("cmd", *run, "restart", "r2")
         clear = applied_at("world", *run, "faults")

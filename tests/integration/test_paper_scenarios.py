@@ -157,11 +157,11 @@ def test_operator_commands_reach_a_live_fleet_and_bad_ones_get_a_clear_error(tmp
         ignored = _operator("cmd", *run, "move", "r1", "0", "-200")
         assert ignored.returncode == 0, ignored.stdout
         unknown = _operator("cmd", *run, "retrieve", "r9", "Cylinder1")
-        assert unknown.returncode == 1 and "r9" in unknown.stdout
+        assert unknown.returncode == 2 and "r9" in unknown.stderr and not unknown.stdout
         missing = _operator("cmd", *run, "retrieve", "r3", "Cylinder99")
-        assert missing.returncode == 1 and "Cylinder99" in missing.stdout
+        assert missing.returncode == 2 and "Cylinder99" in missing.stderr
         outside = _operator("world", *run, "move-object", "Cylinder3", "900", "0")
-        assert outside.returncode == 1 and "outside the work area" in outside.stdout
+        assert outside.returncode == 2 and "outside the work area" in outside.stderr
         moved = _operator("world", *run, "move-object", "Cylinder3", "250", "-200")
         assert moved.returncode == 0, moved.stdout
         go = _operator("cmd", *run, "retrieve", "r3", "Cylinder1")

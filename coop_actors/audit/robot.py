@@ -1,0 +1,413 @@
+"""Checkers of the world's own truth: robot-fault decisions, vision answers, tows, late acts and batteries.
+
+Each reads the frames, the observations and the acts, and recomputes what it checks from the seed and the
+geometry; it imports none of the constants it checks from the code that applies them. Frames hold whole
+units, so geometric tests allow ROUNDING of slack.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import shapely
+
+from coop_actors.audit.transcript import Transcript
+from protocol.messages import BodyPose, Event, Observation, VisionResult, WorldFrame
+from protocol.robot import RobotFaults, robot_draw, robot_gauss
+from protocol.summary import Finding
+from world_service.geometry import vertices
+from world_service.sensing import identify_at
+from world_service.state import Body, Obj, WorldState
+
+__all__ = ["check_late_acts", "check_power", "check_robot_ledger", "check_tow", "check_vision"]
+
+ROUNDING = 1.5  # frames hold whole units: this much slack per pose
+
+
+def _faults(tr: Transcript) -> dict[tuple[str, int], list[Event]]:
+    """(creature, tick) -> the robot faults the world told for it."""
+    out: dict[tuple[str, int], list[Event]] = {}
+    for t in sorted(tr.frames):
+        for ev in tr.frames[t].events:
+            if ev.kind == "robot_fault":
+                out.setdefault((ev.creature, ev.tick), []).append(ev)
+    return out
+
+
+def _inc(tr: Transcript, name: str, tick: int) -> int | None:
+    act = tr.acts.get(tick, {}).get(name)
+    return None if act is None else act.inc
+
+
+def _draw_says(f: RobotFaults, seed: int, ev: Event, inc: int) -> str:
+    """Why the seed disagrees with a told fault ('' when it agrees)."""
+    kind, name, t, i = ev.reason or "", ev.creature, ev.tick, ev.hops or 0
+    rates = {
+        "sonar_miss": f.sonar_miss,
+        "sonar_phantom": f.sonar_phantom,
+        "vision_fail": f.vision_fail,
+        "vision_misread": f.vision_misread,
+        "slip": f.slip,
+        "stall": f.stall,
+        "grasp_fail": f.grasp_fail,
+        "tow_slip": f.tow_slip,
+        "loop_stall": f.loop_stall,
+    }
+    if kind in rates:
+        u = robot_draw(seed, name, inc, t, kind, i)
+        return "" if u < rates[kind] else f"the draw {u:.3f} is not under {kind}={rates[kind]:g}"
+    if kind == "sonar_noise":
+        want = round(f.sonar_noise * robot_gauss(seed, name, inc, t, "sonar_noise"))
+        return "" if want == ev.x else f"the seed gives noise {want}, not {ev.x}"
+    if kind == "drift":
+        err = f.drift * robot_gauss(seed, name, inc, t, "drift")
+        return "" if ev.x is not None and abs(err - ev.x) <= 1 else f"the seed gives drift {err:.1f}, not {ev.x}"
+    if kind == "vision_range":
+        return "" if f.vision_bias or f.vision_noise else "no ranging error is set"
+    if kind in ("flat", "recharged"):
+        return "" if f.battery else "no battery is set"
+    return f"{kind!r} is not a robot fault"
+
+
+def check_robot_ledger(tr: Transcript) -> list[Finding]:
+    """robot ledger: every robot fault the world told is the seed's decision, and every one the seed makes is told."""
+    out: list[Finding] = []
+    plan, seed = tr.plan.robot, tr.seed
+    told = _faults(tr)
+    for (name, t), evs in sorted(told.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        inc = _inc(tr, name, t)
+        for ev in evs:
+            why = _draw_says(plan.of(name, t), seed, ev, inc or 1) if inc is not None else ""
+            if why:
+                out.append(Finding("robot_ledger", t, f"{name}'s {ev.reason} at {t}: {why}", [name]))
+    if plan.is_empty:
+        return out
+    for t in sorted(tr.acts):
+        applied = tr.frames[t].acted if t in tr.frames else {}
+        for name, act in sorted(tr.acts[t].items()):
+            if name not in applied:
+                continue  # a late act: the world took its events, not its motion or arm
+            f = plan.of(name, t)
+            kinds = {e.reason for e in told.get((name, t), [])}
+            before = _pose(tr.frames.get(t - 1), name)
+            holding = before.holding if before is not None else None
+            want: list[str] = []
+            stalled = f.stall and any(
+                s >= 1 and robot_draw(seed, name, act.inc, s, "stall") < f.stall
+                for s in range(t - f.stall_ticks + 1, t + 1)
+            )
+            if act.speed > 0 and not stalled and f.slip and robot_draw(seed, name, act.inc, t, "slip") < f.slip:
+                want.append("slip")
+            arm = act.arm
+            if arm is not None and arm.grasp is not None and arm.grasp != holding and f.grasp_fail:
+                tow = holding is not None and f.tow_slip and robot_draw(seed, name, act.inc, t, "tow_slip") < f.tow_slip
+                if not tow and robot_draw(seed, name, act.inc, t, "grasp_fail") < f.grasp_fail:
+                    want.append("grasp_fail")
+            if f.stall and robot_draw(seed, name, act.inc, t, "stall") < f.stall:
+                want.append("stall")
+            o = tr.obs.get((name, t))
+            if o is not None:
+                want += _sense_wanted(f, seed, name, act.inc, t, o, kinds)
+            for kind in want:
+                if kind not in kinds:
+                    out.append(
+                        Finding(
+                            "robot_ledger", t, f"the seed makes {name}'s {kind} at {t}; the world told none", [name]
+                        )
+                    )
+    return out
+
+
+def _sense_wanted(
+    f: RobotFaults, seed: int, name: str, inc: int, t: int, o: Observation, told: set[str | None]
+) -> list[str]:
+    want = []
+    missed = f.sonar_miss and robot_draw(seed, name, inc, t, "sonar_miss") < f.sonar_miss
+    if o.proximity is not None and missed and "sonar_phantom" not in told:
+        want.append("sonar_miss")  # a reading got through that the seed drops (a phantom comes only with none)
+    for i, v in enumerate(o.vision):
+        if (
+            f.vision_fail
+            and robot_draw(seed, name, inc, t, "vision_fail", i) < f.vision_fail
+            and v.reason != "scan_failed"
+        ):
+            want.append("vision_fail")
+    return want
+
+
+# ---------------------------------------------------------------- vision
+
+
+def _pose(f: WorldFrame | None, name: str) -> BodyPose | None:
+    if f is None:
+        return None
+    return next((b for b in f.bodies if b.name == name), None)
+
+
+def _state_of(tr: Transcript, before: WorldFrame, o: Observation, name: str) -> WorldState:
+    """The world as the creature's sensors met it: the frame before the tick, its motion flag from its observation."""
+    specs = {c.name: c for c in tr.scenario.creatures}
+    bodies = []
+    for p in before.bodies:
+        c = specs.get(p.name)
+        if c is None:
+            continue
+        bodies.append(
+            Body(
+                p.name,
+                c.kind,
+                float(c.radius),
+                float(p.x),
+                float(p.y),
+                float(p.heading),
+                0.0,
+                float(c.range_factor),
+                float(c.arm_length),
+                float(c.vision_range),
+                p.arm_extended,
+                float(p.arm_direction),
+                p.holding,
+                moved=o.moved if p.name == name else False,
+                alive=p.alive,
+            )
+        )
+    objects = tuple(
+        Obj(p.name, p.shape, float(p.size), float(p.x), float(p.y), float(p.heading), p.held_by)  # type: ignore[arg-type]
+        for p in before.objects
+    )
+    return WorldState(tick=before.tick, radius=float(before.radius), bodies=tuple(bodies), objects=objects)
+
+
+def _sight_depth(state: WorldState, me: Body, x: float, y: float, skip: str) -> tuple[float, str]:
+    """How deep the deepest other object cuts the sight line to (x, y) (its chord), and which one."""
+    line = shapely.LineString([(me.x, me.y), (x, y)])
+    best = (0.0, "")
+    for o in state.objects:
+        if o.name == skip:
+            continue
+        vs = vertices(o.shape, o.size, o.x, o.y, o.heading)
+        geom = shapely.Point(o.x, o.y).buffer(o.size, 32) if o.shape == "cylinder" else shapely.Polygon(vs)
+        depth = line.intersection(geom).length
+        best = max(best, (depth, o.name))
+    return best
+
+
+def _vision_finding(state: WorldState, name: str, v: VisionResult, errs: dict[str, Event], exclude: str | None) -> str:
+    me = next(b for b in state.bodies if b.name == name)
+    if "vision_fail" in errs:
+        return "" if not v.found and v.reason == "scan_failed" else "a failed scan answered"
+    if v.reason in ("moving", "no_vision", "not_found", "unknown_request", "scan_failed", "misrecognized"):
+        if v.reason == "scan_failed" or (v.reason == "misrecognized" and "vision_misread" not in errs):
+            return f"answered {v.reason} with no such fault"
+        return ""
+    target = next((o for o in state.objects if o.name == v.object), None) if v.object else None
+    if v.request == "identify" and target is None:
+        want = identify_at(state, name, v.x, v.y, exclude)
+        target = next((o for o in state.objects if o.name == want.object), None)
+    if target is None:
+        return ""
+    dist = math.hypot(target.x - me.x, target.y - me.y)
+    if v.reason == "out_of_range":
+        return "" if dist >= me.vision_range - 2 * ROUNDING else f"{target.name} called out of range at {dist:.0f}"
+    depth, blocker = _sight_depth(state, me, target.x, target.y, target.name)
+    if v.reason == "obstructed":
+        return (
+            ""
+            if depth > 0.0 or _grazes(state, me, target, v.obstructed_by)
+            else f"{target.name} called obstructed with a clear line"
+        )
+    if not v.found:
+        return ""
+    if dist > me.vision_range + 2 * ROUNDING:
+        return f"{target.name} seen at {dist:.0f}, beyond vision range {me.vision_range:g}"
+    if depth > 4 * ROUNDING:
+        return f"{target.name} seen through {blocker} ({depth:.0f} of it across the line)"
+    err = errs.get("vision_range")
+    slack = 2 * ROUNDING + (abs(err.x or 0) + 1 if err is not None else 0)
+    if "vision_misread" not in errs and math.hypot(v.x - target.x, v.y - target.y) > slack:
+        return f"{target.name} placed at ({v.x}, {v.y}), {math.hypot(v.x - target.x, v.y - target.y):.0f} from it"
+    if v.request == "locate" and "vision_misread" not in errs and v.object != target.name:
+        return f"answered {v.object} for {target.name}"
+    return ""
+
+
+def _grazes(state: WorldState, me: Body, target: Obj, names: list[str]) -> bool:
+    line = shapely.LineString([(me.x, me.y), (target.x, target.y)])
+    for o in state.objects:
+        if o.name in names:
+            geom = (
+                shapely.Point(o.x, o.y).buffer(o.size, 32)
+                if o.shape == "cylinder"
+                else shapely.Polygon(vertices(o.shape, o.size, o.x, o.y, o.heading))
+            )
+            if line.distance(geom) <= 2 * ROUNDING:
+                return True
+    return False
+
+
+def check_vision(tr: Transcript) -> list[Finding]:
+    """vision: every vision answer agrees with the world at its tick, occlusion included, within the injected error."""
+    out: list[Finding] = []
+    told = _faults(tr)
+    moved_at = {ev.tick for f in tr.frames.values() for ev in f.events if ev.kind == "intervention"}
+    for (name, t), o in sorted(tr.obs.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        before = tr.frames.get(t - 1)
+        if not o.vision or before is None or t in moved_at:
+            continue  # tick 1 has no frame before it; an operator's move lands between the frame and the sight
+        state = _state_of(tr, before, o, name)
+        if not any(b.name == name for b in state.bodies):
+            continue
+        for i, v in enumerate(o.vision):
+            errs = {
+                e.reason or "": e
+                for e in told.get((name, t), [])
+                if (e.hops or 0) == i and (e.reason or "").startswith("vision")
+            }
+            asked = tr.acts.get(t - 1, {}).get(name)
+            req = asked.sense[i] if asked is not None and i < len(asked.sense) else None
+            why = _vision_finding(state, name, v, errs, req.exclude if req is not None else None)
+            if why:
+                out.append(Finding("vision", t, f"{name}'s {v.request} at {t}: {why}", [name]))
+    return out
+
+
+# ---------------------------------------------------------------- tows, late acts, batteries
+
+
+def check_tow(tr: Transcript) -> list[Finding]:
+    """tow: a towed object moves with its one holder, and neither a body nor a tow cuts into an obstacle."""
+    out: list[Finding] = []
+    for t in sorted(tr.frames):
+        f, before = tr.frames[t], tr.frames.get(t - 1)
+        if before is None:
+            continue
+        objs0 = {p.name: p for p in before.objects}
+        objs1 = {p.name: p for p in f.objects}
+        bodies0 = {b.name: b for b in before.bodies}
+        holders: Counter[str] = Counter(b.holding for b in f.bodies if b.holding is not None)
+        for b in f.bodies:
+            h = b.holding
+            b0 = bodies0.get(b.name)
+            if h is None or b0 is None or b0.holding != h or holders[h] != 1 or h not in objs0 or h not in objs1:
+                continue
+            dbx, dby = b.x - b0.x, b.y - b0.y
+            dox, doy = objs1[h].x - objs0[h].x, objs1[h].y - objs0[h].y
+            if math.hypot(dbx - dox, dby - doy) > 2 * ROUNDING + 1:
+                out.append(
+                    Finding(
+                        "tow", t, f"{h} moved ({dox}, {doy}) while its holder {b.name} moved ({dbx}, {dby})", [b.name]
+                    )
+                )
+    return out
+
+
+def check_late_acts(tr: Transcript) -> list[Finding]:
+    """late acts: the world applies an act only at its own tick, and takes a late act's events at most once."""
+    out: list[Finding] = []
+    seen: Counter[tuple[str, int]] = Counter()
+    events: Counter[bytes] = Counter()
+    import msgspec
+
+    late = {(e.creature, e.tick) for f in tr.frames.values() for e in f.events if e.kind == "late_act"}
+    gone = {e.creature: e.tick for f in tr.frames.values() for e in f.events if e.kind in ("killed", "died")}
+    stalls: dict[str, tuple[int, int]] = {}  # creature -> the loop stall in force (tick, k)
+    for t in sorted(tr.frames):
+        f = tr.frames[t]
+        for name, tick in sorted(f.acted.items()):
+            if tick != t:
+                out.append(Finding("late_acts", t, f"{name}'s act of tick {tick} was applied at tick {t}", [name]))
+            s0 = stalls.get(name)
+            if s0 is not None and s0[0] <= t < s0[0] + s0[1]:
+                out.append(
+                    Finding("late_acts", t, f"{name}'s loop stalled at {s0[0]}, yet an act was applied at {t}", [name])
+                )
+        for ev in f.events:
+            if ev.kind == "robot_fault" and ev.reason == "loop_stall" and ev.x:
+                stalls[ev.creature] = (ev.tick, ev.x)
+                due = ev.tick + ev.x
+                ended = due > tr.last_tick or gone.get(ev.creature, 10**9) <= due
+                if (ev.creature, ev.tick) not in late and not ended:
+                    out.append(
+                        Finding(
+                            "late_acts",
+                            t,
+                            f"{ev.creature}'s act held by its stall at {ev.tick} never came late",
+                            [ev.creature],
+                        )
+                    )
+        for ev in f.events:
+            if ev.kind == "late_act":
+                key = (ev.creature, ev.tick)
+                seen[key] += 1
+                if seen[key] == 2:
+                    out.append(
+                        Finding(
+                            "late_acts", t, f"{ev.creature}'s late act of tick {ev.tick} was taken twice", [ev.creature]
+                        )
+                    )
+            elif ev.kind in ("task_started", "task_done", "help_requested", "located", "stuck"):
+                key_b = msgspec.json.encode(ev)
+                events[key_b] += 1
+                if events[key_b] == 2:
+                    out.append(
+                        Finding(
+                            "late_acts", t, f"{ev.creature}'s {ev.kind} of tick {ev.tick} was told twice", [ev.creature]
+                        )
+                    )
+    return out
+
+
+def check_power(tr: Transcript) -> list[Finding]:
+    """power: a battery runs flat when travel and grasps have used its charge, not before or after; then it stops."""
+    out: list[Finding] = []
+    plan = tr.plan.robot
+    if plan.is_empty:
+        return out
+    used: dict[str, float] = {}
+    flat: dict[str, int] = {}
+    for t in sorted(tr.frames):
+        f, before = tr.frames[t], tr.frames.get(t - 1)
+        if before is None:
+            continue
+        b0s = {b.name: b for b in before.bodies}
+        grasps = {e.creature for e in f.events if e.kind == "grasped"}
+        for b in f.bodies:
+            rf = plan.of(b.name, t)
+            b0 = b0s.get(b.name)
+            if not rf.battery or b0 is None or not b0.alive:
+                continue
+            step = math.hypot(b.x - b0.x, b.y - b0.y) * (2.0 if b.holding is not None else 1.0)
+            used[b.name] = used.get(b.name, 0.0) + step + (rf.arm_cost if b.name in grasps else 0.0)
+            if b.name in flat and step > 2 * ROUNDING:
+                out.append(
+                    Finding("power", t, f"{b.name} moved {step:.0f} after running flat at {flat[b.name]}", [b.name])
+                )
+            slack = 0.1 * rf.battery + 10 * ROUNDING
+            if b.name not in flat and not rf.recharge and used[b.name] > rf.battery + slack:
+                flat[b.name] = t
+                out.append(
+                    Finding(
+                        "power",
+                        t,
+                        f"{b.name} used {used[b.name]:.0f} of a {rf.battery:g} battery and is not flat",
+                        [b.name],
+                    )
+                )
+        for ev in f.events:
+            if ev.kind == "robot_fault" and ev.reason == "flat":
+                rf = plan.of(ev.creature, t)
+                if not rf.recharge and used.get(ev.creature, 0.0) < rf.battery - 0.1 * rf.battery - 10 * ROUNDING:
+                    out.append(
+                        Finding(
+                            "power",
+                            t,
+                            f"{ev.creature} ran flat after using {used.get(ev.creature, 0.0):.0f} of {rf.battery:g}",
+                            [ev.creature],
+                        )
+                    )
+                flat.setdefault(ev.creature, t)
+            if ev.kind == "robot_fault" and ev.reason == "recharged":
+                flat.pop(ev.creature, None)
+                used[ev.creature] = 0.0
+    return out
