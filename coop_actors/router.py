@@ -93,9 +93,7 @@ def _has_tls(config_file: str) -> bool:
         return False
 
 
-def serve_router(
-    listen: list[str], config_file: str | None, gossip: bool, access: dict[str, Any] | None = None
-) -> int:
+def serve_router(listen: list[str], config_file: str | None, gossip: bool, access: dict[str, Any] | None = None) -> int:
     """The router process: listen on the endpoints, say ready on stdout, serve until SIGTERM or SIGINT."""
     import zenoh
 

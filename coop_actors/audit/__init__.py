@@ -16,9 +16,10 @@ from coop_actors.audit.coverage import coverage
 from coop_actors.audit.handover import check_handover
 from coop_actors.audit.model import HOP_TIMEOUT, RETRIEVE_SPEED
 from coop_actors.audit.radio import check_duplicates, check_help, check_incarnations, check_locate
-from coop_actors.audit.robot import check_late_acts, check_power, check_robot_ledger, check_tow, check_vision
+from coop_actors.audit.robot import check_late_acts, check_power, check_robot_ledger, check_tow
 from coop_actors.audit.run import check_ledger, check_lockstep
 from coop_actors.audit.transcript import Decision, Transcript
+from coop_actors.audit.vision import check_vision
 from coop_actors.audit.world import check_objects, check_sensing, check_tasks
 from protocol.summary import CheckResult, Finding, RunSummary
 

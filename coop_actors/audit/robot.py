@@ -10,22 +10,17 @@ from __future__ import annotations
 import math
 from collections import Counter
 
-import shapely
-
 from coop_actors.audit.transcript import Transcript
-from protocol.messages import BodyPose, Event, Observation, VisionResult, WorldFrame
+from protocol.messages import BodyPose, Event, Observation, WorldFrame
 from protocol.robot import RobotFaults, robot_draw, robot_gauss
 from protocol.summary import Finding
-from world_service.geometry import vertices
-from world_service.sensing import identify_at
-from world_service.state import Body, Obj, WorldState
 
-__all__ = ["check_late_acts", "check_power", "check_robot_ledger", "check_tow", "check_vision"]
+__all__ = ["check_late_acts", "check_power", "check_robot_ledger", "check_tow", "faults_told", "pose_in"]
 
 ROUNDING = 1.5  # frames hold whole units: this much slack per pose
 
 
-def _faults(tr: Transcript) -> dict[tuple[str, int], list[Event]]:
+def faults_told(tr: Transcript) -> dict[tuple[str, int], list[Event]]:
     """(creature, tick) -> the robot faults the world told for it."""
     out: dict[tuple[str, int], list[Event]] = {}
     for t in sorted(tr.frames):
@@ -70,11 +65,17 @@ def _draw_says(f: RobotFaults, seed: int, ev: Event, inc: int) -> str:
     return f"{kind!r} is not a robot fault"
 
 
+def pose_in(f: WorldFrame | None, name: str) -> BodyPose | None:
+    if f is None:
+        return None
+    return next((b for b in f.bodies if b.name == name), None)
+
+
 def check_robot_ledger(tr: Transcript) -> list[Finding]:
     """robot ledger: every robot fault the world told is the seed's decision, and every one the seed makes is told."""
     out: list[Finding] = []
     plan, seed = tr.plan.robot, tr.seed
-    told = _faults(tr)
+    told = faults_told(tr)
     for (name, t), evs in sorted(told.items(), key=lambda kv: (kv[0][1], kv[0][0])):
         inc = _inc(tr, name, t)
         for ev in evs:
@@ -90,7 +91,7 @@ def check_robot_ledger(tr: Transcript) -> list[Finding]:
                 continue  # a late act: the world took its events, not its motion or arm
             f = plan.of(name, t)
             kinds = {e.reason for e in told.get((name, t), [])}
-            before = _pose(tr.frames.get(t - 1), name)
+            before = pose_in(tr.frames.get(t - 1), name)
             holding = before.holding if before is not None else None
             want: list[str] = []
             stalled = f.stall and any(
@@ -134,142 +135,6 @@ def _sense_wanted(
         ):
             want.append("vision_fail")
     return want
-
-
-# ---------------------------------------------------------------- vision
-
-
-def _pose(f: WorldFrame | None, name: str) -> BodyPose | None:
-    if f is None:
-        return None
-    return next((b for b in f.bodies if b.name == name), None)
-
-
-def _state_of(tr: Transcript, before: WorldFrame, o: Observation, name: str) -> WorldState:
-    """The world as the creature's sensors met it: the frame before the tick, its motion flag from its observation."""
-    specs = {c.name: c for c in tr.scenario.creatures}
-    bodies = []
-    for p in before.bodies:
-        c = specs.get(p.name)
-        if c is None:
-            continue
-        bodies.append(
-            Body(
-                p.name,
-                c.kind,
-                float(c.radius),
-                float(p.x),
-                float(p.y),
-                float(p.heading),
-                0.0,
-                float(c.range_factor),
-                float(c.arm_length),
-                float(c.vision_range),
-                p.arm_extended,
-                float(p.arm_direction),
-                p.holding,
-                moved=o.moved if p.name == name else False,
-                alive=p.alive,
-            )
-        )
-    objects = tuple(
-        Obj(p.name, p.shape, float(p.size), float(p.x), float(p.y), float(p.heading), p.held_by)  # type: ignore[arg-type]
-        for p in before.objects
-    )
-    return WorldState(tick=before.tick, radius=float(before.radius), bodies=tuple(bodies), objects=objects)
-
-
-def _sight_depth(state: WorldState, me: Body, x: float, y: float, skip: str) -> tuple[float, str]:
-    """How deep the deepest other object cuts the sight line to (x, y) (its chord), and which one."""
-    line = shapely.LineString([(me.x, me.y), (x, y)])
-    best = (0.0, "")
-    for o in state.objects:
-        if o.name == skip:
-            continue
-        vs = vertices(o.shape, o.size, o.x, o.y, o.heading)
-        geom = shapely.Point(o.x, o.y).buffer(o.size, 32) if o.shape == "cylinder" else shapely.Polygon(vs)
-        depth = line.intersection(geom).length
-        best = max(best, (depth, o.name))
-    return best
-
-
-def _vision_finding(state: WorldState, name: str, v: VisionResult, errs: dict[str, Event], exclude: str | None) -> str:
-    me = next(b for b in state.bodies if b.name == name)
-    if "vision_fail" in errs:
-        return "" if not v.found and v.reason == "scan_failed" else "a failed scan answered"
-    if v.reason in ("moving", "no_vision", "not_found", "unknown_request", "scan_failed", "misrecognized"):
-        if v.reason == "scan_failed" or (v.reason == "misrecognized" and "vision_misread" not in errs):
-            return f"answered {v.reason} with no such fault"
-        return ""
-    target = next((o for o in state.objects if o.name == v.object), None) if v.object else None
-    if v.request == "identify" and target is None:
-        want = identify_at(state, name, v.x, v.y, exclude)
-        target = next((o for o in state.objects if o.name == want.object), None)
-    if target is None:
-        return ""
-    dist = math.hypot(target.x - me.x, target.y - me.y)
-    if v.reason == "out_of_range":
-        return "" if dist >= me.vision_range - 2 * ROUNDING else f"{target.name} called out of range at {dist:.0f}"
-    depth, blocker = _sight_depth(state, me, target.x, target.y, target.name)
-    if v.reason == "obstructed":
-        return (
-            ""
-            if depth > 0.0 or _grazes(state, me, target, v.obstructed_by)
-            else f"{target.name} called obstructed with a clear line"
-        )
-    if not v.found:
-        return ""
-    if dist > me.vision_range + 2 * ROUNDING:
-        return f"{target.name} seen at {dist:.0f}, beyond vision range {me.vision_range:g}"
-    if depth > 4 * ROUNDING:
-        return f"{target.name} seen through {blocker} ({depth:.0f} of it across the line)"
-    err = errs.get("vision_range")
-    slack = 2 * ROUNDING + (abs(err.x or 0) + 1 if err is not None else 0)
-    if "vision_misread" not in errs and math.hypot(v.x - target.x, v.y - target.y) > slack:
-        return f"{target.name} placed at ({v.x}, {v.y}), {math.hypot(v.x - target.x, v.y - target.y):.0f} from it"
-    if v.request == "locate" and "vision_misread" not in errs and v.object != target.name:
-        return f"answered {v.object} for {target.name}"
-    return ""
-
-
-def _grazes(state: WorldState, me: Body, target: Obj, names: list[str]) -> bool:
-    line = shapely.LineString([(me.x, me.y), (target.x, target.y)])
-    for o in state.objects:
-        if o.name in names:
-            geom = (
-                shapely.Point(o.x, o.y).buffer(o.size, 32)
-                if o.shape == "cylinder"
-                else shapely.Polygon(vertices(o.shape, o.size, o.x, o.y, o.heading))
-            )
-            if line.distance(geom) <= 2 * ROUNDING:
-                return True
-    return False
-
-
-def check_vision(tr: Transcript) -> list[Finding]:
-    """vision: every vision answer agrees with the world at its tick, occlusion included, within the injected error."""
-    out: list[Finding] = []
-    told = _faults(tr)
-    moved_at = {ev.tick for f in tr.frames.values() for ev in f.events if ev.kind == "intervention"}
-    for (name, t), o in sorted(tr.obs.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-        before = tr.frames.get(t - 1)
-        if not o.vision or before is None or t in moved_at:
-            continue  # tick 1 has no frame before it; an operator's move lands between the frame and the sight
-        state = _state_of(tr, before, o, name)
-        if not any(b.name == name for b in state.bodies):
-            continue
-        for i, v in enumerate(o.vision):
-            errs = {
-                e.reason or "": e
-                for e in told.get((name, t), [])
-                if (e.hops or 0) == i and (e.reason or "").startswith("vision")
-            }
-            asked = tr.acts.get(t - 1, {}).get(name)
-            req = asked.sense[i] if asked is not None and i < len(asked.sense) else None
-            why = _vision_finding(state, name, v, errs, req.exclude if req is not None else None)
-            if why:
-                out.append(Finding("vision", t, f"{name}'s {v.request} at {t}: {why}", [name]))
-    return out
 
 
 # ---------------------------------------------------------------- tows, late acts, batteries

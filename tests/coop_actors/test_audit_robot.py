@@ -7,8 +7,9 @@ import pytest
 
 from coop_actors.audit import audit
 from coop_actors.audit.coverage import PROBES, coverage
-from coop_actors.audit.robot import check_late_acts, check_power, check_robot_ledger, check_tow, check_vision
+from coop_actors.audit.robot import check_late_acts, check_power, check_robot_ledger, check_tow
 from coop_actors.audit.transcript import Transcript
+from coop_actors.audit.vision import check_vision
 from coop_actors.campaign.inproc import run_inproc
 from coop_actors.scenarios import resolve_scenario
 from protocol.messages import Event, ObjectPose

@@ -75,9 +75,7 @@ def test_a_folder_made_by_coop_keys_passes_the_check(tmp_path: Path) -> None:
         (lambda d: (d / "r1.json5").unlink(), "r1.json5: no such file"),
     ],
 )
-def test_a_bad_missing_or_unsafe_file_is_named_in_the_error(
-    tmp_path: Path, spoil: Any, message: str
-) -> None:
+def test_a_bad_missing_or_unsafe_file_is_named_in_the_error(tmp_path: Path, spoil: Any, message: str) -> None:
     roles = make_keys(tmp_path, ["r1"], ["localhost"])
     spoil(tmp_path)
     with pytest.raises(KeyFileError, match=re.escape(message)):
