@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from functools import cache
-from typing import Any
+from typing import Any, get_args
 
 import msgspec
 
@@ -13,17 +13,8 @@ from protocol.keys import Keys
 from protocol.messages import (
     Act,
     Bye,
-    Chirp,
     FaultDecisions,
     Hello,
-    HelpCancel,
-    HelpClaim,
-    HelpConfirm,
-    HelpDone,
-    HelpProgress,
-    HelpRequest,
-    LocateReply,
-    LocateRequest,
     Msg,
     Observation,
     ProcDone,
@@ -33,6 +24,7 @@ from protocol.messages import (
     Verdicts,
     WorldFrame,
 )
+from protocol.rf import RfMsg
 
 __all__ = [
     "RF_TYPES",
@@ -54,17 +46,9 @@ __all__ = [
 TICK_NS = 1_000_000
 SCENE_TOPIC = "/world/scene"
 
-RF_TYPES: tuple[type[Msg], ...] = (
-    Chirp,
-    LocateRequest,
-    LocateReply,
-    HelpRequest,
-    HelpClaim,
-    HelpConfirm,
-    HelpProgress,
-    HelpDone,
-    HelpCancel,
-)
+# Every kind of the RF union, taken from the union itself so that a new kind gets its topic (a list kept
+# by hand here once missed TaskNote, and the ledger then saw its copies delivered but never sent).
+RF_TYPES: tuple[type[Msg], ...] = get_args(RfMsg)
 
 
 def tag_of(cls: type[Any]) -> str:

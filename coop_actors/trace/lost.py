@@ -205,6 +205,7 @@ def _check(
         }
         if key in late and plan is not None:
             # Messages heard after the creature's last act are decided and counted, never traced: recompute them.
+            # It may leave before it hears one sent at the last tick, so this is what its bye may count, at most.
             name = key.rsplit(".", 1)[0]
             tick, ids, bye = late[key]
             undecided = [rf[i] for i in ids if (key, i) not in late_decided]

@@ -81,13 +81,12 @@ def _lost(out: Out, _args: argparse.Namespace) -> None:
         f"creatures' last acts ({verdict})"
     )
     if "rf_dropped_in_byes" in ck:
-        late = ck["decided_after_last_act"]
-        both = ck["dropped_in_trace"] + late
+        late, trace, byes = ck["decided_after_last_act"], ck["dropped_in_trace"], ck["rf_dropped_in_byes"]
+        # A message sent at the last tick may reach a creature before its bye or not: a race the seed cannot decide.
         _w(
-            f"       {ck['rf_dropped_in_byes']} rf_dropped in their byes = {ck['dropped_in_trace']} + {late} "
-            "decided after "
-            f"the last act (final-tick messages, recomputed from the seed) = {both} "
-            f"({'equal' if both == ck['rf_dropped_in_byes'] else 'DIFFERENT'})"
+            f"       {byes} rf_dropped in their byes = {trace} in the trace + {byes - trace} of the {late} drops "
+            "the seed decides for final-tick messages (heard before the bye or not) "
+            f"({'consistent' if trace <= byes <= trace + late else 'DIFFERENT'})"
         )
 
 

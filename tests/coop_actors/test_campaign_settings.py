@@ -262,6 +262,7 @@ def test_a_record_has_no_trace_or_error_field_unless_it_has_one(tmp_path: Path) 
         "kills": [],
         "reorder": 0.0,
         "kinds": [],
+        "robot": [],
     }
 
 

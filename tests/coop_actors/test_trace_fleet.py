@@ -66,12 +66,13 @@ def test_lost_under_30_percent_loss_matches_the_runs_json_counters_exactly(tmp_p
     assert ck["equal"], ck
     for name, c in doc["counters"].items():
         row = ck["per_incarnation"][f"{name}.{c['inc']}"]
-        assert c["rf_dropped"] == row["trace"] + row.get("after_last_act", 0), (name, c, row)
+        # a message sent at the last tick may reach it before its bye or not: the seed gives what it may add
+        assert row["trace"] <= c["rf_dropped"] <= row["trace"] + row.get("after_last_act", 0), (name, c, row)
     kinds = set(out["counts"]["by_kind"])
     assert kinds & {"locate_req", "locate_reply", "help_req", "help_claim"}, kinds
     assert all(d["cause"] in ("loss", "partition") for d in out["dropped"])
     text = coop_trace("lost", str(path))
-    assert "(equal)" in text and "loss" in text
+    assert "(equal)" in text and "(consistent)" in text and "loss" in text
 
 
 def test_the_paper_run_explains_r3_s_stuck_episode_and_the_help_from_r2(tmp_path: Path) -> None:

@@ -328,8 +328,9 @@ def test_a_late_acts_motion_is_lost_but_its_events_are_kept_once() -> None:
     core.on_act(act)  # a creature may repeat its act
     frame = core.close_tick(2)
     assert core.late_acts == 2
-    assert [(e.kind, e.tick) for e in core.events] == [("task_started", 1)]
-    assert [(e.kind, e.tick) for e in frame.events] == [("task_started", 1)]
+    # the late act is told once, by its tick, beside its own events; the repeat adds nothing
+    assert [(e.kind, e.tick) for e in core.events] == [("late_act", 1), ("task_started", 1)]
+    assert [(e.kind, e.tick) for e in frame.events] == [("late_act", 1), ("task_started", 1)]
     assert core.state.tick == 2 and core.members["w1"].acted == 1
 
 

@@ -138,10 +138,12 @@ def test_an_arm_that_always_fails_never_grasps_and_the_task_fails() -> None:
     assert all(t.status != "done" for t in s.tasks if t.kind == "retrieve")
 
 
-def test_a_flat_battery_stops_its_creature_for_good() -> None:
+def test_a_flat_battery_stops_its_creature_for_good_and_a_peer_carries_its_task() -> None:
     s = run_inproc(with_robot("paper", "r3:battery=150"), 1)
     flat = [e for e in s.events if e.reason == "flat"]
     killed = [e for e in s.events if e.kind == "killed" and e.creature == "r3"]
     assert [e.creature for e in flat] == ["r3"] and killed and killed[0].tick == flat[0].tick + 1
-    assert next(t for t in s.tasks if t.creature == "r3").status == "killed"
+    task = next(t for t in s.tasks if t.creature == "r3")
+    assert (task.status, task.by, task.handovers) == ("done", "r2", 1)
+    assert [e.creature for e in s.events if e.kind == "task_adopted"] == ["r2"]
     assert not s.checks.audit["power"].count
