@@ -22,25 +22,43 @@ from mutants import MUTANTS, Mutant
 from coop_actors.audit import Transcript, audit
 from coop_actors.campaign.inproc import run_inproc
 from coop_actors.scenarios import resolve_scenario
+from protocol.notation import parse_kill
+from protocol.robot_notation import parse_robot_specs
 from protocol.scenario import Scenario
 
 __all__ = ["GRID", "grid", "score"]
 
 SCENARIOS = ("paper", "rescue-restart", "tug", "crowded", "same-target", "blocked-path", "moved-target")
 SEEDS = (1, 2, 3, 4)
-FAULTS: tuple[dict[str, object], ...] = ({}, {"loss": 0.3, "latency": (1, 3), "dup": 0.2})
-GRID = len(SCENARIOS) * len(SEEDS) * len(FAULTS)
+# Every robot fault at a fair level, a battery that runs flat (r2's, towing), and the loop stalls that make
+# late acts: the rare paths the robot checkers watch. These runs stop at ROBOT_TICKS: a run whose retriever
+# ran flat would otherwise wait out the scenario's limit, and the checkers have seen all they need by then.
+ROBOT = (
+    "sonar_miss=0.05,sonar_phantom=0.02,sonar_noise=2,vision_fail=0.1,vision_misread=0.05,vision_bias=0.02,"
+    "vision_noise=3,slip=0.1,drift=3,stall=0.02,grasp_fail=0.2,tow_slip=0.02,loop_stall=0.02"
+)
+ROBOT_TICKS = 800
+FAULTS: tuple[tuple[str, dict[str, object]], ...] = (
+    ("", {}),
+    (" loss 0.3 latency 1..3 dup 0.2", {"loss": 0.3, "latency": (1, 3), "dup": 0.2}),
+    (" loss 0.1 robot", {"loss": 0.1, "robot": parse_robot_specs([ROBOT, "r2:battery=700"])}),
+)
+# And a carrier lost for good: the paper's r3 killed mid-retrieval, so its task must be handed over.
+LOST: tuple[tuple[str, str, dict[str, object]], ...] = (("paper", " kill r3@60", {"kills": [parse_kill("r3@60")]}),)
+GRID = len(SCENARIOS) * len(SEEDS) * len(FAULTS) + len(LOST) * len(SEEDS)
 
 
 def grid() -> Iterator[tuple[str, int, Scenario]]:
     """Every run of the grid: (label, seed, scenario with its faults)."""
-    for name in SCENARIOS:
+    cases = [(name, label, faults) for name in SCENARIOS for label, faults in FAULTS]
+    cases[len(FAULTS) : len(FAULTS)] = LOST  # beside the paper's own runs: a hunt meets them early
+    for name, label, faults in cases:
         base = resolve_scenario(name)
-        for faults in FAULTS:
-            sc = msgspec.structs.replace(base, faults=msgspec.structs.replace(base.faults, **faults))
-            for seed in SEEDS:
-                label = f"{name} seed {seed}" + (" loss 0.3 latency 1..3 dup 0.2" if faults else "")
-                yield label, seed, sc
+        sc = msgspec.structs.replace(base, faults=msgspec.structs.replace(base.faults, **faults))
+        if "robot" in faults:
+            sc = msgspec.structs.replace(sc, max_ticks=min(sc.max_ticks, ROBOT_TICKS))
+        for seed in SEEDS:
+            yield f"{name} seed {seed}{label}", seed, sc
 
 
 def flags(sc: Scenario, seed: int) -> dict[str, int]:
@@ -92,8 +110,8 @@ def main() -> int:
     structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.ERROR))
     t0 = time.monotonic()
     clean, rows = score()
-    print(f"grid: {GRID} in-process runs ({', '.join(SCENARIOS)}; seeds {SEEDS[0]}..{SEEDS[-1]}; no faults, and")
-    print("      loss 0.3, latency 1..3, dup 0.2)")
+    print(f"grid: {GRID} in-process runs ({', '.join(SCENARIOS)}; seeds {SEEDS[0]}..{SEEDS[-1]}; no faults,")
+    print("      loss 0.3 latency 1..3 dup 0.2, and loss 0.1 with every robot fault; paper with r3 killed at 60)")
     print(f"unmodified code: {'nothing flagged' if not clean else f'{len(clean)} runs flagged'}")
     for label, f in clean:
         print(f"  {label}: {f}")

@@ -106,14 +106,21 @@ def _build(args: argparse.Namespace, run: str) -> Any:
 
 
 def _build_fault(args: argparse.Namespace, env: dict[str, Any]) -> Any:
-    from protocol.messages import Heal, KillCreature, RestartCreature, SetFaults, StartPartition
+    from protocol.messages import Heal, KillCreature, RestartCreature, SetFaults, SetRobotFaults, StartPartition
     from protocol.notation import parse_groups, parse_link_faults
+    from protocol.robot_notation import parse_robot_specs
 
     verb = args.verb
     if verb == "kill":
         return KillCreature(**env, creature=args.creature)
     if verb == "restart":
         return RestartCreature(**env, creature=args.creature)
+    if verb == "faults" and args.robot is not None:
+        if (args.loss, args.latency, args.dup, args.reorder) != ("0", "1", "0", "0"):
+            raise ScenarioError("--robot changes the robot faults alone: give the link faults in their own command")
+        specs = [] if args.robot == ["none"] else args.robot
+        parse_robot_specs(specs)  # a bad spec is refused here, before anything is sent
+        return SetRobotFaults(**env, specs=specs)
     if verb == "faults":
         return SetFaults(**env, **parse_link_faults(args.loss, args.latency, args.dup, args.reorder, "--"))
     if verb == "partition":
@@ -215,6 +222,12 @@ def add_operator_parsers(sub: Any) -> None:
                 v.add_argument("--latency", default="1", help="ticks, N or A..B (default 1)")
                 v.add_argument("--dup", default="0", help="probability 0..1 (default 0)")
                 v.add_argument("--reorder", default="0", help="probability 0..1 (default 0)")
+                v.add_argument(
+                    "--robot",
+                    action="append",
+                    metavar="SPEC",
+                    help="the robot faults instead, in place of the run's ([NAME:]key=value,...; repeatable; none)",
+                )
             if verb == "partition":
                 v.add_argument("groups", help="G1/G2[/G3...][:oneway], e.g. b1,b2/r1,r2,r3")
                 v.add_argument("--ticks", type=int, default=100, help="how long it lasts (default 100)")

@@ -26,6 +26,7 @@ __all__ = [
     "RestartCreature",
     "Retrieve",
     "SetFaults",
+    "SetRobotFaults",
     "Sleep",
     "StartPartition",
     "Wakeup",
@@ -128,7 +129,13 @@ class RestartCreature(Msg, frozen=True, tag="restart"):
     creature: Name
 
 
-FaultCommand = SetFaults | StartPartition | Heal | KillCreature | RestartCreature
+class SetRobotFaults(Msg, frozen=True, tag="set_robot"):
+    """Operator: the creatures' robot faults from the next tick on, in place of the run's (``--robot`` specs)."""
+
+    specs: list[Annotated[str, Meta(max_length=400)]] = []
+
+
+FaultCommand = SetFaults | SetRobotFaults | StartPartition | Heal | KillCreature | RestartCreature
 Command = (
     Retrieve
     | MoveTo
@@ -139,6 +146,7 @@ Command = (
     | RemoveObject
     | SetFaults
     | StartPartition
+    | SetRobotFaults
     | Heal
     | KillCreature
     | RestartCreature

@@ -64,6 +64,9 @@ def parse_robot(spec: str) -> tuple[str | None, dict[str, Any]]:
     return name, fields
 
 
+_PERFECT = RobotFaults()
+
+
 def parse_robot_specs(specs: Iterable[str], base: RobotPlan | None = None, names: Iterable[str] = ()) -> RobotPlan:
     """Several specs on top of a plan (a scenario's own); a creature not in `names` (when given) is refused."""
     plan = base if base is not None else RobotPlan()
@@ -76,6 +79,12 @@ def parse_robot_specs(specs: Iterable[str], base: RobotPlan | None = None, names
             common.update(fields)
         elif known and name not in known:
             raise ScenarioError(f"--robot {spec!r}: no creature named {name!r}")
+        elif zeroed := sorted(k for k, v in fields.items() if v == getattr(_PERFECT, k)):
+            # An override adds to the common setting; it cannot take a fault away (it would be silently kept).
+            raise ScenarioError(
+                f"--robot {spec!r}: {name}'s {', '.join(zeroed)} would be the default, and an override cannot"
+                " take away a fault the common setting gives; give it to the other creatures by name instead"
+            )
         else:
             own.setdefault(name, {}).update(fields)
     try:

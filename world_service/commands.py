@@ -5,6 +5,9 @@ from __future__ import annotations
 from collections.abc import Collection
 from typing import Any
 
+import msgspec
+
+from protocol.errors import ScenarioError
 from protocol.faults import FaultPlan, LinkPhase, Partition, healed, with_link_phase, with_partition
 from protocol.messages import (
     AddObstacle,
@@ -17,16 +20,19 @@ from protocol.messages import (
     RestartCreature,
     Retrieve,
     SetFaults,
+    SetRobotFaults,
     Sleep,
     StartPartition,
     Wakeup,
 )
+from protocol.robot import RobotPhase
+from protocol.robot_notation import parse_robot_specs
 from protocol.scenario import ScheduledCommand
 from world_service.interventions import InterventionError
 
 __all__ = ["FAULT_COMMANDS", "PLAN_COMMANDS", "check_fault_command", "live_plan", "scheduled_to_command"]
 
-PLAN_COMMANDS = (SetFaults, StartPartition, Heal)
+PLAN_COMMANDS = (SetFaults, SetRobotFaults, StartPartition, Heal)
 FAULT_COMMANDS = (*PLAN_COMMANDS, KillCreature, RestartCreature)  # protocol.messages.FaultCommand, as a tuple
 
 
@@ -62,6 +68,11 @@ def check_fault_command(creatures: Collection[str], alive: Collection[str], cmd:
     elif isinstance(cmd, SetFaults):
         if cmd.latency_hi < cmd.latency_lo:
             raise InterventionError(f"latency {cmd.latency_lo}..{cmd.latency_hi}: the end comes before the start")
+    elif isinstance(cmd, SetRobotFaults):
+        try:
+            parse_robot_specs(cmd.specs, names=creatures)
+        except ScenarioError as exc:
+            raise InterventionError(str(exc)) from None
     elif isinstance(cmd, StartPartition):
         names = [n for g in cmd.groups for n in g]
         unknown = sorted(set(names) - set(creatures))
@@ -73,8 +84,16 @@ def check_fault_command(creatures: Collection[str], alive: Collection[str], cmd:
             raise InterventionError("partition: a creature is in two groups")
 
 
-def live_plan(plan: FaultPlan, cmd: SetFaults | StartPartition | Heal, tick: int) -> tuple[FaultPlan, str]:
+def live_plan(
+    plan: FaultPlan, cmd: SetFaults | SetRobotFaults | StartPartition | Heal, tick: int
+) -> tuple[FaultPlan, str]:
     """The plan after a live change that takes effect at tick, and a line saying what changed."""
+    if isinstance(cmd, SetRobotFaults):
+        # In place of the run's robot faults, as SetFaults is of its link faults: none at all clears them.
+        given = parse_robot_specs(cmd.specs)
+        robot = RobotPhase(start=tick, faults=given.base, creatures=given.creatures)
+        text = "robot " + (";".join(cmd.specs) or "none")
+        return msgspec.structs.replace(plan, robot=plan.robot.with_phase(robot)), text
     if isinstance(cmd, SetFaults):
         lat = (cmd.latency_lo, cmd.latency_hi)
         phase = LinkPhase(start=tick, loss=cmd.loss, latency=lat, dup=cmd.dup, reorder=cmd.reorder)

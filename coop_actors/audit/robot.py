@@ -11,13 +11,16 @@ import math
 from collections import Counter
 
 from coop_actors.audit.transcript import Transcript
+from coop_actors.audit.world import object_of
 from protocol.messages import BodyPose, Event, Observation, WorldFrame
 from protocol.robot import RobotFaults, robot_draw, robot_gauss
 from protocol.summary import Finding
+from world_service.geometry import Footprint, object_footprint, penetration
 
 __all__ = ["check_late_acts", "check_power", "check_robot_ledger", "check_tow", "faults_told", "pose_in"]
 
 ROUNDING = 1.5  # frames hold whole units: this much slack per pose
+CUT = 2 * ROUNDING  # how deep a body or a tow may seem to cut into an object, both rounded in the frame
 
 
 def faults_told(tr: Transcript) -> dict[tuple[str, int], list[Event]]:
@@ -107,6 +110,13 @@ def check_robot_ledger(tr: Transcript) -> list[Finding]:
                     want.append("grasp_fail")
             if f.stall and robot_draw(seed, name, act.inc, t, "stall") < f.stall:
                 want.append("stall")
+            if (
+                act.speed > 0
+                and not stalled
+                and f.drift
+                and round(f.drift * robot_gauss(seed, name, act.inc, t, "drift"))
+            ):
+                want.append("drift")
             o = tr.obs.get((name, t))
             if o is not None:
                 want += _sense_wanted(f, seed, name, act.inc, t, o, kinds)
@@ -123,16 +133,16 @@ def check_robot_ledger(tr: Transcript) -> list[Finding]:
 def _sense_wanted(
     f: RobotFaults, seed: int, name: str, inc: int, t: int, o: Observation, told: set[str | None]
 ) -> list[str]:
+    """The sensor faults the seed makes on what the creature was given (each must have been told)."""
     want = []
     missed = f.sonar_miss and robot_draw(seed, name, inc, t, "sonar_miss") < f.sonar_miss
-    if o.proximity is not None and missed and "sonar_phantom" not in told:
-        want.append("sonar_miss")  # a reading got through that the seed drops (a phantom comes only with none)
-    for i, v in enumerate(o.vision):
-        if (
-            f.vision_fail
-            and robot_draw(seed, name, inc, t, "vision_fail", i) < f.vision_fail
-            and v.reason != "scan_failed"
-        ):
+    if o.proximity is not None and "sonar_phantom" not in told:
+        if missed:
+            want.append("sonar_miss")  # a reading got through that the seed drops (a phantom comes only with none)
+        elif f.sonar_noise and round(f.sonar_noise * robot_gauss(seed, name, inc, t, "sonar_noise")):
+            want.append("sonar_noise")
+    for i in range(len(o.vision)):
+        if f.vision_fail and robot_draw(seed, name, inc, t, "vision_fail", i) < f.vision_fail:
             want.append("vision_fail")
     return want
 
@@ -143,6 +153,7 @@ def _sense_wanted(
 def check_tow(tr: Transcript) -> list[Finding]:
     """tow: a towed object moves with its one holder, and neither a body nor a tow cuts into an obstacle."""
     out: list[Finding] = []
+    cut: set[tuple[str, str]] = set()  # one finding per pair: its first tick says it
     for t in sorted(tr.frames):
         f, before = tr.frames[t], tr.frames.get(t - 1)
         if before is None:
@@ -164,6 +175,28 @@ def check_tow(tr: Transcript) -> list[Finding]:
                         "tow", t, f"{h} moved ({dox}, {doy}) while its holder {b.name} moved ({dbx}, {dby})", [b.name]
                     )
                 )
+        out.extend(_cuts(t, f, cut))
+    return out
+
+
+def _cuts(t: int, f: WorldFrame, reported: set[tuple[str, str]]) -> list[Finding]:
+    """Bodies and towed objects that cut deeper than CUT into an object (the objects checker covers the rest)."""
+    out: list[Finding] = []
+    feet = {p.name: object_footprint(object_of(p)) for p in f.objects}
+    towed = {p.name: p.held_by for p in f.objects if p.held_by is not None}
+    movers = [(b.name, Footprint(b.x, b.y, b.radius), b.holding, b.name) for b in f.bodies if b.alive]
+    movers += [(name, feet[name], name, holder) for name, holder in towed.items()]
+    for name, fp, own, who in movers:
+        for other, ofp in feet.items():
+            if other == own or (name, other) in reported or math.hypot(fp.x - ofp.x, fp.y - ofp.y) >= fp.r + ofp.r:
+                continue
+            if other in towed and name in towed:
+                continue  # two tows: the objects checker's overlap
+            depth = penetration(fp, ofp)
+            if depth > CUT:
+                reported.add((name, other))
+                what = name if name == who else f"{name} towed by {who}"
+                out.append(Finding("tow", t, f"{what} cuts {depth:.1f} into {other}", [who]))
     return out
 
 

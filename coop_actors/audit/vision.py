@@ -56,15 +56,26 @@ def _state_of(tr: Transcript, before: WorldFrame, o: Observation, name: str) -> 
 
 
 def _sight_depth(state: WorldState, me: Body, x: float, y: float, skip: str) -> tuple[float, str]:
-    """How deep the deepest other object cuts the sight line to (x, y) (its chord), and which one."""
+    """How deep the sight line to (x, y) cuts into the deepest other object, and which one.
+
+    Depth, not chord: a line that grazes a cylinder has a long chord for a tiny cut, so whole-unit
+    rounding of the poses would swing the chord by several units where the depth moves by one.
+    """
     line = shapely.LineString([(me.x, me.y), (x, y)])
     best = (0.0, "")
     for o in state.objects:
         if o.name == skip:
             continue
-        vs = vertices(o.shape, o.size, o.x, o.y, o.heading)
-        geom = shapely.Point(o.x, o.y).buffer(o.size, 32) if o.shape == "cylinder" else shapely.Polygon(vs)
-        depth = line.intersection(geom).length
+        if o.shape == "cylinder":
+            depth = max(0.0, o.size - line.distance(shapely.Point(o.x, o.y)))
+        else:
+            geom = shapely.Polygon(vertices(o.shape, o.size, o.x, o.y, o.heading))
+            piece = line.intersection(geom)
+            if piece.is_empty or piece.length == 0.0:
+                continue
+            # The distance to the outline is concave inside a convex shape: samples along the piece find its top.
+            points = [piece.interpolate(i / 16, normalized=True) for i in range(17)]
+            depth = max(geom.exterior.distance(p) for p in points)
         best = max(best, (depth, o.name))
     return best
 
@@ -97,8 +108,8 @@ def _vision_finding(state: WorldState, name: str, v: VisionResult, errs: dict[st
         return ""
     if dist > me.vision_range + 2 * ROUNDING:
         return f"{target.name} seen at {dist:.0f}, beyond vision range {me.vision_range:g}"
-    if depth > 4 * ROUNDING:
-        return f"{target.name} seen through {blocker} ({depth:.0f} of it across the line)"
+    if depth > 2 * ROUNDING:
+        return f"{target.name} seen through {blocker} (the line cuts {depth:.1f} into it)"
     err = errs.get("vision_range")
     slack = 2 * ROUNDING + (abs(err.x or 0) + 1 if err is not None else 0)
     if "vision_misread" not in errs and math.hypot(v.x - target.x, v.y - target.y) > slack:

@@ -13,13 +13,14 @@ from protocol.summary import Finding
 from world_service.geometry import distance_to_object, object_footprint, penetration
 from world_service.state import Obj
 
-__all__ = ["check_objects", "check_sensing", "check_tasks"]
+__all__ = ["check_objects", "check_sensing", "check_tasks", "object_of"]
 
 ROUNDING = 1.5  # frames hold whole units and degrees: this much slack in every geometric test
 RELEASE_WITHIN = 2  # ticks after task_done within which the world must show the object let go
 
 
-def _obj(p: ObjectPose) -> Obj:
+def object_of(p: ObjectPose) -> Obj:
+    """The world's object a frame's pose shows (whole units)."""
     return Obj(p.name, p.shape, float(p.size), float(p.x), float(p.y), float(p.heading), p.held_by)  # type: ignore[arg-type]
 
 
@@ -33,7 +34,7 @@ def check_objects(tr: Transcript) -> list[Finding]:
     reported: set[tuple[str, str]] = set()  # one finding per pair or object and kind: the first tick says it
     for t in sorted(tr.frames):
         f = tr.frames[t]
-        objs = [_obj(p) for p in f.objects]
+        objs = [object_of(p) for p in f.objects]
         feet = [object_footprint(o) for o in objs]
         for i, a in enumerate(objs):
             reach = math.hypot(a.x, a.y) + feet[i].r
@@ -132,7 +133,7 @@ def check_sensing(tr: Transcript) -> list[Finding]:
         before, now = tr.frames.get(t - 1), tr.frames[t]
         if before is None:
             continue
-        objs_before = {p.name: _obj(p) for p in before.objects}
+        objs_before = {p.name: object_of(p) for p in before.objects}
         for b in now.bodies:
             reach = ring.get(b.name, 0.0)
             o_seen = tr.obs.get((b.name, t))
@@ -142,7 +143,7 @@ def check_sensing(tr: Transcript) -> list[Finding]:
             for p in now.objects:
                 if p.name == b.holding:
                     continue
-                if distance_to_object(b.x, b.y, _obj(p)) > b.radius + ROUNDING:
+                if distance_to_object(b.x, b.y, object_of(p)) > b.radius + ROUNDING:
                     continue  # not touching
                 ob = objs_before.get(p.name)
                 if prev is None or ob is None or _holds(before, p.name, b.name):

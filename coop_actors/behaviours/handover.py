@@ -84,20 +84,28 @@ def on_note(ctx: Ctx, msg: TaskNote) -> bool:
     ctx.charge(COST_ITEM * len(ctx.mem.watch))
     task = ctx.mem.task
     if task is not None and task.kind in OPERATOR and carried(ctx, task) == key:
-        ctx.update(watch=watch)
         # Done elsewhere (an adopter hears so), or another keeps it: this creature lets go. The owner keeps its own.
-        return (msg.done and task.owner is not None) or not _keeps(ctx.me, task, msg.sender)
+        yields = (msg.done and task.owner is not None) or not _keeps(ctx.me, task, msg.sender)
+        if yields and not msg.done:
+            watch.append(_watch(ctx, msg))  # the carrier it yields to may die too: watch it as any other
+        ctx.update(watch=watch[-WATCH_MAX:])
+        return yields
     if key in ctx.mem.ended:
         if not msg.done:
             _say_done(ctx, msg.owner, msg.given, msg.task, 1)  # a carrier that missed the end: tell it again
         ctx.update(watch=watch)
         return False
     if not msg.done:
-        home, goal = (msg.home_x, msg.home_y), (msg.goal_x, msg.goal_y)
-        at = (msg.at_x, msg.at_y) if msg.at_x is not None and msg.at_y is not None else None
-        watch.append(Watch(msg.owner, msg.given, msg.sender, msg.task, msg.object, home, goal, ctx.now, at))
+        watch.append(_watch(ctx, msg))
     ctx.update(watch=watch[-WATCH_MAX:])
     return False
+
+
+def _watch(ctx: Ctx, msg: TaskNote) -> Watch:
+    """What a note tells of a task carried elsewhere, heard now."""
+    home, goal = (msg.home_x, msg.home_y), (msg.goal_x, msg.goal_y)
+    at = (msg.at_x, msg.at_y) if msg.at_x is not None and msg.at_y is not None else None
+    return Watch(msg.owner, msg.given, msg.sender, msg.task, msg.object, home, goal, ctx.now, at)
 
 
 def _keeps(me: str, task: Task, other: str) -> bool:

@@ -31,11 +31,13 @@ from protocol.messages import (
     RestartCreature,
     Retrieve,
     SetFaults,
+    SetRobotFaults,
     Sleep,
     StartPartition,
     Wakeup,
 )
 from protocol.notation import parse_groups, parse_link_faults
+from protocol.robot_notation import parse_robot_specs
 
 __all__ = [
     "OPS",
@@ -122,6 +124,12 @@ class FaultsCtl(_Control, frozen=True, tag="faults"):
     reorder: str = ""
 
 
+class RobotCtl(_Control, frozen=True, tag="robot"):
+    """The creatures' robot faults from the next tick on: ``;``-separated ``--robot`` specs (empty: none)."""
+
+    spec: str = ""
+
+
 class PartitionCtl(_Control, frozen=True, tag="partition"):
     """Groups (``b1,b2/r1,r2[:oneway]``) that cannot hear each other for the next `ticks` ticks."""
 
@@ -146,6 +154,7 @@ Control = (
     | FaultsCtl
     | PartitionCtl
     | HealCtl
+    | RobotCtl
 )
 OPS = tuple(str(c.__struct_config__.tag) for c in Control.__args__)
 
@@ -265,6 +274,15 @@ def _faults(c: FaultsCtl, env: dict[str, Any]) -> Order:
     return Order(text, SetFaults(**env, **f))
 
 
+def _robot(c: RobotCtl, facts: Facts, env: dict[str, Any]) -> Order:
+    specs = [s.strip() for s in c.spec.split(";") if s.strip() and s.strip() != "none"]
+    try:
+        parse_robot_specs(specs, names=facts.creatures)
+    except ScenarioError as exc:
+        raise ControlError("bad_value", str(exc)) from None
+    return Order("robot " + (";".join(specs) or "none"), SetRobotFaults(**env, specs=specs))
+
+
 def _partition(c: PartitionCtl, facts: Facts, env: dict[str, Any]) -> Order:
     try:
         groups, oneway = parse_groups(c.spec)
@@ -308,6 +326,8 @@ def order_of(c: Control, facts: Facts, seq: int) -> Order:
         return _partition(c, facts, env)
     if isinstance(c, HealCtl):
         return Order("heal every partition", Heal(**env))
+    if isinstance(c, RobotCtl):
+        return _robot(c, facts, env)
     if isinstance(c, MoveObjectCtl):
         x, y = _point(facts, c.x, c.y, facts.objects[_object(facts, c.name)])
         return Order(f"move {c.name} to ({x}, {y})", MoveObject(**env, name=c.name, x=x, y=y))

@@ -33,6 +33,7 @@ from protocol.messages import (
     RestartCreature,
     Retrieve,
     SetFaults,
+    SetRobotFaults,
     Sleep,
     StartPartition,
 )
@@ -210,3 +211,13 @@ def test_move_object_facts_use_the_circumradius_of_a_block() -> None:
     err = refusal('{"type": "control", "control": {"op": "move_object", "name": "Block2", "x": 370, "y": 0}}')
     assert err.reason == "outside_area"
     assert isinstance(order_of(MoveObjectCtl(name="Block2", x=360, y=0), FACTS, 1).command, MoveObject)
+
+
+def test_robot_faults_set_live_become_one_command_of_the_run_s_specs_and_a_bad_one_is_refused() -> None:
+    o = order('{"type": "control", "control": {"op": "robot", "spec": "slip=0.1; r2:stall=0.02"}}')
+    assert isinstance(o.command, SetRobotFaults) and o.command.specs == ["slip=0.1", "r2:stall=0.02"]
+    assert o.text == "robot slip=0.1;r2:stall=0.02"
+    cleared = order('{"type": "control", "control": {"op": "robot", "spec": "none"}}')
+    assert isinstance(cleared.command, SetRobotFaults) and cleared.command.specs == []
+    assert refusal('{"type": "control", "control": {"op": "robot", "spec": "r9:slip=0.1"}}').reason == "bad_value"
+    assert refusal('{"type": "control", "control": {"op": "robot", "spec": "slip=2"}}').reason == "bad_value"

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 import subprocess
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import msgspec
@@ -34,13 +36,20 @@ def applied_at(*args: str) -> int:
     return int(out.split("applies at tick ")[1].split()[0])
 
 
-def test_faults_changed_live_switch_every_injector_and_the_ledger_at_one_tick(tmp_path: Path) -> None:
+@contextmanager
+def idle_paper(tmp_path: Path, trace: Path) -> Iterator[tuple[subprocess.Popen[str], list[str]]]:
+    """The paper's fleet with no operator commands and no tick limit, traced; its process and --run RUN_ID."""
     text = (SCENARIOS / "paper.toml").read_text()
-    scenario, trace = tmp_path / "idle.toml", tmp_path / "live.mcap"
+    scenario = tmp_path / "idle.toml"
     scenario.write_text(text[: text.index("[[commands]]")].replace("max_ticks = 3000", "max_ticks = 100000"))
     with background_run(str(scenario), "--trace", str(trace), workdir=tmp_path / "run") as proc:
         info = wait_for(lambda: registered_run(proc.pid), 20, "the run to register")
-        run = ["--run", info["run_id"]]
+        yield proc, ["--run", info["run_id"]]
+
+
+def test_faults_changed_live_switch_every_injector_and_the_ledger_at_one_tick(tmp_path: Path) -> None:
+    trace = tmp_path / "live.mcap"
+    with idle_paper(tmp_path, trace) as (proc, run):
         lossy = applied_at("world", *run, "faults", "--loss", "1")
         asked = applied_at("cmd", *run, "retrieve", "r3", "Cylinder1")  # every locate request is now lost
         cut = applied_at("world", *run, "partition", "b1/b2,r1,r2,r3", "--ticks", "100000")
@@ -89,3 +98,30 @@ def test_faults_changed_live_switch_every_injector_and_the_ledger_at_one_tick(tm
     # The trace names the plan the run ended with; read with the scenario's own plan, its decisions are wrong.
     tr.scenario = msgspec.structs.replace(tr.scenario, faults=msgspec.structs.replace(tr.plan, phases=[]))
     assert audit(tr)["rf_ledger"]
+
+
+def test_robot_faults_changed_live_hold_from_their_tick_and_the_audit_recomputes_them(tmp_path: Path) -> None:
+    trace = tmp_path / "robot.mcap"
+    with idle_paper(tmp_path, trace) as (proc, run):
+        faulty = applied_at("world", *run, "faults", "--robot", "drift=4,sonar_noise=2", "--robot", "r3:slip=0.3")
+        code, out = operator("world", *run, "faults", "--robot", "r9:slip=0.1")
+        assert code == 2 and "no creature named 'r9'" in out
+        code, out = operator("world", *run, "faults", "--robot", "slip=2")
+        assert code == 2 and "slip" in out
+        applied_at("cmd", *run, "retrieve", "r3", "Cylinder1")
+        clear = applied_at("world", *run, "faults", "--robot", "none")
+        out, _ = proc.communicate(timeout=180)
+    doc = json.loads(out.strip().splitlines()[-1])
+    assert doc["outcome"] == "done"
+    ev = doc["events"]
+    assert [(e["tick"], e["reason"]) for e in ev if e["kind"] == "faults_changed"] == [
+        (faulty, "robot drift=4,sonar_noise=2;r3:slip=0.3"),
+        (clear, "robot none"),
+    ]
+    told = [e for e in ev if e["kind"] == "robot_fault"]
+    assert told and all(faulty <= e["tick"] < clear for e in told)
+    assert {e["creature"] for e in told if e["reason"] == "slip"} <= {"r3"}
+    assert [p["start"] for p in doc["faults"]["robot"]["phases"]] == [faulty, clear]
+    # The audit reads the changed plan from the trace: every fault told is the seed's, every one it makes told.
+    tr = transcript_of(trace)
+    assert {k: len(v) for k, v in audit(tr).items() if v} == {}

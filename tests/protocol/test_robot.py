@@ -73,6 +73,7 @@ def test_the_notation_reads_back_what_it_writes() -> None:
         ("r2:", "names no faults"),
         ("stall_ticks=0", "Expected `int` >= 1 - at `$.stall_ticks`"),
         ("slip", "'slip' is not key=value"),
+        ("r2:slip=0", "r2's slip would be the default, and an override cannot take away a fault"),
     ],
 )
 def test_a_bad_spec_is_refused_naming_the_value(spec: str, message: str) -> None:

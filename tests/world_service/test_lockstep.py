@@ -392,3 +392,43 @@ def test_the_worlds_fault_commands_are_the_protocols() -> None:
     from world_service.commands import FAULT_COMMANDS
 
     assert set(FAULT_COMMANDS) == set(get_args(FaultCommand))
+
+
+async def test_robot_faults_changed_live_hold_from_the_next_tick_until_the_next_change() -> None:
+    from protocol.messages import SetRobotFaults
+
+    creatures = [{"name": f"w{i}", "kind": "wanderer", "x": -100 + 60 * i, "y": 0} for i in range(1, 3)]
+    sc = parse_scenario({"name": "t", "radius": 300, "max_ticks": 40, "creatures": creatures})
+    core, port, clock, pacing = start(sc)
+    at = {10: _op(SetRobotFaults, specs=["drift=20", "w1:slip=0.9"]), 25: _op(SetRobotFaults, specs=[])}
+    published = port.publish_tick
+
+    def publish_tick(tick: Tick, obs: Mapping[str, Observation]) -> None:
+        published(tick, obs)
+        if tick.tick in at:
+            cmd = at.pop(tick.tick)
+            core.validate(cmd)
+            core.accept(cmd)
+
+    port.publish_tick = publish_tick  # type: ignore[method-assign]
+    await run_lockstep(core, port, clock, pacing, Stop())
+    changed = [(e.tick, e.reason) for e in core.events if e.kind == "faults_changed"]
+    assert changed == [(11, "robot drift=20;w1:slip=0.9"), (26, "robot none")]
+    faults = [(e.tick, e.creature, e.reason) for e in core.events if e.kind == "robot_fault"]
+    assert faults and all(11 <= t < 26 for t, _, _ in faults)
+    assert {(c, k) for _, c, k in faults if k == "slip"} == {("w1", "slip")}  # w1's own setting alone
+    assert {c for _, c, k in faults if k == "drift"} == {"w1", "w2"}
+    assert [p.start for p in core.plan.robot.phases] == [11, 26]
+
+
+def test_a_live_robot_fault_naming_an_unknown_creature_or_key_is_refused() -> None:
+    import pytest
+
+    from protocol.messages import SetRobotFaults
+    from world_service.interventions import InterventionError
+
+    core, *_ = start(scenario(n=2))
+    with pytest.raises(InterventionError, match="no creature named 'w9'"):
+        core.validate(_op(SetRobotFaults, specs=["w9:slip=0.1"]))
+    with pytest.raises(InterventionError, match="bogus"):
+        core.validate(_op(SetRobotFaults, specs=["bogus=1"]))

@@ -289,6 +289,7 @@ function wire() {
   $("btn-faults").onclick = () => control("faults", {
     loss: $("loss").value, latency: $("latency").value, dup: $("dup").value, reorder: $("reorder").value,
   });
+  $("btn-robot").onclick = () => control("robot", { spec: $("robot").value });
   $("btn-partition").onclick = () => control("partition", {
     spec: $("partition").value, ticks: Number($("partition-ticks").value) || 0,
   });
