@@ -105,7 +105,10 @@ def test_a_kind_spec_reads_back_in_one_canonical_spelling() -> None:
         assert format_kind(*parse_kind(spec)) == spec
 
 
-KINDS = "chirp, locate_req, locate_reply, help_req, help_claim, help_confirm, help_progress, help_done, help_cancel, task_note"
+KINDS = (
+    "chirp, locate_req, locate_reply, help_req, help_claim, help_confirm, help_progress, help_done, help_cancel,"
+    " task_note"
+)
 
 
 @pytest.mark.parametrize(
