@@ -127,6 +127,33 @@ def check_robot_ledger(tr: Transcript) -> list[Finding]:
                             "robot_ledger", t, f"the seed makes {name}'s {kind} at {t}; the world told none", [name]
                         )
                     )
+    out.extend(_loop_stalls_untold(tr, told))
+    return out
+
+
+def _inc_at(tr: Transcript, name: str, tick: int) -> int:
+    """The creature's incarnation at a tick, from its restarts."""
+    return max((inc for (n, inc), t in tr.restarts.items() if n == name and t <= tick), default=1)
+
+
+def _loop_stalls_untold(tr: Transcript, told: dict[tuple[str, int], list[Event]]) -> list[Finding]:
+    """Every loop stall the seed draws (a loop already stalled draws none) must be told at its tick."""
+    out: list[Finding] = []
+    plan, seed = tr.plan.robot, tr.seed
+    stall: dict[tuple[str, int], tuple[int, int]] = {}  # (creature, inc) -> its last stall (tick, k)
+    for name, t in sorted(tr.obs, key=lambda k: (k[1], k[0])):
+        f = plan.of(name, t)
+        if not f.loop_stall:
+            continue
+        inc = _inc_at(tr, name, t)
+        began = stall.get((name, inc))
+        if began is not None and began[0] <= t < began[0] + began[1]:
+            continue
+        if robot_draw(seed, name, inc, t, "loop_stall") < f.loop_stall:
+            stall[(name, inc)] = (t, f.loop_stall_ticks)
+            if not any(e.reason == "loop_stall" for e in told.get((name, t), [])):
+                what = f"the seed stalls {name}'s loop at {t}; the world told none"
+                out.append(Finding("robot_ledger", t, what, [name]))
     return out
 
 

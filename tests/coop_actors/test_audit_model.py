@@ -17,7 +17,10 @@ from coop_actors.behaviours import tunables
 from coop_actors.scenarios import resolve_scenario
 
 AUDIT = Path(model.__file__).parent
-DRIFTS = [m for m in MUTANTS if m.where.startswith("coop_actors.behaviours.tunables:")]
+# The brain's constants the audit keeps limits of its own for (a handover constant's drift has its own grid).
+DRIFTS = [
+    m for m in MUTANTS if m.where.startswith("coop_actors.behaviours.tunables:") and m.checker in ("locate", "tasks")
+]
 
 
 @pytest.fixture(autouse=True)
