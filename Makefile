@@ -17,15 +17,15 @@ $(STAMP): pyproject.toml | $(BIN)/python
 run: $(STAMP)
 	$(BIN)/coop run paper --seed 1
 
-# Two workers, one test file each at a time (a file's tests keep their order); the 20 slowest are listed.
+# Two workers, tests spread one by one, but a file marked xdist_group whole on one; the 20 slowest are listed.
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/mypy
-	$(BIN)/pytest -q -n 2 --dist loadfile --durations=20
+	$(BIN)/pytest -q -n 2 --dist loadgroup --durations=20
 
-# The unit tests alone (no fleets, no browser), for the inner loop.
+# Everything but tests/integration (no browser, few fleets), for the inner loop.
 test-fast: $(STAMP)
-	$(BIN)/pytest -q -n 2 --dist loadfile tests/protocol tests/world_service tests/coop_actors tests/test_architecture.py tests/test_fidelity.py
+	$(BIN)/pytest -q -n 2 --dist loadgroup tests/protocol tests/world_service tests/coop_actors tests/test_architecture.py tests/test_fidelity.py
 
 bench: $(STAMP)
 	$(BIN)/coop bench fleet

@@ -15,6 +15,9 @@ from coop_actors.scenarios import resolve_scenario
 from protocol.messages import Event, ObjectPose
 from protocol.robot_notation import parse_robot_specs
 
+# One worker runs the whole file: its tests share a module-scoped fixture.
+pytestmark = pytest.mark.xdist_group("test_audit_robot")
+
 ROBOT = "sonar_miss=0.05,sonar_phantom=0.02,sonar_noise=2,vision_fail=0.1,vision_noise=3,slip=0.1,drift=3,stall=0.02"
 
 

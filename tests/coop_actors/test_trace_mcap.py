@@ -26,6 +26,9 @@ from protocol.keys import Keys
 from protocol.messages import Observation, WorldFrame
 from protocol.transport import RejectCounter
 
+# One worker runs the whole file: its tests share a module-scoped fixture.
+pytestmark = pytest.mark.xdist_group("test_trace_mcap")
+
 OPTS = SynthOptions(ticks=60, faults=FaultPlan(loss=0.3), locate_every=9, help_every=25)
 
 

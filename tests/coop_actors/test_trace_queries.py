@@ -42,6 +42,9 @@ from protocol.messages import (
 from protocol.notation import parse_kinds, parse_partition
 from protocol.radio import Radio
 
+# One worker runs the whole file: its tests share a module-scoped fixture.
+pytestmark = pytest.mark.xdist_group("test_trace_queries")
+
 RUN = "hand-1-000000"
 NAMES = ("b1", "r1", "r2", "r3")
 

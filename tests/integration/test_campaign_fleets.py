@@ -19,7 +19,8 @@ from coop_actors.campaign.records import read_results
 from coop_actors.scenarios import resolve_scenario
 from protocol.faults import FaultPlan
 
-pytestmark = pytest.mark.integration
+# One worker runs the whole file: its tests share a module's fleet (and may read what an earlier one left).
+pytestmark = [pytest.mark.integration, pytest.mark.xdist_group("test_campaign_fleets")]
 
 SHORT = ("--max-ticks", "300", "--workers", "2")
 CUT_OFF = "0..400:b1,b2/r1,r2,r3"  # every beacon on one side, every retriever on the other, for the whole run

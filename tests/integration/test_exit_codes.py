@@ -20,7 +20,8 @@ from fleet import coop
 
 from coop_actors.cli import main
 
-pytestmark = pytest.mark.integration
+# One worker runs the whole file: its tests share a module's fleet (and may read what an earlier one left).
+pytestmark = [pytest.mark.integration, pytest.mark.xdist_group("test_exit_codes")]
 
 BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
 PLANTED = {"COOP_MUTANT": "loop_keeps_one_copy", "PYTHONPATH": f"{BENCH / 'mutant_site'}:{BENCH}"}

@@ -21,7 +21,8 @@ from protocol.keys import Keys
 from protocol.messages import Tick
 from protocol.transport import client_config
 
-pytestmark = pytest.mark.integration
+# One worker runs the whole file: its tests share a module's fleet (and may read what an earlier one left).
+pytestmark = [pytest.mark.integration, pytest.mark.xdist_group("test_fleet_fuzzing")]
 
 
 class Fleet:

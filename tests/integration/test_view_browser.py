@@ -26,7 +26,8 @@ from fleet import COOP, background_run, coop, descendants_of_run, registered_run
 from coop_actors.trace.load import frames
 from coop_actors.trace.reader import TraceReader
 
-pytestmark = pytest.mark.integration
+# One worker runs the whole file: its tests share a module's fleet (and may read what an earlier one left).
+pytestmark = [pytest.mark.integration, pytest.mark.xdist_group("test_view_browser")]
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "coop_actors" / "scenarios"
 BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
