@@ -17,6 +17,7 @@ import msgspec
 from msgspec import Meta, Struct, field
 
 __all__ = [
+    "FAIR",
     "RATE_KINDS",
     "ROBOT_KEYS",
     "RobotFaults",
@@ -133,22 +134,42 @@ class RobotPlan(RobotFaults, frozen=True, forbid_unknown_fields=True, omit_defau
         return set(self.creatures).union(*(p.creatures for p in self.phases))
 
 
-def fair_robot(f: RobotFaults) -> tuple[bool, str]:
-    """Whether a setting is fair (bounded and transient), and if not why.
+# The most of each fault a robot may have and still be fair game for the co-op: a part that works nine times
+# in ten or better (a grasp seven in ten, a scan eight in ten), noise under a body's radius, short stalls, and a
+# tow that holds over a typical 50-tick haul more often than not. A task that fails within these is a bug; past
+# any of them the failure is fault-explained. The robustness curves (benchmarks/robot_curves.py) show where
+# the co-op actually breaks, kind by kind.
+FAIR: dict[str, float] = {
+    "sonar_miss": 0.1,
+    "sonar_phantom": 0.05,
+    "sonar_noise": 5.0,
+    "vision_fail": 0.2,
+    "vision_misread": 0.1,
+    "vision_bias": 0.05,
+    "vision_noise": 5.0,
+    "slip": 0.2,
+    "drift": 10.0,
+    "stall": 0.05,
+    "stall_ticks": 20,
+    "grasp_fail": 0.3,
+    "tow_slip": 0.02,
+    "loop_stall": 0.05,
+    "loop_stall_ticks": 5,
+}
 
-    Fair: every rate below 1 (a rate of 1 makes that part useless), a stall of at most 20 ticks (the
-    help protocol's patience), a loop stall of at most 5, no misreading above 0.5. A battery that runs
-    flat is judged per task (it is fair until it happens: the world then stops the creature, as a kill).
+
+def fair_robot(f: RobotFaults) -> tuple[bool, str]:
+    """Whether a setting is fair (every fault at most its FAIR level), and if not which one is over.
+
+    A battery that runs flat is judged per task (it is fair until it happens: the world then stops the
+    creature, as a kill). Stall lengths count only where stalls are drawn.
     """
-    for kind in RATE_KINDS:
-        if getattr(f, kind) >= 1.0:
-            return False, f"{kind}={getattr(f, kind):g} (always)"
-    if f.stall and f.stall_ticks > 20:
-        return False, f"stall_ticks={f.stall_ticks} (longer than 20)"
-    if f.loop_stall and f.loop_stall_ticks > 5:
-        return False, f"loop_stall_ticks={f.loop_stall_ticks} (longer than 5)"
-    if f.vision_misread > 0.5:
-        return False, f"vision_misread={f.vision_misread:g} (mostly wrong)"
+    for kind, most in FAIR.items():
+        if kind.endswith("_ticks") and not getattr(f, kind.removesuffix("_ticks")):
+            continue
+        value = abs(getattr(f, kind))
+        if value > most:
+            return False, f"{kind}={getattr(f, kind):g} (over the fair {most:g})"
     return True, ""
 
 

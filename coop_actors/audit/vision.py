@@ -88,7 +88,9 @@ def _vision_finding(state: WorldState, name: str, v: VisionResult, errs: dict[st
         if v.reason == "scan_failed" or (v.reason == "misrecognized" and "vision_misread" not in errs):
             return f"answered {v.reason} with no such fault"
         return ""
-    target = next((o for o in state.objects if o.name == v.object), None) if v.object else None
+    # A misread answer names another object than the one seen: the sight and the place are the seen one's.
+    seen = errs["vision_misread"].object if "vision_misread" in errs else v.object
+    target = next((o for o in state.objects if o.name == seen), None) if seen else None
     if v.request == "identify" and target is None:
         want = identify_at(state, name, v.x, v.y, exclude)
         target = next((o for o in state.objects if o.name == want.object), None)

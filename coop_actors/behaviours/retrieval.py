@@ -144,8 +144,11 @@ def _observe_grasp(ctx: Ctx, task: Task) -> Task:
     grasped = task.object is not None and ctx.obs.holding == task.object
     changes: dict[str, object] = {"grasped": grasped}
     if task.grasped and not grasped:
-        # Lost it on the way home: find it again.
-        changes.update(target=None, next_locate=ctx.now, usurped_until=-1)
+        # Lost it on the way home (the tow slipped off, or it was taken): it lies where the arm let go of it,
+        # which the carrier knows without a beacon. Go back for it there; a refused grasp locates it anew.
+        off = task.tow_offset
+        at = None if off is None else (ctx.obs.x + off[0], ctx.obs.y + off[1])
+        changes.update(target=at, next_locate=ctx.now, usurped_until=-1)
     elif task.grasp_tick >= 0 and not grasped:
         changes.update(
             usurped_until=ctx.now + USURP_TICKS, next_locate=ctx.now, grasp_tick=-1, refusals=task.refusals + 1

@@ -27,8 +27,10 @@ from protocol.messages import (
 from protocol.rf import RfMsg
 
 __all__ = [
+    "FLUSH_MARK",
     "RF_TYPES",
     "SCENE_TOPIC",
+    "SETTLE_TICKS",
     "TICK_NS",
     "TOPIC_TYPES",
     "decode_key",
@@ -45,6 +47,8 @@ __all__ = [
 # One tick is one millisecond of trace time, so Foxglove's timeline reads in ticks and stays deterministic.
 TICK_NS = 1_000_000
 SCENE_TOPIC = "/world/scene"
+FLUSH_MARK = "flushed"  # metadata written after each timed flush of every group: a cut file is whole before it
+SETTLE_TICKS = 2  # a flush may come before the last ticks' acts and RF have all reached the recorder
 
 # Every kind of the RF union, taken from the union itself so that a new kind gets its topic (a list kept
 # by hand here once missed TaskNote, and the ledger then saw its copies delivered but never sent).

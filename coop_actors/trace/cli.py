@@ -75,6 +75,10 @@ def _cmd_trace(args: argparse.Namespace) -> int:
         render.out_kind(args.out)  # so is an --out that is neither FILE.png, FILE.gif nor a folder
     with TraceReader(args.file) as r:
         verb = args.verb
+        if r.cut_at is not None and verb != "info":
+            from coop_actors.trace.text import cut_text
+
+            sys.stderr.write(f"coop trace {verb}: {args.file} is {cut_text(r.cut_at)}\n")
         if verb == "info":
             out = query.info(r, scan=args.scan)
         elif verb == "show":
@@ -92,6 +96,8 @@ def _cmd_trace(args: argparse.Namespace) -> int:
                 out = explain.diff(r, other)
         else:
             out = render.render(r, args.out, ticks, args.every, dpi=args.dpi)
+    if r.cut_at is not None and isinstance(out, dict):
+        out["cut_at"] = r.cut_at  # a script reading --json learns it too
     try:
         if args.json:
             import msgspec

@@ -18,7 +18,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
 from mcap.records import Channel, Metadata, Schema
 
-from coop_actors.trace.channels import TICK_NS
+from coop_actors.trace.channels import FLUSH_MARK, SETTLE_TICKS, TICK_NS, group_of, tick_of_time
 from coop_actors.trace.stats import TraceStats
 from protocol.errors import CoopError
 
@@ -100,6 +100,7 @@ class TraceReader:
             self.close()
             raise TraceError(f"{path!r} is not an MCAP file")
         self._layout = self._from_summary() or self._scan()
+        self._cut: int | None = None
 
     def close(self) -> None:
         self._map.close()
@@ -186,6 +187,33 @@ class TraceReader:
         return self._layout.complete
 
     @property
+    def cut_at(self) -> int | None:
+        """The last tick a cut file holds whole on every channel (None: the file is complete; -1: no tick).
+
+        Every message view of a cut file stops there, so nothing a query or checker says comes of the cut.
+        """
+        if self._layout.complete:
+            return None
+        if self._cut is None:
+            self._cut = self._whole_through()
+        return self._cut
+
+    def _whole_through(self) -> int:
+        mark = self.metadata(FLUSH_MARK)
+        if mark is not None:
+            return max(-1, int(mark["tick"]) - SETTLE_TICKS)
+        # Before its first flush mark (or written before marks were): the last tick every chunk group reached.
+        self._ensure_channels()
+        last: dict[str, int] = {}
+        for ref in self._layout.chunks:
+            for cid in ref.channels or ():
+                ch = self._layout.channels.get(cid)
+                if ch is not None:
+                    g = group_of(ch.topic)
+                    last[g] = max(last.get(g, -1), tick_of_time(ref.end))
+        return max(-1, min(last.values(), default=-1) - SETTLE_TICKS)
+
+    @property
     def readable_bytes(self) -> int:
         return self._layout.end
 
@@ -249,6 +277,11 @@ class TraceReader:
     ) -> Iterator[tuple[str, int, bytes]]:
         """(topic, log_time, data) of every message on topics (all if None) within ticks, in file order."""
         self._ensure_channels()
+        cut = self.cut_at
+        if cut is not None:
+            ticks = (ticks[0] if ticks else 0, min(ticks[1], cut) if ticks else cut)
+            if ticks[1] < ticks[0]:
+                return
         chans = self._layout.channels
         wanted = None if topics is None else {cid for cid, c in chans.items() if c.topic in set(topics)}
         lo = hi = None
@@ -312,4 +345,5 @@ class TraceReader:
             "complete": self.complete,
             "chunks": len(self.chunks),
             "readable_bytes": self.readable_bytes,
+            "cut_at": self.cut_at,
         }

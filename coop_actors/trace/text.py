@@ -10,9 +10,16 @@ from typing import Any
 from coop_actors.trace.plain import faults_text, value_text
 from coop_actors.wording import count
 
-__all__ = ["TEXT"]
+__all__ = ["TEXT", "cut_text"]
 
 Out = dict[str, Any]
+
+
+def cut_text(cut: int | None) -> str:
+    """How a cut file is read: the ticks it holds whole, which every verb reads alone."""
+    if cut is None or cut < 0:
+        return "cut before its first whole tick (its writer did not finish): nothing to read"
+    return f"cut at tick {cut} (its writer did not finish): ticks 0..{cut} are whole and read, the rest is not"
 
 
 def _w(line: str = "") -> None:
@@ -21,7 +28,11 @@ def _w(line: str = "") -> None:
 
 def _info(out: Out, _args: argparse.Namespace) -> None:
     f = out["file"]
-    state = "complete" if f["complete"] else f"cut: no summary, read {f['readable_bytes']} of {f['bytes']} bytes"
+    state = (
+        "complete"
+        if f["complete"]
+        else f"{cut_text(f.get('cut_at'))}; read {f['readable_bytes']} of {f['bytes']} bytes"
+    )
     _w(f"trace {f['path']}  {f['bytes']} bytes  {f['chunks']} chunks  ({state})")
     _w(f"run {out['run'] or '?'}  scenario {out['scenario'] or '?'}  seed {out['seed']}")
     _w(

@@ -12,6 +12,7 @@ import msgspec
 from mcap.writer import CompressionType, Writer
 
 from coop_actors.trace.channels import (
+    FLUSH_MARK,
     SCENE_TOPIC,
     TOPIC_TYPES,
     group_of,
@@ -26,7 +27,7 @@ from protocol.messages import Msg, WorldFrame
 __all__ = ["CHUNK_SIZE", "FLUSH_S", "PROFILE", "TraceWriter", "best_compression"]
 
 CHUNK_SIZE = 256 * 1024  # small: a killed recorder loses at most one chunk per group
-FLUSH_S = 1.0  # and at most this much wall time of any group
+FLUSH_S = 0.25  # and at most this much wall time of any group (the recorder checks every TIMER_S as well)
 PROFILE = "coop-trace"
 TICK_WINDOW = 4096  # per-tick message counters kept for ticks this far behind the newest
 
@@ -147,8 +148,17 @@ class TraceWriter:
                 self._emit(g)
 
     def flush_due(self) -> None:
-        """Flush groups that have waited longer than the flush interval."""
-        self.flush(self._flush_s)
+        """When any group has waited the flush interval, write out every group and mark the newest tick.
+
+        All groups at once, then the mark: a file cut after it holds every message of the ticks before the
+        mark on every channel, which is what a reader of a cut file takes as whole (``TraceReader.cut_at``).
+        """
+        now = time.monotonic()
+        if not any(g.items and now - g.since >= self._flush_s for g in self._groups.values()):
+            return
+        self.flush()
+        self._w.add_metadata(FLUSH_MARK, {"tick": str(self._newest)})
+        self._w.flush()  # type: ignore[no-untyped-call]  # the mark reaches the file now, not at the next chunk
 
     def finish(self, **extra: Any) -> None:
         """Write the remaining chunks, the `stats` metadata, the summary and footer; close an owned file."""

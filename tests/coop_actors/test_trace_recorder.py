@@ -163,3 +163,51 @@ async def test_a_recorder_killed_by_sigkill_leaves_a_file_read_up_to_its_last_co
         assert facts["run"] == opts.run_id
         frames = [msgspec.json.decode(d)["tick"] for _t, _x, d in r.messages(["/world/frame"])]
     assert frames == list(range(1, len(frames) + 1)), "frames up to the cut, none missing"
+
+
+async def _publish_paced(rig: Rig, until: float, per_tick_s: float) -> dict[int, float]:
+    """The synthetic run at a steady tick rate until `until` (monotonic); when each tick's frame went out."""
+    keys = Keys(rig.opts.run_id)
+    sent_at: dict[int, float] = {}
+    with Bus(client_config([rig.endpoint]), rig.opts.run_id) as bus:
+        await asyncio.sleep(0.3)  # let the router learn the recorder's subscription first
+        next_at = time.monotonic()
+        for target, msg in synthetic_traffic(rig.opts):
+            bus.put_bytes(key_of(keys, target, msg), encode(msg))
+            if type(msg).__name__ == "WorldFrame":
+                sent_at[msg.tick] = time.monotonic()
+                next_at += per_tick_s
+                await asyncio.sleep(max(0.0, next_at - time.monotonic()))
+                if time.monotonic() >= until:
+                    break
+    return sent_at
+
+
+async def test_a_recorder_killed_at_20_random_moments_leaves_files_whole_to_within_half_a_second(rig_factory) -> None:  # type: ignore[no-untyped-def]
+    import random
+
+    draw = random.Random(24)
+    losses: list[float] = []
+    for i in range(20):
+        opts = SynthOptions(run_id=f"cut-{i}-00000{i % 10}", ticks=100_000, wanderers=5, retrievers=2, beacons=1)
+        rig = rig_factory(opts)
+        kill_after = draw.uniform(0.6, 2.5)
+        started = time.monotonic()
+        task = asyncio.ensure_future(_publish_paced(rig, started + kill_after + 0.5, 1 / 100))
+        await asyncio.sleep(kill_after + 0.3)  # the publisher's own wait for the subscription, then the run
+        os.kill(rig.recorder.pid, signal.SIGKILL)
+        killed_at = time.monotonic()
+        assert rig.recorder.wait(5) == -signal.SIGKILL
+        sent_at = await task
+        with TraceReader(str(rig.out)) as r:
+            cut = r.cut_at
+            assert cut is not None and cut >= 1, (i, cut)
+            frames = [msgspec.json.decode(d)["tick"] for _t, _x, d in r.messages(["/world/frame"])]
+            acts = {msgspec.json.decode(d)["tick"] for _t, _x, d in r.messages(["/act/act"])}
+        # Every tick up to the cut is whole: its frame and its acts are there, and nothing after it is read.
+        assert frames == list(range(1, cut + 1)) and acts >= set(range(1, cut + 1)), i
+        assert max(acts) <= cut
+        losses.append(killed_at - sent_at[cut])
+        rig.stop()
+    print(f"20 SIGKILLs: run lost before each kill, median {sorted(losses)[10]:.2f} s, worst {max(losses):.2f} s")
+    assert max(losses) <= 0.5 + 3 / 100, losses  # the flush interval and timer, and the ticks left to settle

@@ -7,7 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from protocol.errors import ScenarioError
-from protocol.robot import RobotFaults, RobotPhase, RobotPlan, fair_robot, robot_draw, robot_gauss
+from protocol.robot import FAIR, RobotFaults, RobotPhase, RobotPlan, fair_robot, robot_draw, robot_gauss
 from protocol.robot_notation import format_robot, normal_robot, parse_robot_specs
 from protocol.scenario import parse_scenario
 
@@ -100,8 +100,11 @@ def test_a_scenario_sets_robot_faults_in_its_faults_table_and_names_only_its_cre
         parse_scenario(doc)
 
 
-def test_fair_means_every_rate_below_one_and_bounded_stalls() -> None:
-    assert fair_robot(RobotFaults(slip=0.5, stall=0.1, stall_ticks=20)) == (True, "")
-    assert not fair_robot(RobotFaults(sonar_miss=1.0))[0]
-    assert not fair_robot(RobotFaults(stall=0.1, stall_ticks=21))[0]
-    assert not fair_robot(RobotFaults(vision_misread=0.6))[0]
+def test_fair_means_every_fault_at_most_its_stated_level() -> None:
+    assert fair_robot(RobotFaults(slip=0.2, stall=0.05, stall_ticks=20, vision_bias=-0.05)) == (True, "")
+    assert fair_robot(RobotFaults(stall_ticks=50)) == (True, "")  # no stalls drawn: their length is moot
+    assert fair_robot(RobotFaults(sonar_miss=1.0)) == (False, "sonar_miss=1 (over the fair 0.1)")
+    assert not fair_robot(RobotFaults(stall=0.01, stall_ticks=21))[0]
+    assert not fair_robot(RobotFaults(vision_misread=0.2))[0]
+    assert fair_robot(RobotFaults(vision_bias=-0.06)) == (False, "vision_bias=-0.06 (over the fair 0.05)")
+    assert set(FAIR) <= set(RobotFaults.__struct_fields__)
