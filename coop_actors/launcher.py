@@ -182,6 +182,8 @@ class Fleet:
         ]
         if self.cfg.realtime_hz:
             args += ["--realtime", str(self.cfg.realtime_hz)]
+        if self.cfg.trace or self.cfg.audit:
+            args.append("--recorded")  # a recorder is part of the run: every frame goes out, whoever seems to listen
         return args
 
     async def start_world(self, launch_time: float) -> Child:

@@ -48,6 +48,7 @@ def add_role_parsers(sub: Any) -> None:
     world.add_argument("--summary", required=True)
     world.add_argument("--launch-time", type=float, default=0.0)
     world.add_argument("--realtime", type=float, default=0.0)
+    world.add_argument("--recorded", action="store_true", help="a recorder is part of the run: publish every frame")
     world.add_argument(
         "--listen", action="append", default=[], help="be the run's router, listening here (the world bus profile)"
     )
@@ -147,6 +148,7 @@ def _cmd_world(args: argparse.Namespace) -> int:
         args.realtime,
         peer=args.peer,
         listen=tuple(args.listen),
+        recorded=args.recorded,
     )
 
     outcome = run_role(run_world(opts, sc), "")

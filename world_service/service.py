@@ -63,6 +63,7 @@ class WorldOptions:
     realtime_hz: float = 0.0
     peer: bool = False  # a peer session (the peer bus profile) instead of a client of the router
     listen: tuple[str, ...] = ()  # the world's own session is the run's router, listening here (the world bus profile)
+    recorded: bool = False  # a recorder is part of the run: publish every frame, not only when a listener shows
 
 
 class WorldShell:
@@ -142,7 +143,8 @@ class WorldShell:
         self.bus.put(self.keys.tick, tick)
 
     def publish_frame(self, frame: WorldFrame) -> None:
-        if self.bus.has_subscribers(self.keys.trace_world):
+        # Zenoh's matching status can lag a subscription by a tick: a run with a recorder never asks it.
+        if self.opts.recorded or self.bus.has_subscribers(self.keys.trace_world):
             self.bus.put(self.keys.trace_world, frame)
 
     async def proc(self, action: Literal["kill", "restart"], creature: str, inc: int) -> None:

@@ -34,7 +34,7 @@ GRID: tuple[tuple[str, list[float], list[tuple[str, ...]], list[str]], ...] = (
             (),
             ("sonar_miss=0.1,sonar_phantom=0.05,sonar_noise=2",),
             ("vision_fail=0.2,vision_misread=0.2,vision_bias=0.02,vision_noise=3",),
-            ("slip=0.2,drift=4,stall=0.03",),
+            ("slip=0.2,drift=4,stall=0.03,loop_stall=0.03",),
             ("grasp_fail=0.4,tow_slip=0.03",),
             ("battery=900,recharge=1", "r1:battery=300"),
         ],
@@ -44,7 +44,7 @@ GRID: tuple[tuple[str, list[float], list[tuple[str, ...]], list[str]], ...] = (
     ("crowded", [0.0, 0.2], [(), ("sonar_miss=0.05,stall=0.02,drift=3",)], []),
     ("relay", [0.0, 0.3], [(), ("vision_fail=0.2,sonar_phantom=0.05",)], []),
     ("tug-of-war", [0.0], [(), ("tow_slip=0.05,grasp_fail=0.3",)], []),
-    ("paper", [0.0], [("stall=0.02",)], ["r3@70"]),
+    ("paper", [0.0, 0.2], [("stall=0.02",), ("loop_stall=0.05",)], ["r3@70"]),
 )
 
 

@@ -31,7 +31,7 @@ log = structlog.get_logger("coop.recorder")
 
 QUIET_S = 0.3  # after RunEnd: stop once the bus has been quiet this long (the creatures' byes come in first)
 DRAIN_MAX_S = 2.5  # but never wait longer than this, which stays inside the launcher's stop grace
-TIMER_S = 0.25
+TIMER_S = 0.1  # how often the recorder checks for groups due to flush (and for the run's end)
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,7 +133,8 @@ async def run_recorder(opts: RecorderOptions) -> int:
         with Bus(client_config(opts.connect, opts.config_file, peer=opts.peer), opts.run_id, loop) as bus:
             rec = _Recorder(opts, writer, bus)
             # Everything, the addressed copies of RF too (ignored: the broadcast copy is recorded). With one
-            # subscription per channel instead, every trace lost the world's first frame (found, not yet explained).
+            # subscription per channel instead, every trace once lost the world's first frame: the world asked
+            # Zenoh's matching status, which lagged the subscription; a recorded run's world no longer asks.
             bus.subscribe_raw(rec.keys.everything, rec.on_raw)
             sys.stdout.write(f"ready {opts.out}\n")
             sys.stdout.flush()

@@ -191,7 +191,7 @@ async def test_a_recorder_killed_at_20_random_moments_leaves_files_whole_to_with
     for i in range(20):
         opts = SynthOptions(run_id=f"cut-{i}-00000{i % 10}", ticks=100_000, wanderers=5, retrievers=2, beacons=1)
         rig = rig_factory(opts)
-        kill_after = draw.uniform(0.6, 2.5)
+        kill_after = draw.uniform(0.5, 1.5)
         started = time.monotonic()
         task = asyncio.ensure_future(_publish_paced(rig, started + kill_after + 0.5, 1 / 100))
         await asyncio.sleep(kill_after + 0.3)  # the publisher's own wait for the subscription, then the run
