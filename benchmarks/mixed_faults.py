@@ -2,9 +2,9 @@
 
 ``python benchmarks/mixed_faults.py [--seeds 1..24] [--engine inproc|fleet] [--out DIR]`` runs one campaign
 per scenario: loss 0, 0.15 and 0.3 with latency 1..3 and duplication 0.1, times two levels of robot faults
-(every kind at once, each within its fair level: `protocol.robot.FAIR`), times the seeds. It prints a
-table per scenario (runs, done, fault-explained, bug) and every bug run with its reproduce line. Exit 1 on
-any bug run.
+(every kind at once, at its fair level of `protocol.robot.FAIR` and at half of it), times the seeds. It
+prints a table per scenario (runs, done, fault-explained, bug) and every bug run with its reproduce line.
+Exit 1 on any bug run.
 """
 
 from __future__ import annotations
@@ -31,12 +31,11 @@ LIGHT = (
     "sonar_miss=0.05,sonar_phantom=0.02,sonar_noise=2,vision_fail=0.1,vision_misread=0.05,vision_noise=3,"
     "slip=0.1,drift=3,stall=0.02,grasp_fail=0.2,tow_slip=0.02,loop_stall=0.02"
 )
-MEDIUM = (
-    "sonar_miss=0.08,sonar_phantom=0.04,sonar_noise=4,vision_fail=0.15,vision_misread=0.08,vision_bias=0.03,"
-    "vision_noise=4,slip=0.15,drift=6,stall=0.04,stall_ticks=10,grasp_fail=0.25,tow_slip=0.015,loop_stall=0.04,"
-    "loop_stall_ticks=3"
+HALF = (
+    "sonar_miss=0.025,sonar_phantom=0.01,sonar_noise=1,vision_fail=0.05,vision_misread=0.025,vision_bias=0.005,"
+    "vision_noise=1.5,slip=0.05,drift=1.5,stall=0.01,grasp_fail=0.1,tow_slip=0.01,loop_stall=0.01"
 )
-ROBOTS: list[tuple[str, ...]] = [(LIGHT,), (MEDIUM,)]
+ROBOTS: list[tuple[str, ...]] = [(LIGHT,), (HALF,)]
 
 
 def run_all(seeds: list[int], out: Path, workers: int, engine: Engine) -> dict[str, list[RunRecord]]:

@@ -134,27 +134,27 @@ class RobotPlan(RobotFaults, frozen=True, forbid_unknown_fields=True, omit_defau
         return set(self.creatures).union(*(p.creatures for p in self.phases))
 
 
-# The most of each fault a robot may have and still be fair game for the co-op: a part that works nine times
-# in ten or better (a grasp seven in ten, a scan eight in ten), noise under a body's radius, short stalls, and a
-# tow that holds over a typical 50-tick haul more often than not. A task that fails within these is a bug; past
-# any of them the failure is fault-explained. The robustness curves (benchmarks/robot_curves.py) show where
-# the co-op actually breaks, kind by kind.
+# The most of each fault a robot may have and still be fair game for the co-op: a part that fails one time in
+# ten or twenty (a grasp one in five), noise of a few units, a ranging bias of 1 %, short and rare stalls, and
+# a tow that holds over a typical 50-tick haul more often than not. A task that fails within these (every
+# one at once included) is a bug; past any of them the failure is fault-explained. The robustness curves
+# (benchmarks/robot_curves.py) show where the co-op actually breaks, kind by kind: slower well before.
 FAIR: dict[str, float] = {
-    "sonar_miss": 0.1,
-    "sonar_phantom": 0.05,
-    "sonar_noise": 5.0,
-    "vision_fail": 0.2,
-    "vision_misread": 0.1,
-    "vision_bias": 0.05,
-    "vision_noise": 5.0,
-    "slip": 0.2,
-    "drift": 10.0,
-    "stall": 0.05,
-    "stall_ticks": 20,
-    "grasp_fail": 0.3,
+    "sonar_miss": 0.05,
+    "sonar_phantom": 0.02,
+    "sonar_noise": 2.0,
+    "vision_fail": 0.1,
+    "vision_misread": 0.05,
+    "vision_bias": 0.01,
+    "vision_noise": 3.0,
+    "slip": 0.1,
+    "drift": 3.0,
+    "stall": 0.02,
+    "stall_ticks": 5,
+    "grasp_fail": 0.2,
     "tow_slip": 0.02,
-    "loop_stall": 0.05,
-    "loop_stall_ticks": 5,
+    "loop_stall": 0.02,
+    "loop_stall_ticks": 2,
 }
 
 

@@ -75,6 +75,9 @@ def check_tasks(tr: Transcript, retrieve_speed: float) -> list[Finding]:
     out: list[Finding] = []
     tasks: dict[str, tuple[Retrieve | MoveTo, int, tuple[float, float]]] = {}  # creature -> (command, tick, home)
     reach = retrieve_speed + ROUNDING
+    # An act that came late (after a stalled loop) has its events taken but not its arm: its release comes
+    # with the creature's next act, that many ticks later.
+    late = {(e.creature, e.tick): e.hops or 0 for f in tr.frames.values() for e in f.events if e.kind == "late_act"}
     for (name, t), o in sorted(tr.obs.items(), key=lambda kv: (kv[0][1], kv[0][0])):
         for cmd in o.commands:
             if isinstance(cmd, Retrieve | MoveTo):
@@ -103,16 +106,17 @@ def check_tasks(tr: Transcript, retrieve_speed: float) -> list[Finding]:
                 if not visited:
                     out.append(Finding("tasks", t, f"{name} reported its move done without reaching {goal}", [name]))
                 continue
-            out.extend(_retrieve_done(tr, name, cmd.object, start, t))
+            out.extend(_retrieve_done(tr, name, cmd.object, start, t, late.get((name, t), 0)))
     return out
 
 
-def _retrieve_done(tr: Transcript, name: str, obj: str, start: int, t: int) -> list[Finding]:
+def _retrieve_done(tr: Transcript, name: str, obj: str, start: int, t: int, late: int) -> list[Finding]:
     held = [k for k in range(start, t + 1) if _holds(tr.frames.get(k), obj, name)]
     if not held:
         return [Finding("tasks", t, f"{name} reported retrieving {obj} without ever holding it", [name])]
-    later = [_holds(tr.frames.get(k), obj, name) for k in range(t, t + RELEASE_WITHIN + 1) if k in tr.frames]
-    if len(later) == RELEASE_WITHIN + 1 and all(later):  # (a run that ended there: unknown)
+    within = RELEASE_WITHIN + late
+    later = [_holds(tr.frames.get(k), obj, name) for k in range(t, t + within + 1) if k in tr.frames]
+    if len(later) == within + 1 and all(later):  # (a run that ended there: unknown)
         return [Finding("tasks", t, f"{name} reported retrieving {obj} but still holds it", [name])]
     return []
 

@@ -80,9 +80,13 @@ def on_note(ctx: Ctx, msg: TaskNote) -> bool:
     """Hear a peer's note: remember its task, forget an ended one; True when this creature must yield its own."""
     ctx.charge(COST_PRECONDITION)
     key = (msg.owner, msg.given)
-    watch = [w for w in ctx.mem.watch if (w.owner, w.given) != key]
+    # A note of an owner's newer task supersedes its older ones: the operator's latest command stands.
+    watch = [w for w in ctx.mem.watch if w.owner != msg.owner or w.given > msg.given]
     ctx.charge(COST_ITEM * len(ctx.mem.watch))
     task = ctx.mem.task
+    if task is not None and task.kind in OPERATOR and task.owner == msg.owner and carried(ctx, task)[1] < msg.given:
+        ctx.update(watch=watch[-WATCH_MAX:])
+        return True  # carried here for an owner the operator has since given another task: it is superseded
     if task is not None and task.kind in OPERATOR and carried(ctx, task) == key:
         # Done elsewhere (an adopter hears so), or another keeps it: this creature lets go. The owner keeps its own.
         yields = (msg.done and task.owner is not None) or not _keeps(ctx.me, task, msg.sender)

@@ -22,6 +22,9 @@ from world_service.frames import links_before
 __all__ = ["lost"]
 
 
+PENDING_TICKS = 12  # a locate hop's time to answer (the audit's HOP_TIMEOUT and one tick): later ones may be pending
+
+
 def _last_counters(reader: TraceReader) -> dict[str, LastCounters]:
     st = reader.stats() if reader.complete else None
     if st is not None and st.last:
@@ -106,7 +109,10 @@ def lost(reader: TraceReader, kind: str | None = None, every: bool = False) -> d
             row = {"tick": m.tick, "msg": ident, "kind": k, "sender": m.sender, "receiver": r, "sent_tick": m.tick}
             append({**row, "cause": "out_of_range", "addressed": to is None or to == r, "to": to})
     listed.sort(key=itemgetter("sent_tick"))  # stable: file order within a tick
-    unanswered = _unanswered(rf, dropped_at, kind)
+    # A request of the last ticks read may be answered after them (after the cut, or the run's end): pending.
+    end = max((m.tick for m in rf.values()), default=0)
+    asked = _unanswered(rf, dropped_at, kind)
+    unanswered = [r for r in asked if r["tick"] <= end - PENDING_TICKS]
     return {
         "run": meta.run_id,
         "kind": kind,
@@ -114,6 +120,7 @@ def lost(reader: TraceReader, kind: str | None = None, every: bool = False) -> d
         "every": everything,
         "dropped": listed,
         "unanswered": unanswered,
+        "pending": len(asked) - len(unanswered),
         "counts": _counts(tally, len(listed), unanswered),
         "check": _check(meta, rf, last, late, per_inc, late_decided, reader),
     }

@@ -71,7 +71,8 @@ def _show(out: Out, _args: argparse.Namespace) -> None:
 def _lost(out: Out, _args: argparse.Namespace) -> None:
     c = out["counts"]
     kind = f" of kind {out['kind']}" if out["kind"] else ""
-    _w(f"{c['dropped']} deliveries{kind} dropped, {c['unanswered']} requests unanswered")
+    pending = f" ({out['pending']} more sent in the last ticks read, still pending)" if out.get("pending") else ""
+    _w(f"{c['dropped']} deliveries{kind} dropped, {c['unanswered']} requests unanswered{pending}")
     if c["by_cause"]:
         _w("  by decision: " + " ".join(f"{k}={v}" for k, v in c["by_cause"].items()))
         _w("  by kind:     " + " ".join(f"{k}={v}" for k, v in c["by_kind"].items()))

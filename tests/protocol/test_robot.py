@@ -101,10 +101,10 @@ def test_a_scenario_sets_robot_faults_in_its_faults_table_and_names_only_its_cre
 
 
 def test_fair_means_every_fault_at_most_its_stated_level() -> None:
-    assert fair_robot(RobotFaults(slip=0.2, stall=0.05, stall_ticks=20, vision_bias=-0.05)) == (True, "")
+    assert fair_robot(RobotFaults(slip=0.1, stall=0.02, stall_ticks=5, vision_bias=-0.01)) == (True, "")
     assert fair_robot(RobotFaults(stall_ticks=50)) == (True, "")  # no stalls drawn: their length is moot
-    assert fair_robot(RobotFaults(sonar_miss=1.0)) == (False, "sonar_miss=1 (over the fair 0.1)")
-    assert not fair_robot(RobotFaults(stall=0.01, stall_ticks=21))[0]
-    assert not fair_robot(RobotFaults(vision_misread=0.2))[0]
-    assert fair_robot(RobotFaults(vision_bias=-0.06)) == (False, "vision_bias=-0.06 (over the fair 0.05)")
+    assert fair_robot(RobotFaults(sonar_miss=1.0)) == (False, "sonar_miss=1 (over the fair 0.05)")
+    assert not fair_robot(RobotFaults(stall=0.01, stall_ticks=6))[0]
+    assert not fair_robot(RobotFaults(vision_misread=0.06))[0]
+    assert fair_robot(RobotFaults(vision_bias=-0.02)) == (False, "vision_bias=-0.02 (over the fair 0.01)")
     assert set(FAIR) <= set(RobotFaults.__struct_fields__)
