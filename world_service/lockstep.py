@@ -93,6 +93,7 @@ class WorldCore(RunSummaries):
         self._owed: tuple[int, dict[str, list[SentRange]]] = (0, {})
         self._stepped: Stepped | None = None  # the tick stepped last, while its frame is owed
         self.robot = RobotWorld(seed, self.state)  # the robot faults' own state: batteries, what was told
+        self._held: dict[str, list[Command]] = {}  # commands waiting for a creature's stalled loop
 
     # ------------------------------------------------------------------ what arrives between ticks
 
@@ -254,7 +255,23 @@ class WorldCore(RunSummaries):
                 self._event(Event(tick=t, kind="woke", creature=cmd.creature))
             per.setdefault(cmd.creature, []).append(cmd)
         self.acts = {}
-        return per, refused
+        return self._defer_for_stalls(t, per), refused
+
+    def _defer_for_stalls(self, t: int, per: dict[str, list[Command]]) -> dict[str, list[Command]]:
+        """Commands for a creature whose stalled loop lets tick t pass unseen wait for the tick it acts on again.
+
+        Its observation of t is never read: a command in it would be lost (a robot-fault campaign found one).
+        """
+        out: dict[str, list[Command]] = {}
+        for name in sorted(set(per) | set(self._held)):
+            m = self.members.get(name)
+            if m is not None and self.robot.skips(name, m.inc, t):
+                self._held[name] = self._held.get(name, []) + per.get(name, [])
+                continue
+            cmds = self._held.pop(name, []) + per.get(name, [])
+            if cmds:
+                out[name] = cmds
+        return out
 
     def tick_message(self, t: int, cmds: dict[str, list[Command]], targets: Sequence[str]) -> TickOut:
         """Tick t as it leaves: the public tick (RF manifest, roster) and each target's own observation."""

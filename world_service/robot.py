@@ -265,6 +265,11 @@ class RobotWorld:
         began = self._stalls.get((name, inc))
         return began is not None and began[0] <= tick < began[0] + began[1]
 
+    def skips(self, name: str, inc: int, tick: int) -> bool:
+        """Whether the creature's loop lets tick pass unseen (a stall that began before it)."""
+        began = self._stalls.get((name, inc))
+        return began is not None and began[0] < tick < began[0] + began[1]
+
     def _loop_stall(self, f: RobotFaults, name: str, inc: int, tick: int) -> int:
         """The loop stall drawn at tick (0: none); a loop already stalled draws none."""
         began = self._stalls.get((name, inc))

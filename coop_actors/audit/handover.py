@@ -68,6 +68,8 @@ def check_handover(tr: Transcript) -> list[Finding]:
     for t, _, name, ev in timeline:
         if ev is None:
             carries[name] = (name, t)
+            for key in [k for k in orphans if k[0] == name]:
+                del orphans[key]  # the operator gave the owner a newer task: the older one is superseded, not lost
             continue
         if ev.kind == "task_adopted":
             key = (ev.by or "", _tick_of(ev))

@@ -14,8 +14,7 @@ from coop_actors.audit.robot import ROUNDING, faults_told
 from coop_actors.audit.transcript import Transcript
 from protocol.messages import Event, Observation, VisionResult, WorldFrame
 from protocol.summary import Finding
-from world_service.geometry import vertices
-from world_service.sensing import identify_at
+from world_service.geometry import distance_to_object, vertices
 from world_service.state import Body, Obj, WorldState
 
 __all__ = ["check_vision"]
@@ -91,11 +90,23 @@ def _vision_finding(state: WorldState, name: str, v: VisionResult, errs: dict[st
     # A misread answer names another object than the one seen: the sight and the place are the seen one's.
     seen = errs["vision_misread"].object if "vision_misread" in errs else v.object
     target = next((o for o in state.objects if o.name == seen), None) if seen else None
-    if v.request == "identify" and target is None:
-        want = identify_at(state, name, v.x, v.y, exclude)
-        target = next((o for o in state.objects if o.name == want.object), None)
-    if target is None:
+    if target is not None:
+        return _against(state, me, target, v, errs)
+    if v.request != "identify":
         return ""
+    # The object nearest the point asked, as the world found it; frames round every pose, so any object
+    # within rounding of the nearest may have been the one (a near tie is decided by the unrounded world).
+    near = [(distance_to_object(v.x, v.y, o), o) for o in state.objects if o.name != exclude]
+    if not near:
+        return ""
+    best = min(d for d, _ in near)
+    tied = [o for d, o in sorted(near, key=lambda x: x[0]) if d <= best + 2 * ROUNDING]
+    found = [_against(state, me, o, v, errs) for o in tied]
+    return "" if "" in found else found[0]
+
+
+def _against(state: WorldState, me: Body, target: Obj, v: VisionResult, errs: dict[str, Event]) -> str:
+    """What is wrong with a vision answer about target ('' when nothing)."""
     dist = math.hypot(target.x - me.x, target.y - me.y)
     if v.reason == "out_of_range":
         return "" if dist >= me.vision_range - 2 * ROUNDING else f"{target.name} called out of range at {dist:.0f}"
