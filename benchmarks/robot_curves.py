@@ -101,9 +101,11 @@ def plot(c: dict[tuple[str, str], list[tuple[float, int, int, list[int]]]], path
     colours = dict(zip(SCENARIOS, ("tab:blue", "tab:orange", "tab:green"), strict=True))
     for ax, kind in zip(axes.flat, SWEEP, strict=True):
         twin = ax.twinx()
-        for s in SCENARIOS:
+        span = max(SWEEP[kind])
+        for k, s in enumerate(SCENARIOS):
             rows = c[(s, kind)]
-            xs = [lv for lv, *_ in rows]
+            # Each scenario a little to the side of the others, so equal values do not hide one another.
+            xs = [lv + (k - 1) * 0.015 * span for lv, *_ in rows]
             rate = [ok / n if n else math.nan for _, ok, n, _ in rows]
             ci = [wilson(ok, n) for _, ok, n, _ in rows]
             ax.errorbar(
@@ -136,6 +138,8 @@ def plot(c: dict[tuple[str, str], list[tuple[float, int, int, list[int]]]], path
         ax.set_ylabel("success rate (solid)")
         twin.set_ylabel("ticks to finish (dashed)")
     handles, labels = axes.flat[0].get_legend_handles_labels()
+    twin_handles, twin_labels = axes.flat[0].figure.axes[-1].get_legend_handles_labels()
+    handles, labels = handles + twin_handles, labels + twin_labels
     fig.legend(handles, labels, loc="lower center", ncol=3, bbox_to_anchor=(0.5, -0.03))
     fig.suptitle("Each robot fault alone: success rate and ticks to finish, 95 % intervals")
     fig.savefig(path, dpi=80, bbox_inches="tight")

@@ -41,10 +41,11 @@ GRID: tuple[tuple[str, list[float], list[tuple[str, ...]], list[str]], ...] = (
         [],
     ),
     ("rescue-restart", [0.0, 0.2], [(), ("slip=0.1,grasp_fail=0.3,tow_slip=0.02",)], []),
-    ("crowded", [0.0, 0.2], [(), ("sonar_miss=0.05,stall=0.02,drift=3",)], []),
+    ("crowded", [0.0, 0.2], [(), ("sonar_miss=0.05,stall=0.02,drift=3",), ("battery=1500,recharge=1",)], []),
     ("relay", [0.0, 0.3], [(), ("vision_fail=0.2,sonar_phantom=0.05",)], []),
-    ("tug-of-war", [0.0], [(), ("tow_slip=0.05,grasp_fail=0.3",)], []),
-    ("paper", [0.0, 0.2], [("stall=0.02",), ("loop_stall=0.05",)], ["r3@70"]),
+    ("tug-of-war", [0.0, 0.2], [(), ("tow_slip=0.05,grasp_fail=0.3",)], []),
+    ("same-target", [0.0, 0.2], [(), ("grasp_fail=0.2",)], []),
+    ("paper", [0.0, 0.2, 0.3], [("stall=0.02",), ("loop_stall=0.05",)], ["r3@70"]),
 )
 
 

@@ -33,8 +33,8 @@ def _lossless_enough(ctx: RunContext) -> bool:
     return plan.loss < 1.0 and all(k.loss < 1.0 for k in plan.kinds.values()) and not plan.radio.on
 
 
-def fair_for(ctx: RunContext, window: TaskWindow) -> tuple[bool, str]:
-    """Whether a task ran in a fair setting; if not, what made it unfair."""
+def fair_for(ctx: RunContext, window: TaskWindow, flats: dict[str, int] | None = None) -> tuple[bool, str]:
+    """Whether a task ran in a fair setting; if not, what made it unfair (flats: creature -> tick it ran flat)."""
     if ctx.plan.radio.on:
         return False, f"radio range {ctx.plan.radio.range:g} (certain loss beyond it)"
     if not _lossless_enough(ctx):
@@ -47,6 +47,9 @@ def fair_for(ctx: RunContext, window: TaskWindow) -> tuple[bool, str]:
         fair, why = fair_robot(ctx.plan.robot.of(name, window.start))
         if not fair:
             return False, f"{name}'s robot faults: {why}"
+    for name, t in sorted((flats or {}).items()):
+        if name in needed and t <= window.end:
+            return False, f"{name} ran flat at {t}"  # the world stopped it for good, as a kill
     for k in ctx.plan.kills:
         back = k.restart if k.restart is not None else ctx.max_ticks + 1
         if k.creature in needed and k.tick <= window.end and window.start < back:
@@ -61,8 +64,9 @@ def classify_run(
     failures: list[TaskFailure],
     windows: dict[tuple[str, int], TaskWindow],
     ctx: RunContext,
+    flats: dict[str, int] | None = None,
 ) -> tuple[RunClass, str]:
-    """The class of one run and the reason for it."""
+    """The class of one run and the reason for it (flats: creature -> the tick its battery ran flat)."""
     if outcome in ("error", "harness_timeout", "startup_failed"):
         return "bug", f"the fleet did not finish ({outcome})"
     broken = [v for v in verdicts if not v.ok and v.kind == "safety"]
@@ -77,7 +81,7 @@ def classify_run(
             why_unfair.append(f"{f.creature} {f.kind}: {f.reason or f.status}")
             continue
         w = windows.get((f.creature, f.tick))
-        fair, why = fair_for(ctx, w) if w is not None else (True, "")
+        fair, why = fair_for(ctx, w, flats) if w is not None else (True, "")
         if fair:
             return "bug", f"{f.creature}'s {f.kind} of {f.target} failed in a fair setting ({f.cause or f.reason})"
         why_unfair.append(f"{f.creature} {f.kind}: {why}")

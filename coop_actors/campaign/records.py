@@ -189,7 +189,8 @@ def make_record(
     # A run without tasks (a swarm) ends at its tick limit: that is success when no checker failed.
     ok = outcome in ("done", "max_ticks") and not fails and not bad
     windows = {(w.creature, w.end): w for w in task_windows(summary)}
-    run_class, why = classify_run(ok, outcome, verdicts, fails, windows, ctx)
+    flats = {e.creature: e.tick for e in events if e.kind == "robot_fault" and e.reason == "flat"}
+    run_class, why = classify_run(ok, outcome, verdicts, fails, windows, ctx, flats)
     lockstep = summary.checks.audit.get("lockstep")
     return RunRecord(
         key=spec.key,

@@ -72,3 +72,14 @@ def test_a_radio_with_a_range_is_certain_loss_beyond_it_so_it_explains_a_failure
     ranged = ctx(radio=Radio(range=400.0, certain=200.0))
     assert fair_for(ranged, window()) == (False, "radio range 400 (certain loss beyond it)")
     assert classify(ranged, failed()) == "fault-explained"
+
+
+def test_a_battery_that_ran_flat_under_the_task_explains_it_even_when_a_peer_carried_it_on() -> None:
+    fails = [failed(reason="out_of_ticks")]
+    windows = {("r3", 500): window()}
+    assert classify_run(False, "failed", [], fails, windows, ctx(), {"r3": 120}) == (
+        "fault-explained",
+        "r3 retrieve: r3 ran flat at 120",
+    )
+    assert classify_run(False, "failed", [], fails, windows, ctx(), {"r1": 120})[0] == "bug"  # a bystander's
+    assert fair_for(ctx(), window(end=100), {"r3": 120}) == (True, "")  # flat only after the task ended

@@ -30,6 +30,8 @@ def _with_mutant(name: str, *args: str, tmp: Path) -> dict[str, object]:
             ("paper", "--seed", "1", "--loss", "0.3", "--latency", "1..3", "--dup", "0.2"),
             "rf_ledger",
         ),
+        ("late_act_applied", ("paper", "--seed", "1", "--robot", "loop_stall=0.05", "--no-trace"), "late_acts"),
+        ("battery_ignores_tow", ("paper", "--seed", "1", "--robot", "r2:battery=400", "--no-trace"), "power"),
     ],
 )
 def test_a_planted_bug_in_a_real_fleet_is_flagged_by_its_checker(
