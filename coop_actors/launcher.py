@@ -182,9 +182,7 @@ class Fleet:
         ]
         if self.cfg.realtime_hz:
             args += ["--realtime", str(self.cfg.realtime_hz)]
-        if self.cfg.trace or self.cfg.audit:
-            args.append("--recorded")  # a recorder is part of the run: every frame goes out, whoever seems to listen
-        return args
+        return [*args, "--recorded"] if self.cfg.trace or self.cfg.audit else args  # a recorder takes every frame
 
     async def start_world(self, launch_time: float) -> Child:
         return await self._spawn("world", "world", self._world_argv(launch_time))

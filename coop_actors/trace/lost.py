@@ -109,10 +109,10 @@ def lost(reader: TraceReader, kind: str | None = None, every: bool = False) -> d
             row = {"tick": m.tick, "msg": ident, "kind": k, "sender": m.sender, "receiver": r, "sent_tick": m.tick}
             append({**row, "cause": "out_of_range", "addressed": to is None or to == r, "to": to})
     listed.sort(key=itemgetter("sent_tick"))  # stable: file order within a tick
-    # A request of the last ticks read may be answered after them (after the cut, or the run's end): pending.
-    end = max((m.tick for m in rf.values()), default=0)
+    # In a cut file, a request of the last ticks read may be answered after the cut: pending, not unanswered.
+    end = reader.cut_at if reader.cut_at is not None else None
     asked = _unanswered(rf, dropped_at, kind)
-    unanswered = [r for r in asked if r["tick"] <= end - PENDING_TICKS]
+    unanswered = [r for r in asked if end is None or r["tick"] <= end - PENDING_TICKS]
     return {
         "run": meta.run_id,
         "kind": kind,

@@ -163,7 +163,7 @@ def test_the_run_metadata_names_run_seed_and_the_resolved_scenario(trace: tuple[
     assert msgspec.json.decode(meta["scenario_json"])["faults"]["loss"] == 0.3
 
 
-def test_a_file_cut_mid_chunk_is_read_up_to_its_last_complete_chunk(tmp_path: Path) -> None:
+def test_a_file_cut_mid_chunk_is_read_up_to_the_last_tick_its_complete_chunks_hold_whole(tmp_path: Path) -> None:
     full = tmp_path / "full.mcap"
     write(full, chunk_size=8 * 1024)
     with open(full, "rb") as f:
@@ -181,8 +181,12 @@ def test_a_file_cut_mid_chunk_is_read_up_to_its_last_complete_chunk(tmp_path: Pa
         assert not r.complete
         got = list(r.messages())
         assert r.metadata("run") is not None
-    assert len(got) == len(expected) > 0
-    assert sorted((t, d) for _topic, t, d in got) == sorted((t, d) for _c, t, d in expected)
+        whole = r.cut_at
+    # Of what the complete chunks hold, exactly the ticks every channel holds whole are read.
+    assert whole is not None and whole > 0
+    kept = [(t, d) for _c, t, d in expected if tick_of_time(t) <= whole]
+    assert 0 < len(got) == len(kept) < len(expected)
+    assert sorted((t, d) for _topic, t, d in got) == sorted(kept)
 
 
 def test_a_file_that_is_not_mcap_is_refused_with_a_clear_error(tmp_path: Path) -> None:
