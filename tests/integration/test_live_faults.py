@@ -103,7 +103,8 @@ def test_faults_changed_live_switch_every_injector_and_the_ledger_at_one_tick(tm
 def test_robot_faults_changed_live_hold_from_their_tick_and_the_audit_recomputes_them(tmp_path: Path) -> None:
     trace = tmp_path / "robot.mcap"
     with idle_paper(tmp_path, trace) as (proc, run):
-        faulty = applied_at("world", *run, "faults", "--robot", "drift=4,sonar_noise=2", "--robot", "r3:slip=0.3")
+        # Motors stalled nearly always: r3 cannot finish its retrieve before the faults are cleared.
+        faulty = applied_at("world", *run, "faults", "--robot", "stall=0.9,sonar_noise=2", "--robot", "r3:slip=0.3")
         code, out = operator("world", *run, "faults", "--robot", "r9:slip=0.1")
         assert code == 2 and "no creature named 'r9'" in out
         code, out = operator("world", *run, "faults", "--robot", "slip=2")
@@ -115,11 +116,12 @@ def test_robot_faults_changed_live_hold_from_their_tick_and_the_audit_recomputes
     assert doc["outcome"] == "done"
     ev = doc["events"]
     assert [(e["tick"], e["reason"]) for e in ev if e["kind"] == "faults_changed"] == [
-        (faulty, "robot drift=4,sonar_noise=2;r3:slip=0.3"),
+        (faulty, "robot stall=0.9,sonar_noise=2;r3:slip=0.3"),
         (clear, "robot none"),
     ]
     told = [e for e in ev if e["kind"] == "robot_fault"]
     assert told and all(faulty <= e["tick"] < clear for e in told)
+    assert any(e["reason"] == "stall" for e in told)
     assert {e["creature"] for e in told if e["reason"] == "slip"} <= {"r3"}
     assert [p["start"] for p in doc["faults"]["robot"]["phases"]] == [faulty, clear]
     # The audit reads the changed plan from the trace: every fault told is the seed's, every one it makes told.
