@@ -225,6 +225,23 @@ def check_names(partitions: Iterable[Partition], kills: Iterable[Kill], names: I
             raise ScenarioError(f"--kill {format_kill(k)!r}: no creature named {k.creature!r}")
 
 
+def key_values(body: str, where: str, keys: Iterable[str], example: str, known: str) -> list[tuple[str, str]]:
+    """``key=value[,key=value...]`` as (key, value) pairs, each key one of keys (known: how to name them)."""
+    allowed = set(keys)
+    parts = [p.strip() for p in body.split(",") if p.strip()]
+    if not parts:
+        raise ScenarioError(f"{where}: names no faults, e.g. {example}")
+    pairs = []
+    for part in parts:
+        key, eq, value = (s.strip() for s in part.partition("="))
+        if not eq:
+            raise ScenarioError(f"{where}: {part!r} is not key=value")
+        if key not in allowed:
+            raise ScenarioError(f"{where}: {key!r} is not {known}")
+        pairs.append((key, value))
+    return pairs
+
+
 def parse_kind(spec: str) -> tuple[str, LinkFaults]:
     """``KIND:key=value[,key=value...]`` as the kind and the LinkFaults it adds (keys left out: no fault)."""
     where = f"--kind {spec!r}"
@@ -236,15 +253,7 @@ def parse_kind(spec: str) -> tuple[str, LinkFaults]:
     seen: set[str] = set()
     probabilities: dict[str, float] = {}
     latency = (1, 1)
-    parts = [p.strip() for p in rest.split(",") if p.strip()]
-    if not parts:
-        raise ScenarioError(f"{where}: names no faults, e.g. {kind}:loss=0.5")
-    for part in parts:
-        key, eq, value = (s.strip() for s in part.partition("="))
-        if not eq:
-            raise ScenarioError(f"{where}: {part!r} is not key=value")
-        if key not in _KIND_KEYS:
-            raise ScenarioError(f"{where}: {key!r} is not one of {', '.join(_KIND_KEYS)}")
+    for key, value in key_values(rest, where, _KIND_KEYS, f"{kind}:loss=0.5", f"one of {', '.join(_KIND_KEYS)}"):
         if key in seen:
             raise ScenarioError(f"{where}: {key} is given twice")
         seen.add(key)

@@ -12,6 +12,7 @@ from typing import Any
 import msgspec
 
 from protocol.errors import ScenarioError
+from protocol.notation import key_values
 from protocol.robot import ROBOT_KEYS, RobotFaults, RobotPlan
 
 __all__ = ["ROBOT_GRAMMAR", "format_robot", "normal_robot", "parse_robot", "parse_robot_specs"]
@@ -47,15 +48,8 @@ def parse_robot(spec: str) -> tuple[str | None, dict[str, Any]]:
     if name is not None and not name:
         raise ScenarioError(f"{where}: expected [NAME:]key=value[,key=value], e.g. r2:stall=0.01")
     fields: dict[str, Any] = {}
-    parts = [p.strip() for p in body.split(",") if p.strip()]
-    if not parts:
-        raise ScenarioError(f"{where}: names no faults, e.g. sonar_miss=0.05")
-    for part in parts:
-        key, eq, value = (s.strip() for s in part.partition("="))
-        if not eq:
-            raise ScenarioError(f"{where}: {part!r} is not key=value")
-        if key not in ROBOT_KEYS:
-            raise ScenarioError(f"{where}: {key!r} is not a robot fault ({', '.join(ROBOT_KEYS)})")
+    known = f"a robot fault ({', '.join(ROBOT_KEYS)})"
+    for key, value in key_values(body, where, ROBOT_KEYS, "sonar_miss=0.05", known):
         fields[key] = _value(key, value, where)
     try:
         msgspec.convert(fields, RobotFaults)

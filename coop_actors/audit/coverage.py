@@ -50,6 +50,21 @@ PROBES: tuple[str, ...] = (
 )
 
 
+# The world's events that walk a probe, one each.
+EVENT_PROBES = {
+    "restarted": "restart",
+    "killed": "kill",
+    "died": "kill",
+    "late_act": "late act",
+    "task_adopted": "handover",
+    "task_yielded": "handover yield",
+    "grasp_refused": "grasp refused",
+    "help_timeout": "help timeout",
+    "locate_failed": "locate timeout",
+    "stuck": "stuck",
+}
+
+
 def coverage(tr: Transcript) -> dict[str, int]:
     """Per probe, how many times this run walked it (probes never walked are 0; robot faults as ``robot <kind>``)."""
     c: Counter[str] = Counter({p: 0 for p in PROBES})
@@ -86,23 +101,7 @@ def coverage(tr: Transcript) -> dict[str, int]:
         for ev in f.events:
             if ev.kind == "robot_fault":
                 c[f"robot {ev.reason}"] += 1
-            elif ev.kind == "restarted":
-                c["restart"] += 1
-            elif ev.kind in ("killed", "died"):
-                c["kill"] += 1
-            elif ev.kind == "late_act":
-                c["late act"] += 1
-            elif ev.kind == "task_adopted":
-                c["handover"] += 1
-            elif ev.kind == "task_yielded":
-                c["handover yield"] += 1
-            elif ev.kind == "grasp_refused":
-                c["grasp refused"] += 1
-            elif ev.kind == "help_timeout":
-                c["help timeout"] += 1
-            elif ev.kind == "locate_failed":
-                c["locate timeout"] += 1
-            elif ev.kind == "stuck":
-                c["stuck"] += 1
+            elif ev.kind in EVENT_PROBES:
+                c[EVENT_PROBES[ev.kind]] += 1
     c["tow contact"] += sum(1 for o in tr.obs.values() if o.tow_proximity is not None)
     return dict(sorted(c.items()))

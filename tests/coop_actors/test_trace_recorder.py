@@ -87,13 +87,21 @@ class Rig:
         self.log.close()
 
 
+async def _subscribed(bus: Bus, keys: Keys) -> None:
+    """Wait until the bus reports the recorder's subscription, so the first messages are not lost to it."""
+    deadline = time.monotonic() + 10.0
+    while not bus.has_subscribers(keys.tick):
+        assert time.monotonic() < deadline, "the recorder's subscription never reached the publisher"
+        await asyncio.sleep(0.01)
+
+
 async def publish(rig: Rig, per_tick_pause: float = 0.0, stop_after_s: float | None = None) -> Counter[str]:
     """Publish the synthetic run as fast as the bus takes it; returns messages sent per topic."""
     keys = Keys(rig.opts.run_id)
     sent: Counter[str] = Counter()
     started = time.monotonic()
     with Bus(client_config([rig.endpoint]), rig.opts.run_id) as bus:
-        await asyncio.sleep(0.3)  # let the router learn the recorder's subscription first
+        await _subscribed(bus, keys)
         for target, msg in synthetic_traffic(rig.opts):
             bus.put_bytes(key_of(keys, target, msg), encode(msg))
             sent[topic_of(msg)] += 1
@@ -170,7 +178,7 @@ async def _publish_paced(rig: Rig, until: float, per_tick_s: float) -> dict[int,
     keys = Keys(rig.opts.run_id)
     sent_at: dict[int, float] = {}
     with Bus(client_config([rig.endpoint]), rig.opts.run_id) as bus:
-        await asyncio.sleep(0.3)  # let the router learn the recorder's subscription first
+        await _subscribed(bus, keys)
         next_at = time.monotonic()
         for target, msg in synthetic_traffic(rig.opts):
             bus.put_bytes(key_of(keys, target, msg), encode(msg))
