@@ -112,8 +112,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "locate_forgets_visited",
         "coop_actors.behaviours.locate:next_hop",
-        "if name not in visited:",
-        "if True:",
+        "order = [n for n in names[i + 1 :] + names[:i] if n not in visited]",
+        "order = [n for n in names[i + 1 :] + names[:i]]",
         "locate",
         "locate loop-freedom: the next hop is the next creature in the roster, visited or not",
     ),
@@ -286,11 +286,11 @@ MUTANTS: tuple[Mutant, ...] = (
         "handover: a free retriever waits 400 ticks of silence before it carries on a dead carrier's task",
     ),
     Mutant(
-        "vision_misses_blockers_near_the_ends",
+        "vision_sees_through_creatures",
         "world_service.sensing:_sight_blockers",
-        "near = objs.near(mid_x, mid_y, length / 2)",
-        "near = objs.near(mid_x, mid_y, length / 3)",
+        "others = [i for n, i in bs.index.items() if n != me]",
+        "others = []",
         "vision",
-        "vision occlusion: an object near the target or the viewer no longer blocks the line of sight",
+        "vision occlusion: a creature standing in the line of sight no longer blocks it",
     ),
 )

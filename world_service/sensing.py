@@ -13,7 +13,7 @@ from shapely import STRtree
 
 from protocol.messages import Command, Observation, Ping, SenseRequest, VisionResult
 from protocol.wire import to_degrees, to_int16
-from world_service.geometry import cc_radius, distance_to_object, near_pairs, vertices
+from world_service.geometry import cc_radius, distance_to_object, inner_radius, near_pairs, vertices
 from world_service.state import Body, Obj, WorldState, body, find_obj, holders
 from world_service.tow_ring import tow_proximity
 
@@ -209,30 +209,61 @@ def proximity(state: WorldState, name: str) -> Ping | None:
     return Ping(angle=k, distance=min(65535, max(0, round(float(best[k])))))
 
 
-def _sight_blockers(objs: _Objects, px: float, py: float, qx: float, qy: float, target: int) -> list[str]:
-    """Names of objects other than `target` that the segment p->q crosses, nearest first."""
+def _circle_hits(
+    px: float, py: float, dx: float, dy: float, cx: Floats, cy: Floats, r: Floats
+) -> list[tuple[int, float]]:
+    """(index, distance along p->p+d where the segment enters) of each circle the segment crosses."""
+    length = math.hypot(dx, dy)
+    ox, oy = cx - px, cy - py
+    # Parameter of the closest point on the segment to each centre, clamped to the segment.
+    u = np.clip((ox * dx + oy * dy) / max(length * length, 1e-12), 0.0, 1.0)
+    gap = np.hypot(ox - u * dx, oy - u * dy)
+    out = []
+    for i in np.nonzero(gap < r)[0].tolist():
+        along = float(ox[i] * dx + oy[i] * dy) / length
+        perp2 = float(ox[i] * ox[i] + oy[i] * oy[i]) - along * along
+        out.append((i, max(0.0, along - math.sqrt(max(0.0, float(r[i]) ** 2 - perp2)))))
+    return out
+
+
+def _sight_blockers(
+    objs: _Objects, bs: _Bodies, me: str, px: float, py: float, qx: float, qy: float, target: int, half: float = 0.0
+) -> list[str]:
+    """Names of what hides the object centred at q from p, nearest first: objects other than `target`, bodies but mine.
+
+    An object hides it when it cuts the sight line to its centre (the paper's "obstructing object"). A creature
+    is a body in the work area, mostly smaller than what it stands before: it hides the object only when it
+    (or creatures with it) also cuts both sight lines to the edges of the object's inner circle, `half` either
+    side of the centre across the line of sight. A robot in front of a block leaves its sides in view.
+    """
     length = math.hypot(qx - px, qy - py)
     if length == 0.0:
         return []
+    dx, dy = qx - px, qy - py
+    hits: list[tuple[float, str]] = []
+    others = [i for n, i in bs.index.items() if n != me]
+    if others:
+        names = list(bs.index)
+        idx = np.array(others)
+        cx, cy, r = bs.xy[idx, 0], bs.xy[idx, 1], bs.r[idx]
+        centre = _circle_hits(px, py, dx, dy, cx, cy, r)
+        nx, ny = -dy / length * half, dx / length * half
+        sides = [_circle_hits(px, py, dx + sx, dy + sy, cx, cy, r) for sx, sy in ((nx, ny), (-nx, -ny))]
+        if centre and (half <= 0.0 or all(sides)):
+            entries: dict[str, float] = {}  # every creature that hides a part, at its nearest entry
+            for i, entry in [*centre, *(hit for side in sides if half > 0.0 for hit in side)]:
+                n = names[int(idx[i])]
+                entries[n] = min(entries.get(n, math.inf), entry)
+            hits.extend((entry, n) for n, entry in entries.items())
     mid_x, mid_y = (px + qx) / 2, (py + qy) / 2
     near = objs.near(mid_x, mid_y, length / 2)
     near = near[near != target]
     if not len(near):
-        return []
-    dx, dy = qx - px, qy - py
-    hits: list[tuple[float, str]] = []
+        return [n for _, n in sorted(hits)]
     cyl = near[objs.cylinder[near]]
     if len(cyl):
-        ox, oy = objs.xy[cyl, 0] - px, objs.xy[cyl, 1] - py
-        # Parameter of the closest point on the segment to each centre, clamped to the segment.
-        u = np.clip((ox * dx + oy * dy) / max(length * length, 1e-12), 0.0, 1.0)
-        gap = np.hypot(ox - u * dx, oy - u * dy)
-        for i in np.nonzero(gap < objs.size[cyl])[0].tolist():
-            j = int(cyl[i])
-            along = float(ox[i] * dx + oy[i] * dy) / length
-            perp2 = float(ox[i] * ox[i] + oy[i] * oy[i]) - along * along
-            entry = max(0.0, along - math.sqrt(max(0.0, float(objs.size[j]) ** 2 - perp2)))
-            hits.append((entry, objs.objects[j].name))
+        for i, entry in _circle_hits(px, py, dx, dy, objs.xy[cyl, 0], objs.xy[cyl, 1], objs.size[cyl]):
+            hits.append((entry, objs.objects[int(cyl[i])].name))
     polys = near[~objs.cylinder[near]]
     if len(polys):
         edges = objs.edges_of(polys)
@@ -277,7 +308,8 @@ def locate(state: WorldState, name: str, sought: str) -> VisionResult:
     # The clockwise scan recognises each object in range whose centre is in sight; under that rule the
     # sought object is found exactly when its own sight line is clear, so only that line is traced.
     objs = _objects(state.objects)
-    blockers = _sight_blockers(objs, me.x, me.y, target.x, target.y, objs.index[sought])
+    bs, j = _bodies(state.bodies), objs.index[sought]
+    blockers = _sight_blockers(objs, bs, name, me.x, me.y, target.x, target.y, j, inner_radius(target))
     if blockers:
         return VisionResult(request="locate", found=False, object=sought, reason="obstructed", obstructed_by=blockers)
     held = bool(holders(target))
@@ -307,7 +339,7 @@ def identify_at(state: WorldState, name: str, x: float, y: float, exclude: str |
     o = objs.objects[best[1]]
     if math.hypot(o.x - me.x, o.y - me.y) > me.vision_range:
         return VisionResult(request="identify", found=False, x=qx, y=qy, reason="out_of_range")
-    blockers = _sight_blockers(objs, me.x, me.y, o.x, o.y, best[1])
+    blockers = _sight_blockers(objs, _bodies(state.bodies), name, me.x, me.y, o.x, o.y, best[1], inner_radius(o))
     if blockers:
         return VisionResult(request="identify", found=False, x=qx, y=qy, reason="obstructed", obstructed_by=blockers)
     return VisionResult(

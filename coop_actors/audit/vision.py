@@ -1,4 +1,4 @@
-"""The vision checker: every vision answer agrees with the world at its tick, occlusion included.
+"""The vision checker: every vision answer agrees with the world at its tick, occlusion by creatures included.
 
 It rebuilds the world from the frame before the tick and recomputes each sight line with shapely, so a
 sensing bug cannot hide behind the code it would check. Frames hold whole units, hence ROUNDING.
@@ -54,16 +54,31 @@ def _state_of(tr: Transcript, before: WorldFrame, o: Observation, name: str) -> 
     return WorldState(tick=before.tick, radius=float(before.radius), bodies=tuple(bodies), objects=objects)
 
 
-def _sight_depth(state: WorldState, me: Body, x: float, y: float, skip: str) -> tuple[float, str]:
-    """How deep the sight line to (x, y) cuts into the deepest other object, and which one.
+def _sight_lines(me: Body, target: Obj) -> list[shapely.LineString]:
+    """The sight lines to the target's centre and to both edges of its inner circle across the line of sight."""
+    half = target.size / 2.0 if target.shape == "triangle" else target.size  # the inner circle's radius
+    d = math.hypot(target.x - me.x, target.y - me.y) or 1.0
+    nx, ny = -(target.y - me.y) / d * half, (target.x - me.x) / d * half
+    ends = [(target.x, target.y), (target.x + nx, target.y + ny), (target.x - nx, target.y - ny)]
+    return [shapely.LineString([(me.x, me.y), end]) for end in ends]
+
+
+def _sight_depth(state: WorldState, me: Body, target: Obj) -> tuple[float, str]:
+    """How deep the sight to target cuts into what hides it: an object on the centre line, or creatures on all three.
 
     Depth, not chord: a line that grazes a cylinder has a long chord for a tiny cut, so whole-unit
     rounding of the poses would swing the chord by several units where the depth moves by one.
     """
-    line = shapely.LineString([(me.x, me.y), (x, y)])
-    best = (0.0, "")
+    lines = _sight_lines(me, target)
+    others = [b for b in state.bodies if b.alive and b.name != me.name]
+    # A creature hides the target only if every sight line cuts one: the least cut line says how deep.
+    best = min(
+        max(((max(0.0, b.radius - line.distance(shapely.Point(b.x, b.y))), b.name) for b in others), default=(0.0, ""))
+        for line in lines
+    )
+    line = lines[0]
     for o in state.objects:
-        if o.name == skip:
+        if o.name == target.name:
             continue
         if o.shape == "cylinder":
             depth = max(0.0, o.size - line.distance(shapely.Point(o.x, o.y)))
@@ -110,7 +125,7 @@ def _against(state: WorldState, me: Body, target: Obj, v: VisionResult, errs: di
     dist = math.hypot(target.x - me.x, target.y - me.y)
     if v.reason == "out_of_range":
         return "" if dist >= me.vision_range - 2 * ROUNDING else f"{target.name} called out of range at {dist:.0f}"
-    depth, blocker = _sight_depth(state, me, target.x, target.y, target.name)
+    depth, blocker = _sight_depth(state, me, target)
     if v.reason == "obstructed":
         return (
             ""
@@ -133,7 +148,13 @@ def _against(state: WorldState, me: Body, target: Obj, v: VisionResult, errs: di
 
 
 def _grazes(state: WorldState, me: Body, target: Obj, names: list[str]) -> bool:
-    line = shapely.LineString([(me.x, me.y), (target.x, target.y)])
+    lines = _sight_lines(me, target)
+    named = [b for b in state.bodies if b.name in names and b.alive]
+    if named and all(
+        any(ln.distance(shapely.Point(b.x, b.y)) <= b.radius + 2 * ROUNDING for b in named) for ln in lines
+    ):
+        return True
+    line = lines[0]
     for o in state.objects:
         if o.name in names:
             geom = (

@@ -205,6 +205,7 @@ def on_confirm(ctx: Ctx, msg: HelpConfirm) -> None:
         help_cause=c.request_id,
         progress_tick=ctx.now,
         help_at=(c.x, c.y),
+        spare=c.tow,
     )
     ctx.update(task=task, marks=[], marks_target=None, help_requests=0)
     ctx.event("help_claimed", other=c.requester, x=c.x, y=c.y)

@@ -74,6 +74,8 @@ class Task(Struct, frozen=True):
     owner: str | None = None  # an operator task adopted from a silent carrier: the creature it was given to
     given: int = -1  # an adopted task: the tick the operator gave it (with owner, what names it)
     tow_offset: tuple[int, int] | None = None  # from this creature to its tow's centre, taken at the grasp
+    spare: str | None = None  # a help: what the helped creature tows or goes for, never taken for the obstacle
+    rerouted: bool = False  # a help that turned, once, to clear what blocked the helper on its way out
 
 
 class Rescue(Struct, frozen=True):
@@ -194,6 +196,7 @@ class Memory(Struct, frozen=True):
     note_tick: int = -1000  # when this creature last sent its own task's note
     done_notes: list[tuple[str, int, str]] = []  # (owner, given, task) just ended: said done again next ticks
     ended: list[tuple[str, int]] = []  # the operator tasks this creature ended, newest last (a note of one is stale)
+    seers: list[str] = []  # creatures heard to have vision (a locate answered by their own eyes), newest last
 
 
 def initial_memory(persona: Persona) -> Memory:
@@ -211,7 +214,7 @@ def trim_memory(memory: Memory) -> Memory:
 
     The groups, in order: radio bookkeeping (ids kept to suppress duplicates, replies kept to repair a
     lost one); what others asked (the waiting inbox, relays carried for others); the creature's own
-    senses (obstacle notes, distance marks); its own locate requests (all at once: a task whose locate
+    senses (obstacle notes, distance marks, who has vision); its own locate requests (all at once: a task whose locate
     is forgotten asks again); a claim not yet confirmed (the requester re-broadcasts); and last the
     KEEP_SEEN newest ids the first group spared. Each pass drops
     the older half of each list in its group. With nothing left to drop the memory comes back as it is;
@@ -228,9 +231,13 @@ def trim_memory(memory: Memory) -> Memory:
         kept: list[int] = _newer_half(others)
         gone = set(others) - set(kept)
         return _without_relays(msgspec.structs.replace(m, deferred=_newer_half(m.deferred)), gone)
-    if m.notes or m.marks or m.watch:
+    if m.notes or m.marks or m.watch or m.seers:
         return msgspec.structs.replace(
-            m, notes=_newer_half(m.notes), marks=_newer_half(m.marks), watch=_newer_half(m.watch)
+            m,
+            notes=_newer_half(m.notes),
+            marks=_newer_half(m.marks),
+            watch=_newer_half(m.watch),
+            seers=_newer_half(m.seers),
         )
     if m.relays:
         return _without_relays(m, {r.key for r in m.relays})

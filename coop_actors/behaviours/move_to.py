@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import coop_actors.behaviours.help as help
+import coop_actors.behaviours.locate as locate
 from coop_actors.behaviours.context import Ctx
 from coop_actors.behaviours.memory import Mark
 from coop_actors.behaviours.motion import (
@@ -156,10 +157,20 @@ def _stuck(ctx: Ctx, at: tuple[int, int], dist: float) -> None:
     if task is not None and task.kind == "help":
         # A helper never asks for help itself: chains of helpers waiting on helpers only grow the
         # jam. Stuck on its way home it has already pulled the obstacle out of the helped
-        # creature's way and lets go there; stuck on its way to the obstacle it gives up the help.
+        # creature's way and lets go there; stuck on its way to the obstacle it reroutes once, then
+        # gives up the help.
         if task.grasped and ctx.obs.holding is not None:
             help.end_task(ctx, "help_done", reason="released_on_the_way")
             ctx.arm = ArmCommand(extend=False, release=True)
+        elif not task.rerouted and not task.grasped:
+            # Stuck on its way out: what blocks it stands between it and the obstacle (two objects 10 apart
+            # jam the way in), so it is in the way too. Once per help, the helper clears that one first:
+            # it identifies what is at the spot and tows it clear; the helped creature asks again if need be.
+            if task.locate_key >= 0:
+                locate.cancel_own(ctx, task.locate_key)
+            ctx.set_task(object=None, target=None, located_tick=-1, help_at=at, rerouted=True, refusals=0)
+            ctx.set_task(locate_key=locate.start_own(ctx, at=at, exclude=task.spare))
+            ctx.update(marks=[], marks_target=None)
         else:
             help.end_task(ctx, "help_done", reason="stuck")
         return

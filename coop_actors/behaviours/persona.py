@@ -25,9 +25,10 @@ class Persona(Struct, frozen=True):
     arm_length: float = 8.0
     has_vision: bool = False
     chirp_every: int = CHIRP_EVERY  # a wanderer's ticks between chirps; 0: never
+    area: float = 0.0  # the work area's radius, known from the scenario; 0: not known
 
 
-def persona_from_spec(spec: CreatureSpec, run: str, inc: int, seed: int) -> Persona:
+def persona_from_spec(spec: CreatureSpec, run: str, inc: int, seed: int, area: float = 0.0) -> Persona:
     """Build a creature's persona from its scenario entry."""
     return Persona(
         run=run,
@@ -42,4 +43,5 @@ def persona_from_spec(spec: CreatureSpec, run: str, inc: int, seed: int) -> Pers
         arm_length=spec.arm_length,
         has_vision=spec.vision_range > 0,
         chirp_every=spec.chirp_every,
+        area=area,
     )

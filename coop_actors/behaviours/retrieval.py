@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import coop_actors.behaviours.help as help
 import coop_actors.behaviours.locate as locate
 from coop_actors.behaviours.context import Ctx
@@ -23,6 +25,7 @@ from coop_actors.behaviours.tunables import (
     LOCATE_RETRY_MAX,
     RELOCATE_EVERY,
     RETRIEVE_SPEED,
+    RIM_MARGIN,
     STUCK_DISTANCE,
     USURP_TICKS,
 )
@@ -173,14 +176,12 @@ def _retrieve(ctx: Ctx, task: Task, ping: Ping | None) -> None:
         return
     if not _check(ctx, ping):
         return
-    # A helper is done only after turning for its clear home (row 3 sets it): grasping the obstacle
-    # from where it heard the request would otherwise let it go where it stood.
+    # A helper is done only after turning for its clear home (row 3 sets it, and sends its done): grasping
+    # the obstacle from where it heard the request would otherwise let it go where it stood.
     turned = task.kind != "help" or task.target == task.old
     if task.grasped and turned and distance(ctx.xy, task.old) < RETRIEVE_SPEED:
         ctx.plan = "done"
         if task.kind == "help":
-            if not task.done_sent:
-                help.send_done(ctx, success=True)  # grabbed within reach of home: row 3 never ran
             help.end_task(ctx, "help_done", notify=False)
         else:
             help.end_task(ctx, "task_done", reason="retrieve")
@@ -230,21 +231,39 @@ def _retrieve(ctx: Ctx, task: Task, ping: Ping | None) -> None:
 
 
 def _clear_home(ctx: Ctx, task: Task) -> tuple[int, int]:
-    """Where a helper tows the obstacle: home, or if home is too near the blocked spot, HELP_CLEAR beyond it.
+    """Where a helper tows the obstacle: home, if that pulls it HELP_CLEAR away; else a point that does.
 
-    The paper's helper returns to where it heard the request; one that heard it next to the obstacle
-    would let go at once and leave the way blocked (measured in fair-fault runs), so it pulls the
-    obstacle at least HELP_CLEAR from the spot, away from it, through where it stands.
+    A tow moves with its holder, so the obstacle travels exactly as far as the helper does from where it
+    grasped it. The paper's helper returns to where it heard the request; one that heard it near the
+    obstacle would let go after a few steps and leave the way blocked (measured in fair-fault runs). So it
+    goes at least HELP_CLEAR (and the RETRIEVE_SPEED it may stop short) from here, away from the spot through
+    where it stands, turning as little as it must to keep both itself and its tow inside the work area.
     """
     spot = task.target or task.help_at  # where the obstacle stood when grasped (else where it was said to be)
-    if spot is None or distance(task.old, spot) >= HELP_CLEAR:
-        return task.old
     here = ctx.xy
-    d = distance(here, spot)
-    if d < 1.0:
-        return task.old if distance(task.old, spot) > 0 else (spot[0] + HELP_CLEAR, spot[1])
-    f = HELP_CLEAR / d
-    return round(spot[0] + (here[0] - spot[0]) * f), round(spot[1] + (here[1] - spot[1]) * f)
+    off = task.tow_offset or (0, 0)
+    reach = HELP_CLEAR + RETRIEVE_SPEED
+    if spot is None or (distance(task.old, here) >= reach and _inside(ctx, task.old, off)):
+        return task.old
+    away = bearing(spot, here) if distance(here, spot) >= 1.0 else bearing(here, task.old)
+    homes = []
+    for turn in (0, 30, -30, 60, -60, 90, -90, 120, -120, 150, -150, 180):
+        a = math.radians(away + turn)
+        home = (round(here[0] + reach * math.cos(a)), round(here[1] + reach * math.sin(a)))
+        if _inside(ctx, home, off):
+            return home
+        homes.append(home)
+    return homes[0]  # a work area too small for any: the first choice, and the world's rim stops it
+
+
+def _inside(ctx: Ctx, home: tuple[int, int], off: tuple[int, int]) -> bool:
+    """The helper at home, and its tow beside it, both clear of the work area's rim (unknown: no rim)."""
+    area = ctx.p.area
+    if area <= 0:
+        return True
+    margin = ctx.p.radius + RIM_MARGIN
+    tow = (home[0] + off[0], home[1] + off[1])
+    return math.hypot(*home) + margin <= area and math.hypot(*tow) + margin <= area
 
 
 def _directed_move(ctx: Ctx, task: Task, ping: Ping | None) -> None:

@@ -36,6 +36,7 @@ __all__ = [
     "MAX_MARKS",
     "MAX_RELAYS",
     "MAX_SEEN",
+    "MAX_SEERS",
     "NOTE_EVERY",
     "NOTE_SILENCE",
     "OBSTACLE_MEMORY",
@@ -46,6 +47,7 @@ __all__ = [
     "REQUEST_RESENDS",
     "RETRIEVE_SPEED",
     "RF_BYTES_PER_OP",
+    "RIM_MARGIN",
     "SEND_RESERVE",
     "SENSE_TRIES",
     "STUCK_DISTANCE",
@@ -80,7 +82,8 @@ CLAIM_RESEND_EVERY = 8  # ticks between re-sends of an unconfirmed HelpClaim
 CLAIM_RESENDS = 3  # re-sends of a HelpClaim before the claimer forgets it
 PROGRESS_EVERY = 10  # ticks between a helper's heartbeats
 PROGRESS_TIMEOUT = 60  # ticks of helper silence before the requester gives up on it
-HELP_CLEAR = 80  # a helper tows the obstacle at least this far from the blocked spot (two retrievers and an arm)
+HELP_CLEAR = 80  # a helper tows the obstacle at least this far from where it grasped it (two retrievers and an arm)
+RIM_MARGIN = 25  # a helper's clear home keeps it and its tow this far (beyond its radius) inside the rim
 HELP_PATIENCE = 300  # ticks a requester waits on one episode, heartbeats or not, before it steps aside
 CLAIM_WAIT = 40  # ticks the requester waits for a claim before re-broadcasting
 REQUEST_RESENDS = 3  # re-broadcasts of a HelpRequest before the requester steps aside (a detour)
@@ -109,6 +112,7 @@ BEHAVIOUR_RESERVE = 200  # ops kept back from inbox handling for the tick's own 
 SEND_RESERVE = 40  # ops kept back from upkeep and the plan for the sending stage (at most an eighth)
 
 MAX_SEEN = 256  # message ids remembered for duplicate suppression
+MAX_SEERS = 4  # creatures remembered to have vision, for the locate chain's order
 KEEP_SEEN = 8  # the newest of them, kept until nothing else is left to trim from a memory over its budget
 MAX_DEFERRED = 1024  # inbox messages carried over at most; beyond it the oldest are dropped and counted
 MAX_MARKS = 32  # distance-and-time records kept

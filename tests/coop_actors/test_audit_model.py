@@ -51,10 +51,14 @@ def test_the_brains_hop_timeout_and_retrieve_speed_are_within_the_audits() -> No
 
 @pytest.mark.parametrize("mutant", DRIFTS, ids=lambda m: m.name)
 def test_a_drift_of_the_brains_constant_is_caught_by_its_checker_on_a_small_grid(mutant: Mutant) -> None:
-    base = resolve_scenario("paper")
-    faulty = msgspec.structs.replace(base.faults, loss=0.3, latency=(1, 3), dup=0.2)
-    grid = [(sc, seed) for sc in (base, msgspec.structs.replace(base, faults=faulty)) for seed in (1, 2)]
+    # A done short of home needs a last step that ends short (the way home blocked, a slip), so the grid has
+    # moved-target beside paper: its retrievers come home past what the operator moved.
+    grid = []
+    for name in ("paper", "moved-target"):
+        base = resolve_scenario(name)
+        faulty = msgspec.structs.replace(base.faults, loss=0.3, latency=(1, 3), dup=0.2)
+        grid += [(sc, seed) for sc in (base, msgspec.structs.replace(base, faults=faulty)) for seed in (1, 2)]
     assert not any(flags(sc, seed) for sc, seed in grid)
     with mutant.applied():
-        caught = [seed for sc, seed in grid if mutant.checker in flags(sc, seed)]
-    assert caught, f"{mutant.name} went unflagged on paper seeds 1..2, without faults and with loss, latency, dup"
+        caught = [(sc.name, seed) for sc, seed in grid if mutant.checker in flags(sc, seed)]
+    assert caught, f"{mutant.name} went unflagged on paper and moved-target seeds 1..2, with and without RF faults"

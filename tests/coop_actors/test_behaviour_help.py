@@ -120,11 +120,13 @@ def test_a_whole_rescue_moves_the_obstacle_clear_of_the_spot_and_frees_the_reque
     h1 = kit.Creature(kit.persona("H1"), x=80, y=0)
     beacon = kit.Creature(kit.persona("B1", kind="beacon"))
     net = kit.Net([beacon, h1, r1], vision=_cylinder_seer, move=True)
+    grabbed_at = None
     for _ in range(60):
         outs = net.step()
         arm = outs["H1"].arm
         if arm is not None and arm.grasp is not None:
             h1.holding = arm.grasp  # the world grants the grasp
+            grabbed_at = (h1.x, h1.y)
         elif arm is not None and arm.release:
             h1.holding = None
         if any(isinstance(m, HelpDone) for m in outs["H1"].rf):
@@ -136,10 +138,69 @@ def test_a_whole_rescue_moves_the_obstacle_clear_of_the_spot_and_frees_the_reque
     assert r1.memory.rescue is None and h1.memory.task is None and h1.holding is None
     plans = [out.plan for out in h1.outputs]
     assert plans.index("grab-object") < plans.index("turning-for-home") < plans.index("heading-home")
-    # It heard the request 44 units from the blocked spot: it tows the obstacle HELP_CLEAR from it, not home.
-    [req] = net.sent(HelpRequest, "R1")
+    # It heard the request 44 units from the blocked spot, so home is too near: a tow moves with its holder,
+    # and the helper goes HELP_CLEAR on from where it grasped the obstacle, which goes as far.
     assert plans.index("heading-home") < plans.index("done")
-    assert math.dist((h1.x, h1.y), (req.x, req.y)) >= HELP_CLEAR - RETRIEVE_SPEED
+    assert grabbed_at is not None and math.dist((h1.x, h1.y), grabbed_at) >= HELP_CLEAR
+
+
+def test_a_helper_that_grasps_near_the_rim_tows_the_obstacle_clear_of_the_spot_and_inside_the_work_area(kit):
+    # H1 heard the request next to the obstacle, which lies between it and the centre: straight away from the
+    # spot is out of the work area, so it turns for a clear home that keeps itself and its tow inside.
+    task = Task(kind="help", started=0, old=(360, 20), helping="R1", help_episode=1, object="Tri4", target=(355, 0))
+    p = kit.persona("H1", area=400.0)
+    out, mem = decide(kit.obs(5, x=370, y=0, holding="Tri4"), [], ["H1", "R1"], Memory(task=task), p, 4000)
+    assert out.plan == "turning-for-home" and mem.task is not None
+    home, off = mem.task.old, mem.task.tow_offset
+    assert off == (-15, 0) and mem.task.target == home
+    assert math.dist(home, (370, 0)) >= HELP_CLEAR + RETRIEVE_SPEED  # the tow goes as far as its holder
+    assert math.hypot(*home) + p.radius <= 400 and math.hypot(home[0] + off[0], home[1] + off[1]) + p.radius <= 400
+
+
+def test_a_helper_whose_home_is_far_enough_tows_the_obstacle_home(kit):
+    task = Task(kind="help", started=0, old=(200, 0), helping="R1", help_episode=1, object="Tri4", target=(355, 0))
+    out, mem = decide(
+        kit.obs(5, x=370, y=0, holding="Tri4"), [], ["H1", "R1"], Memory(task=task), kit.persona("H1", area=400.0), 4000
+    )
+    assert out.plan == "turning-for-home" and mem.task is not None and mem.task.old == (200, 0)
+
+
+def _helper_stuck_on_its_way(kit, **task_fields):
+    """A helper on its way to the obstacle at TARGET, with no progress for a dozen ticks and something ahead."""
+    task = Task(
+        kind="help",
+        started=0,
+        old=(0, 0),
+        helping="R1",
+        help_episode=1,
+        object="Tri4",
+        target=TARGET,
+        located_tick=0,
+        spare="Cyl1",
+        **task_fields,
+    )
+    marks = [Mark(80.0, t) for t in range(-12, 0)]
+    mem = Memory(task=task, marks=marks, marks_target=TARGET, last_move_to=-1)
+    o = kit.obs(0, x=21, y=0, proximity=kit.ping(0))
+    return decide(o, [], ["H1", "R1"], mem, kit.persona("H1", area=400.0), 4000)
+
+
+def test_a_helper_stuck_on_its_way_out_clears_what_blocks_it_first_and_never_takes_the_tow_for_it(kit):
+    out, mem = _helper_stuck_on_its_way(kit)
+    assert [e.kind for e in out.events] == ["stuck"]
+    [ask] = [m for m in out.rf if isinstance(m, LocateRequest)]
+    stuck = out.events[0]
+    assert ask.object is None and (ask.at_x, ask.at_y) == (stuck.x, stuck.y) and ask.exclude == "Cyl1"
+    assert mem.task is not None and mem.task.kind == "help" and mem.task.rerouted
+    assert mem.task.object is None and mem.task.help_at == (stuck.x, stuck.y) and mem.marks == []
+
+
+def test_a_helper_stuck_again_after_its_one_reroute_gives_the_help_up(kit):
+    out, mem = _helper_stuck_on_its_way(kit, rerouted=True)
+    assert [e.kind for e in out.events][:2] == ["stuck", "help_done"]
+    assert out.events[1].reason == "stuck" and mem.task is None
+    [done] = [m for m in out.rf if isinstance(m, HelpDone)]
+    assert (done.to, done.success) == ("R1", False)
 
 
 def test_a_helper_sends_heartbeats_while_it_works(kit):

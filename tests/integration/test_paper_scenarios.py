@@ -76,6 +76,19 @@ def test_each_built_in_scenario_succeeds_with_its_own_telling_events(
     indices = [first(doc["events"], **t) for t in telling]
     assert indices == sorted(indices)
     no_object_held_twice(doc)
+    if scenario == "same-target":
+        # The second creature chases and tracks the object until the first releases it: r1's locates while
+        # r2 tows Cylinder1 find it somewhere new each time, and r1 grasps it only after r2 let it go.
+        ev = doc["events"]
+        towed = (ev[first(ev, kind="grasped", creature="r2")]["tick"], ev[indices[0]]["tick"])
+        seen = {(e["x"], e["y"]) for e in ev if e["kind"] == "located" and e["creature"] == "r1"}
+        tracked = {
+            (e["x"], e["y"])
+            for e in ev
+            if e["kind"] == "located" and e["creature"] == "r1" and towed[0] < e["tick"] < towed[1]
+        }
+        assert len(tracked) >= 3 and len(seen) >= 4
+        assert ev[indices[1]]["tick"] > towed[1]
 
 
 def test_the_tug_of_war_holds_one_object_between_two_pullers_until_the_operator_moves_it(tmp_path: Path) -> None:

@@ -139,7 +139,9 @@ def test_the_ring_agrees_with_a_brute_force_shapely_ray_cast(rnd: random.Random,
         brute = _brute_force_ring(s, me)
         ping = proximity(s, me.name)
         if not np.isfinite(brute.min()):
-            assert ping is None
+            # Nothing within reach by shapely; a return at the very rim is the true circle's, which the
+            # 256-segment polygon falls inside of by its chord error.
+            assert ping is None or ping.distance >= me.range_factor * me.radius - 0.51
             continue
         assert ping is not None
         assert abs(ping.distance - brute.min()) <= 0.51
@@ -196,14 +198,34 @@ def test_objects_in_the_line_of_sight_obstruct_it_nearest_first() -> None:
     assert (got.found, got.reason, got.obstructed_by) == (False, "obstructed", ["Near", "Far"])
 
 
-def test_a_held_object_obstructs_sight_but_a_creature_does_not() -> None:
+def test_a_held_object_and_a_creature_standing_in_the_line_of_sight_both_obstruct_it() -> None:
     s = world(
         [beacon("b1", 0, 0), mk_body("r1", 45, 20, holding="H", arm_extended=True), mk_body("r2", 70, 0)],
         [Obj("H", "cylinder", 4.0, 45.0, 2.0, held_by="r1"), Obj("C", "cylinder", 5.0, 90.0, 0.0)],
     )
-    assert locate(s, "b1", "C").obstructed_by == ["H"]
-    s = world([beacon("b1", 0, 0), mk_body("r2", 45, 0)], [Obj("C", "cylinder", 5.0, 90.0, 0.0)])
+    assert locate(s, "b1", "C").obstructed_by == ["H", "r2"]  # r1 stands beside the line, its tow in it
+    got = identify_at(s, "b1", 90, 3)
+    assert (got.found, got.obstructed_by) == (False, ["H", "r2"])
+
+
+def test_a_creature_beside_the_line_of_sight_or_a_dead_one_does_not_obstruct_it() -> None:
+    s = world([beacon("b1", 0, 0), mk_body("r2", 45, 11)], [Obj("C", "cylinder", 5.0, 90.0, 0.0)])
     assert locate(s, "b1", "C").found
+    s = world([beacon("b1", 0, 0), mk_body("r2", 45, 0)], [Obj("C", "cylinder", 5.0, 90.0, 0.0)])
+    assert locate(s, "b1", "C").obstructed_by == ["r2"]
+    assert locate(
+        set_alive(s, "r2", False), "b1", "C"
+    ).found  # the dead are out of every sensor's model, the ring's too
+
+
+def test_a_creature_hides_an_object_only_where_it_covers_its_width_as_seen() -> None:
+    # r2 (radius 10) stands right in front of a block of size 30: both edges of the block stay in view.
+    big = world([beacon("b1", 0, 0), mk_body("r2", 100, 0)], [Obj("B", "block", 30.0, 150.0, 0.0)])
+    assert locate(big, "b1", "B").found and identify_at(big, "b1", 125, 0).object == "B"
+    # Three creatures shoulder to shoulder cover it: each edge line cuts one of them.
+    wall = [mk_body("r2", 100, 0), mk_body("r3", 100, 19), mk_body("r4", 100, -19)]
+    hidden = world([beacon("b1", 0, 0), *wall], [Obj("B", "block", 30.0, 150.0, 0.0)])
+    assert sorted(locate(hidden, "b1", "B").obstructed_by) == ["r2", "r3", "r4"]
 
 
 def test_an_object_beside_the_line_of_sight_does_not_obstruct_it() -> None:
