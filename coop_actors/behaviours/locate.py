@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import msgspec
 
 from coop_actors.behaviours.context import Ctx, Outcome, msg_id
@@ -16,6 +18,7 @@ from coop_actors.behaviours.tunables import (
     HOP_TIMEOUT,
     MAX_ANSWERS,
     MAX_RELAYS,
+    MAX_SEERS,
     RELAY_TTL,
     SENSE_TRIES,
 )
@@ -35,14 +38,29 @@ NOBODY_SAW_IT = "no_beacon_saw_it"
 OBSTRUCTED = "obstructed"
 
 
-def next_hop(roster: list[str], me: str, visited: list[str]) -> str | None:
-    """The first creature after me in roster order (wrapping around) that the request has not visited."""
+def next_hop(roster: list[str], me: str, visited: list[str], seers: Sequence[str] = ()) -> str | None:
+    """The next creature to ask: the first unvisited after me in roster order (wrapping around), seers first.
+
+    Seers are the creatures this one has heard answer a locate with their own vision: asking them first
+    saves the hops through creatures that have none. Before anything is heard, roster order.
+    """
     names = sorted(set(roster) | {me})
     i = names.index(me)
-    for name in names[i + 1 :] + names[:i]:
-        if name not in visited:
+    order = [n for n in names[i + 1 :] + names[:i] if n not in visited]
+    for name in order:
+        if name in seers:
             return name
-    return None
+    return order[0] if order else None
+
+
+def _learn_seer(ctx: Ctx, by: str | None) -> None:
+    """Remember that `by` has vision: it answered a locate from its own eyes."""
+    if by is None or by == ctx.me:
+        return
+    ctx.charge(COST_ITEM * len(ctx.mem.seers))
+    if ctx.mem.seers and ctx.mem.seers[-1] == by:
+        return
+    ctx.update(seers=[*(s for s in ctx.mem.seers if s != by), by][-MAX_SEERS:])
 
 
 def _find(ctx: Ctx, key: int) -> Relay | None:
@@ -155,7 +173,7 @@ def _finish(
 def _advance(ctx: Ctx, relay: Relay) -> None:
     """Pass the request on to the next unvisited creature, or end it when there is none."""
     ctx.charge(COST_ITEM * (len(ctx.roster) + len(relay.visited)))
-    nxt = next_hop(ctx.roster, ctx.me, relay.visited)
+    nxt = next_hop(ctx.roster, ctx.me, relay.visited, ctx.mem.seers)
     if nxt is None:
         _finish(ctx, relay, False, relay.object, reason=NOBODY_SAW_IT)
         return
@@ -253,6 +271,7 @@ def on_reply(ctx: Ctx, msg: LocateReply) -> None:
         if r.state != "waiting" or msg.cause not in r.attempts:
             continue
         if msg.found:
+            _learn_seer(ctx, msg.by)
             _finish(ctx, r, True, msg.object or r.object, msg.x, msg.y, msg.by, msg.hops, held=msg.held)
         elif msg.cause in r.current:
             _finish(ctx, r, False, r.object, by=msg.by, hops=msg.hops, reason=msg.reason)

@@ -41,6 +41,24 @@ def test_the_next_hop_is_the_first_unvisited_creature_after_me_in_roster_order()
     assert next_hop(roster, "Bob", ["Ann", "Bob", "Cat", "Dan"]) is None
 
 
+def test_the_next_hop_is_a_creature_heard_to_have_vision_before_any_blind_one():
+    roster = ["Ann", "Bob", "Cat", "Dan"]
+    assert next_hop(roster, "Ann", ["Ann"], seers=["Dan"]) == "Dan"
+    assert next_hop(roster, "Ann", ["Ann", "Dan"], seers=["Dan"]) == "Bob"  # the seer was asked: roster order
+    assert next_hop(roster, "Ann", ["Ann"], seers=["Eve"]) == "Bob"  # a seer that left the roster is not asked
+
+
+def test_a_creature_that_heard_a_beacon_answer_asks_it_first_next_time(kit):
+    ann, bob, _, net = _ann_bob_cat(kit, vision=_sees({"Cat": {"Cyl1": CYL_SEEN}}))
+    net.run(6)
+    assert ann.memory.seers == ["Cat"] and bob.memory.seers == ["Cat"]  # Bob carried the answer back
+    ann.commands = [kit.retrieve("Ann", "Cyl1")]
+    net.run(4)
+    asks = net.sent(LocateRequest, "Ann")
+    assert [(m.to, m.hops) for m in asks] == [("Bob", 1), ("Cat", 1)]
+    assert [e.hops for e in net.events("located", "Ann")] == [2, 1]
+
+
 def test_a_locate_travels_through_three_creatures_and_back_hop_by_hop(kit):
     ann, bob, cat, net = _ann_bob_cat(kit, vision=_sees({"Cat": {"Cyl1": CYL_SEEN}}))
     net.run(6)
