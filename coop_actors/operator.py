@@ -130,6 +130,10 @@ def _build_fault(args: argparse.Namespace, env: dict[str, Any]) -> Any:
         return StartPartition(**env, groups=groups, ticks=args.ticks, oneway=oneway)
     if verb == "heal":
         return Heal(**env)
+    if verb in ("pause", "continue"):
+        from protocol.messages import Continue, Pause
+
+        return Pause(**env) if verb == "pause" else Continue(**env)
     raise CoopError(f"unknown verb {verb!r}")
 
 
@@ -170,6 +174,10 @@ def _cmd(args: argparse.Namespace) -> int:
                 raise ScenarioError(str(exc)) from None
     run, endpoint, config = _endpoint(args)
     reply = send_command(run, endpoint, _build(args, run), config_file=config)
+    if reply.ok and args.verb in ("pause", "continue"):
+        at = f"held after tick {reply.tick - 1}" if args.verb == "pause" else f"goes on from tick {reply.tick}"
+        sys.stdout.write(f"ok: {args.verb}: the co-op {at}\n")
+        return EXIT_OK
     if reply.ok:
         sys.stdout.write(f"ok: {args.verb} applies at tick {reply.tick}\n")
         return EXIT_OK
@@ -195,7 +203,7 @@ def add_operator_parsers(sub: Any) -> None:
     """The ``cmd`` and ``world`` sub-commands."""
     for group, verbs in (
         ("cmd", ("retrieve", "move", "sleep", "wakeup", "kill", "restart")),
-        ("world", ("move-object", "add-obstacle", "remove", "faults", "partition", "heal")),
+        ("world", ("move-object", "add-obstacle", "remove", "faults", "partition", "heal", "pause", "continue")),
     ):
         p = sub.add_parser(group, help=f"send a {'creature' if group == 'cmd' else 'world'} command to a live run")
         _add_target(p, None)

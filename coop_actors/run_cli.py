@@ -75,6 +75,16 @@ def add_run_parser(sub: Any) -> None:
     run.add_argument(
         "--realtime", type=float, default=0.0, metavar="HZ", help="tick on a wall clock instead of lockstep"
     )
+    run.add_argument(
+        "--operator-every",
+        type=int,
+        default=None,
+        metavar="TICKS",
+        help="the operator's link reaches the creatures only every TICKS ticks (0: always; the paper's 40 minutes)",
+    )
+    run.add_argument(
+        "--operator-delay", type=int, default=None, metavar="TICKS", help="the operator's commands arrive TICKS late"
+    )
     run.add_argument("--zenoh-config", default=None, help="Zenoh config file for the sessions (see deploy/zenoh)")
     run.add_argument("--trace", default=None, metavar="PATH", help="record an MCAP trace here")
     run.add_argument("--no-trace", action="store_true", help="do not record a trace")
@@ -169,6 +179,13 @@ def _resolve_run(args: argparse.Namespace) -> Any:
         faults = msgspec.structs.replace(faults, **changes)
     data = msgspec.to_builtins(sc)
     data["faults"] = msgspec.to_builtins(faults)
+    for opt, key in (("--operator-every", "every"), ("--operator-delay", "delay")):
+        value = getattr(args, opt[2:].replace("-", "_"))
+        if value is not None:
+            if value < 0:
+                raise ScenarioError(f"{opt}: {value} must be >= 0 ticks")
+            data.setdefault("operator", {})[key] = value
+            argv += [opt, str(value)]
     if args.max_ticks is not None:
         if args.max_ticks < 1:
             raise ScenarioError(f"--max-ticks: {args.max_ticks} must be >= 1")

@@ -14,11 +14,13 @@ __all__ = [
     "CmdMsg",
     "CmdReply",
     "Command",
+    "Continue",
     "FaultCommand",
     "Heal",
     "KillCreature",
     "MoveObject",
     "MoveTo",
+    "Pause",
     "ProcDone",
     "ProcMsg",
     "ProcRequest",
@@ -135,6 +137,14 @@ class SetRobotFaults(Msg, frozen=True, tag="set_robot"):
     specs: list[Annotated[str, Meta(max_length=400)]] = []
 
 
+class Pause(Msg, frozen=True, tag="pause"):
+    """Operator: hold the whole co-op after the tick under way (the paper's menu stops every creature's process)."""
+
+
+class Continue(Msg, frozen=True, tag="continue"):
+    """Operator: let a paused co-op go on (the paper's Start/Continue Creature)."""
+
+
 FaultCommand = SetFaults | SetRobotFaults | StartPartition | Heal | KillCreature | RestartCreature
 Command = (
     Retrieve
@@ -150,6 +160,8 @@ Command = (
     | Heal
     | KillCreature
     | RestartCreature
+    | Pause
+    | Continue
 )
 CmdMsg = Command
 

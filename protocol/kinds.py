@@ -46,6 +46,9 @@ EventKind = Literal[
     "faults_changed",  # an operator changed the faults live (reason: what they are now)
     "robot_fault",  # the world made a creature's hardware fail (reason: the kind, protocol.robot)
     "late_act",  # an act reached the world after its tick (hops: the ticks it lagged)
+    "uplink_held",  # the operator's link holds a command to a creature (reason: its tag; hops: the ticks it waits)
+    "paused",  # the operator paused the whole co-op after this tick
+    "resumed",  # ... and let it continue
     # only the synthetic traces that load-test the trace tools tell these
     "help_confirmed",
     "unstuck",

@@ -19,6 +19,7 @@ __all__ = [
     "Budget",
     "CreatureSpec",
     "ObjectSpec",
+    "OperatorLink",
     "Scenario",
     "ScheduledCommand",
     "Timing",
@@ -98,6 +99,24 @@ class Timing(Struct, frozen=True, forbid_unknown_fields=True):
     startup_timeout_s: Annotated[float, Meta(gt=0, le=600)] = 30.0
 
 
+class OperatorLink(Struct, frozen=True, forbid_unknown_fields=True):
+    """The operator's link to the co-op: what the paper's "earth-bound human controller" can send, and when.
+
+    Commands to creatures (retrieve, move, sleep, wakeup) reach them `delay` ticks after they are sent,
+    and then only at the next tick that is a multiple of `every` (the paper's "only every 40 minutes or
+    so"); 0 and 0, the default, is an operator always in touch. The operator's changes to the world
+    (moving, adding, removing objects) and fault commands are the experiment's, not the link's.
+    """
+
+    every: Annotated[int, Meta(ge=0, le=1_000_000)] = 0
+    delay: Annotated[int, Meta(ge=0, le=1_000_000)] = 0
+
+    def due(self, sent: int) -> int:
+        """The tick a command sent at tick `sent` reaches its creature."""
+        t = sent + self.delay
+        return -(-t // self.every) * self.every if self.every > 0 else t
+
+
 class Scenario(Struct, frozen=True, forbid_unknown_fields=True):
     """Everything a run needs besides its seed."""
 
@@ -113,6 +132,7 @@ class Scenario(Struct, frozen=True, forbid_unknown_fields=True):
     # "exclusive": one holder per object, the nearer grasper wins. "paper": any arm in reach latches on,
     # so two retrievers can hold one object and pull it each their way (the paper's tug-of-war).
     grasp: Literal["exclusive", "paper"] = "exclusive"
+    operator: OperatorLink = OperatorLink()
 
     def creature(self, name: str) -> CreatureSpec:
         for c in self.creatures:

@@ -70,6 +70,9 @@ class Pacing:
     realtime_hz: float = 0.0
 
 
+PAUSE_POLL_S = 60.0  # a paused world wakes on every command; this only bounds a wait nothing ends
+
+
 async def until(done: Callable[[], bool], timeout: float, clock: Clock, stop: Stop) -> bool:
     """Wait on stop's waker until done() or timeout seconds of clock have passed; returns done()."""
     deadline = clock.now() + timeout
@@ -91,11 +94,20 @@ async def run_lockstep(
 ) -> tuple[Outcome, float]:
     """Run ticks until every task ended, max_ticks, or stop; returns the outcome and the first tick's time."""
     first_tick_at = 0.0
+    paused = 0.0  # seconds the operator held the run
     mark = on_phase or (lambda _phase, _tick: None)
     period = 1.0 / pacing.realtime_hz if pacing.realtime_hz > 0 else 0.0
     outcome: Outcome = "max_ticks"
     owed = False  # a stepped tick's frame is still to be published
     while core.tick < core.sc.max_ticks and not stop.requested:
+        if core.paused:
+            if owed:
+                port.publish_frame(core.frame_of_step())
+                owed = False
+            began = clock.now()
+            await until(lambda: not core.paused, PAUSE_POLL_S, clock, stop)
+            paused += clock.now() - began  # a wall-clock schedule goes on from where it stopped
+            continue
         t = core.open_tick()
         mark("start", t)
         await _process_faults(core, port, clock, pacing, stop, t)
@@ -115,7 +127,7 @@ async def run_lockstep(
             first_tick_at = clock.now()
         if period:
             # A fixed schedule, not a fixed sleep: step time does not stretch the period.
-            await until(lambda: False, max(0.0, first_tick_at + t * period - clock.now()), clock, stop)
+            await until(lambda: False, max(0.0, first_tick_at + paused + t * period - clock.now()), clock, stop)
         else:
             await _barrier(core, port, clock, pacing, stop, t, cmds)
         mark("acted", t)

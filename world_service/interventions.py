@@ -7,7 +7,18 @@ import math
 from msgspec import structs
 
 from protocol.errors import CoopError
-from protocol.messages import AddObstacle, Command, MoveObject, MoveTo, RemoveObject, Retrieve, Sleep, Wakeup
+from protocol.messages import (
+    AddObstacle,
+    Command,
+    Continue,
+    MoveObject,
+    MoveTo,
+    Pause,
+    RemoveObject,
+    Retrieve,
+    Sleep,
+    Wakeup,
+)
 from world_service.geometry import EPS, area_excess, body_footprint, object_footprint, penetration
 from world_service.state import (
     Obj,
@@ -97,6 +108,8 @@ def check_command_target(state: WorldState, cmd: Command) -> None:
             _object(state, cmd.object)
         elif isinstance(cmd, MoveTo) and math.hypot(cmd.x, cmd.y) > state.radius:
             raise InterventionError(f"({cmd.x}, {cmd.y}) is outside the work area of radius {_fmt(state.radius)}")
+        return
+    if isinstance(cmd, Pause | Continue):
         return
     if not isinstance(cmd, MoveObject | AddObstacle | RemoveObject):
         raise InterventionError(f"{type(cmd).__name__} is not a creature command or an intervention")

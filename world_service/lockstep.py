@@ -22,11 +22,13 @@ from protocol.messages import (
     AddObstacle,
     Bye,
     Command,
+    Continue,
     Event,
     Hello,
     KillCreature,
     MoveObject,
     MoveTo,
+    Pause,
     RemoveObject,
     Retrieve,
     RunEnd,
@@ -51,6 +53,7 @@ from world_service.run_summary import RunSummaries
 from world_service.sensing import observe
 from world_service.state import WorldState, initial_state, set_alive
 from world_service.tasks import TaskBook
+from world_service.uplink import Uplink, command_tag
 
 __all__ = ["WORLD", "Member", "TickOut", "WorldCore"]
 
@@ -93,7 +96,8 @@ class WorldCore(RunSummaries):
         self._owed: tuple[int, dict[str, list[SentRange]]] = (0, {})
         self._stepped: Stepped | None = None  # the tick stepped last, while its frame is owed
         self.robot = RobotWorld(seed, self.state)  # the robot faults' own state: batteries, what was told
-        self._held: dict[str, list[Command]] = {}  # commands waiting for a creature's stalled loop
+        self.paused = False  # the operator's Pause: no tick opens until Continue
+        self.uplink = Uplink(scenario.operator)  # commands to creatures waiting for the operator's link
 
     # ------------------------------------------------------------------ what arrives between ticks
 
@@ -160,7 +164,12 @@ class WorldCore(RunSummaries):
             check_command_target(self.state, cmd)
 
     def accept(self, cmd: Command) -> None:
-        """Queue a validated operator command for the next tick."""
+        """Queue a validated operator command for the next tick; pause and continue take effect at once."""
+        if isinstance(cmd, Pause | Continue):
+            if self.paused != isinstance(cmd, Pause):
+                self.paused = not self.paused
+                self._event(Event(tick=self.tick, kind="paused" if self.paused else "resumed", creature="operator"))
+            return
         self.pending_cmds.append(cmd)
 
     # ------------------------------------------------------------------ one tick
@@ -182,7 +191,7 @@ class WorldCore(RunSummaries):
     @property
     def finished(self) -> bool:
         """Every task has ended and no command is still to come."""
-        return self.tasks.all_ended(self.tick) and not self.scheduled and not self.pending_cmds
+        return self.tasks.all_ended(self.tick) and not (self.scheduled or self.pending_cmds or self.uplink.held)
 
     def open_tick(self) -> int:
         """Start the next tick; returns its number."""
@@ -219,8 +228,10 @@ class WorldCore(RunSummaries):
         due: list[Command] = []
         while self.scheduled and self.scheduled[0][0] <= t:
             due.append(self.scheduled.pop(0)[2])
-        due.extend(self.pending_cmds)
+        due, held = self.uplink.route(t, [*due, *self.pending_cmds])
         self.pending_cmds = []
+        for c, at in held:  # on the operator's link until its next window: told, with the ticks it waits
+            self._event(Event(tick=t, kind="uplink_held", creature=c.creature, reason=command_tag(c), hops=at - t))
         per: dict[str, list[Command]] = {}
         refused: list[InterventionError] = []
         for cmd in due:
@@ -235,11 +246,16 @@ class WorldCore(RunSummaries):
             if isinstance(cmd, MoveObject | AddObstacle | RemoveObject):
                 try:
                     self.state = apply_intervention(self.state, cmd)
-                    tag = str(type(cmd).__struct_config__.tag)
-                    self._event(Event(tick=t, kind="intervention", creature="operator", object=cmd.name, reason=tag))
+                    self._event(
+                        Event(
+                            tick=t, kind="intervention", creature="operator", object=cmd.name, reason=command_tag(cmd)
+                        )
+                    )
                 except InterventionError as exc:
                     refused.append(exc)
                 continue
+            if isinstance(cmd, Pause | Continue):
+                continue  # carried out by accept, as they came
             m = self.members.get(cmd.creature)
             if m is None or not m.alive:
                 continue
@@ -255,23 +271,7 @@ class WorldCore(RunSummaries):
                 self._event(Event(tick=t, kind="woke", creature=cmd.creature))
             per.setdefault(cmd.creature, []).append(cmd)
         self.acts = {}
-        return self._defer_for_stalls(t, per), refused
-
-    def _defer_for_stalls(self, t: int, per: dict[str, list[Command]]) -> dict[str, list[Command]]:
-        """Commands for a creature whose stalled loop lets tick t pass unseen wait for the tick it acts on again.
-
-        Its observation of t is never read: a command in it would be lost (a robot-fault campaign found one).
-        """
-        out: dict[str, list[Command]] = {}
-        for name in sorted(set(per) | set(self._held)):
-            m = self.members.get(name)
-            if m is not None and self.robot.skips(name, m.inc, t):
-                self._held[name] = self._held.get(name, []) + per.get(name, [])
-                continue
-            cmds = self._held.pop(name, []) + per.get(name, [])
-            if cmds:
-                out[name] = cmds
-        return out
+        return self.robot.hold_for_stalls(t, per, {n: m.inc for n, m in self.members.items()}), refused
 
     def tick_message(self, t: int, cmds: dict[str, list[Command]], targets: Sequence[str]) -> TickOut:
         """Tick t as it leaves: the public tick (RF manifest, roster) and each target's own observation."""

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 from msgspec import structs
 
-from protocol.messages import Act, ArmCommand, Event, Observation, Ping, VisionResult
+from protocol.messages import Act, ArmCommand, Command, Event, Observation, Ping, VisionResult
 from protocol.robot import RobotFaults, RobotPlan, robot_draw, robot_gauss
 from protocol.wire import to_int16
 from world_service.state import Body, WorldState, find_body
@@ -259,6 +259,7 @@ class RobotWorld:
         self.homes = {b.name: b for b in start.bodies}  # where each started: a fuel-bot's "gas station"
         self._sensed: set[tuple[str, int]] = set()
         self._stalls: dict[tuple[str, int], tuple[int, int]] = {}  # (creature, inc) -> its last loop stall (tick, k)
+        self._held: dict[str, list[Command]] = {}  # commands waiting for a creature's stalled loop
 
     def stalled(self, name: str, inc: int, tick: int) -> bool:
         """Whether the creature's loop is stalled at tick (from the stall's tick through k - 1 after it)."""
@@ -269,6 +270,24 @@ class RobotWorld:
         """Whether the creature's loop lets tick pass unseen (a stall that began before it)."""
         began = self._stalls.get((name, inc))
         return began is not None and began[0] < tick < began[0] + began[1]
+
+    def hold_for_stalls(
+        self, t: int, per: dict[str, list[Command]], incs: Mapping[str, int]
+    ) -> dict[str, list[Command]]:
+        """Commands for a creature whose stalled loop lets tick t pass unseen wait for the tick it acts on again.
+
+        Its observation of t is never read: a command in it would be lost (a robot-fault campaign found one).
+        """
+        out: dict[str, list[Command]] = {}
+        for name in sorted(set(per) | set(self._held)):
+            inc = incs.get(name)
+            if inc is not None and self.skips(name, inc, t):
+                self._held[name] = self._held.get(name, []) + per.get(name, [])
+                continue
+            cmds = self._held.pop(name, []) + per.get(name, [])
+            if cmds:
+                out[name] = cmds
+        return out
 
     def _loop_stall(self, f: RobotFaults, name: str, inc: int, tick: int) -> int:
         """The loop stall drawn at tick (0: none); a loop already stalled draws none."""

@@ -122,6 +122,7 @@ class WorldShell:
                 query.reply(query.key_expr, encode(CmdReply(ok=False, tick=self.core.tick, error=str(exc))))
                 return
             self.core.accept(cmd)
+            self.stop.wake.set()  # a paused loop waits for Continue
             query.reply(query.key_expr, encode(CmdReply(ok=True, tick=self.core.tick + 1)))
 
     def on_run_info(self, query: zenoh.Query) -> None:

@@ -23,10 +23,12 @@ from protocol.keys import check_name
 from protocol.messages import (
     AddObstacle,
     Command,
+    Continue,
     Heal,
     KillCreature,
     MoveObject,
     MoveTo,
+    Pause,
     RemoveObject,
     RestartCreature,
     Retrieve,
@@ -141,6 +143,14 @@ class HealCtl(_Control, frozen=True, tag="heal"):
     """End every partition in force."""
 
 
+class PauseCtl(_Control, frozen=True, tag="pause"):
+    """Hold the whole co-op after the tick under way."""
+
+
+class ContinueCtl(_Control, frozen=True, tag="continue"):
+    """Let a paused co-op go on (the paper's Start/Continue)."""
+
+
 Control = (
     RetrieveCtl
     | MoveCtl
@@ -155,6 +165,8 @@ Control = (
     | PartitionCtl
     | HealCtl
     | RobotCtl
+    | PauseCtl
+    | ContinueCtl
 )
 OPS = tuple(str(c.__struct_config__.tag) for c in Control.__args__)
 
@@ -328,6 +340,8 @@ def order_of(c: Control, facts: Facts, seq: int) -> Order:
         return Order("heal every partition", Heal(**env))
     if isinstance(c, RobotCtl):
         return _robot(c, facts, env)
+    if isinstance(c, PauseCtl | ContinueCtl):
+        return Order(op, Pause(**env) if isinstance(c, PauseCtl) else Continue(**env))
     if isinstance(c, MoveObjectCtl):
         x, y = _point(facts, c.x, c.y, facts.objects[_object(facts, c.name)])
         return Order(f"move {c.name} to ({x}, {y})", MoveObject(**env, name=c.name, x=x, y=y))

@@ -25,10 +25,12 @@ from coop_actors.view.controls import (
 )
 from protocol.messages import (
     AddObstacle,
+    Continue,
     Heal,
     KillCreature,
     MoveObject,
     MoveTo,
+    Pause,
     RemoveObject,
     RestartCreature,
     Retrieve,
@@ -221,3 +223,10 @@ def test_robot_faults_set_live_become_one_command_of_the_run_s_specs_and_a_bad_o
     assert isinstance(cleared.command, SetRobotFaults) and cleared.command.specs == []
     assert refusal('{"type": "control", "control": {"op": "robot", "spec": "r9:slip=0.1"}}').reason == "bad_value"
     assert refusal('{"type": "control", "control": {"op": "robot", "spec": "slip=2"}}').reason == "bad_value"
+
+
+def test_pause_and_continue_become_the_operators_commands_and_take_no_fields() -> None:
+    o = order('{"type": "control", "control": {"op": "pause"}}')
+    assert o.command == Pause(run=FACTS.run, sender="operator", inc=0, seq=7, tick=57) and o.text == "pause"
+    assert isinstance(order('{"type": "control", "control": {"op": "continue"}}').command, Continue)
+    assert refusal('{"type": "control", "control": {"op": "pause", "ticks": 5}}').reason == "malformed"

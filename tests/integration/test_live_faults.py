@@ -127,3 +127,27 @@ def test_robot_faults_changed_live_hold_from_their_tick_and_the_audit_recomputes
     # The audit reads the changed plan from the trace: every fault told is the seed's, every one it makes told.
     tr = transcript_of(trace)
     assert {k: len(v) for k, v in audit(tr).items() if v} == {}
+
+
+def test_a_paused_fleet_holds_its_tick_until_the_operator_lets_it_continue(tmp_path: Path) -> None:
+    trace = tmp_path / "pause.mcap"
+    with idle_paper(tmp_path, trace) as (proc, run):
+        code, out = operator("world", *run, "pause")
+        assert code == 0 and "the co-op held after tick" in out, out
+        held = int(out.split("held after tick ")[1].split()[0])
+        # The world answers while paused, and each answer names the same next tick: none opened meanwhile.
+        asked = applied_at("cmd", *run, "retrieve", "r3", "Cylinder1")
+        again = applied_at("world", *run, "heal")
+        assert asked == again == held + 1
+        code, out = operator("world", *run, "continue")
+        assert code == 0 and f"goes on from tick {held + 1}" in out, out
+        out, _ = proc.communicate(timeout=180)
+    doc = json.loads(out.strip().splitlines()[-1])
+    assert doc["outcome"] == "done" and [t["status"] for t in doc["tasks"]] == ["done"]
+    assert [(e["kind"], e["tick"]) for e in doc["events"] if e["kind"] in ("paused", "resumed")] == [
+        ("paused", held),
+        ("resumed", held),
+    ]
+    tr = transcript_of(trace)
+    assert sorted(tr.frames) == list(range(1, max(tr.frames) + 1))  # every tick once, the pause in between
+    assert {k: len(v) for k, v in audit(tr).items() if v} == {}

@@ -12,8 +12,8 @@ import msgspec
 from coop_actors.behaviours import persona_from_spec
 from coop_actors.loop import CreatureLoop
 from protocol.codec import encode, rf_codec
-from protocol.messages import Hello, Observation, Retrieve, RfMsg, Tick, WorldFrame
-from protocol.scenario import Scenario, parse_scenario
+from protocol.messages import Continue, Hello, Observation, Pause, Retrieve, RfMsg, Tick, WorldFrame
+from protocol.scenario import OperatorLink, Scenario, parse_scenario
 from protocol.summary import Timing
 from protocol.transport.clock import Waker
 from world_service.driver import RESEND_S, Pacing, Stop, run_lockstep
@@ -65,7 +65,8 @@ class Port:
         self.clock = clock
         sc = core.sc
         self.loops = {
-            c.name: CreatureLoop(persona_from_spec(c, RUN, 1, seed), c.budget, sc.faults, seed) for c in sc.creatures
+            c.name: CreatureLoop(persona_from_spec(c, RUN, 1, seed, sc.radius), c.budget, sc.faults, seed)
+            for c in sc.creatures
         }
         self.silent: set[str] = set()  # never answer
         self.lose_first: set[str] = set()  # the first copy of each observation is lost on the way to them
@@ -100,7 +101,9 @@ class Port:
         self.procs.append((action, creature, inc))
         if action == "restart" and self.hello_after_s is not None:
             c = self.core.sc.creature(creature)
-            self.loops[creature] = CreatureLoop(persona_from_spec(c, RUN, inc, 1), c.budget, self.core.sc.faults, 1)
+            self.loops[creature] = CreatureLoop(
+                persona_from_spec(c, RUN, inc, 1, self.core.sc.radius), c.budget, self.core.sc.faults, 1
+            )
             hello = Hello(run=RUN, sender=creature, inc=inc, seq=0, tick=0, kind=c.kind, pid=0)
             self.clock.call_at(self.clock.now() + self.hello_after_s, lambda: self.core.on_hello(hello))
 
@@ -432,3 +435,76 @@ def test_a_live_robot_fault_naming_an_unknown_creature_or_key_is_refused() -> No
         core.validate(_op(SetRobotFaults, specs=["w9:slip=0.1"]))
     with pytest.raises(InterventionError, match="bogus"):
         core.validate(_op(SetRobotFaults, specs=["bogus=1"]))
+
+
+def _env(tick: int = 0) -> dict[str, Any]:
+    return {"run": RUN, "sender": "operator", "inc": 0, "seq": 1, "tick": tick}
+
+
+async def test_a_paused_world_opens_no_tick_until_the_operator_lets_it_continue() -> None:
+    core, port, clock, pacing = start(scenario(max_ticks=4))
+    stop = Stop()
+    core.accept(Pause(**_env()))
+    clock.call_at(30.0, lambda: (core.accept(Continue(**_env())), stop.wake.set()))
+    outcome, _ = await run_lockstep(core, port, clock, pacing, stop)
+    assert outcome == "max_ticks"
+    assert [(t, at) for t, _, at in port.publishes] == [(1, 30.0), (2, 30.0), (3, 30.0), (4, 30.0)]
+    assert [(e.tick, e.kind) for e in core.events if e.kind in ("paused", "resumed")] == [(0, "paused"), (0, "resumed")]
+
+
+async def test_a_pause_on_a_wall_clock_shifts_the_schedule_by_the_time_held() -> None:
+    core, port, clock, pacing = start(scenario(max_ticks=4), realtime_hz=10.0)
+    stop = Stop()
+    clock.call_at(0.15, lambda: core.accept(Pause(**_env())))
+    clock.call_at(5.0, lambda: (core.accept(Continue(**_env())), stop.wake.set()))
+    await run_lockstep(core, port, clock, pacing, stop)
+    # Paused while tick 2 ran: tick 3 waits for Continue, then ticks go on 0.1 s apart from where they were.
+    assert [round(at, 6) for _, _, at in port.publishes] == [0.0, 0.1, 5.0, 5.1]
+
+
+def test_a_second_pause_is_no_news_and_pause_and_continue_never_reach_a_creature() -> None:
+    core = WorldCore(scenario(), 1, RUN)
+    core.accept(Pause(**_env()))
+    core.accept(Pause(**_env()))
+    assert core.paused and [e.kind for e in core.events] == ["paused"]
+    core.validate(Continue(**_env()))  # nothing to check: it names nothing
+    core.accept(Continue(**_env()))
+    assert not core.paused and core.pending_cmds == []
+
+
+def test_the_operators_link_holds_creature_commands_for_its_next_window_but_not_interventions() -> None:
+    sc = parse_scenario(
+        {
+            "name": "t",
+            "radius": 300,
+            "max_ticks": 100,
+            "creatures": [{"name": "r1", "kind": "retriever", "x": 0, "y": 0}],
+            "objects": [{"name": "C", "shape": "cylinder", "size": 5, "x": 100, "y": 0}],
+            "commands": [
+                {"tick": 3, "cmd": "retrieve", "creature": "r1", "object": "C"},
+                {"tick": 3, "cmd": "move-object", "object": "C", "x": 120, "y": 0},
+            ],
+            "operator": {"every": 40, "delay": 5},
+        }
+    )
+    core = WorldCore(sc, 1, RUN)
+    got = {}
+    for t in range(1, 42):
+        core.tick = t
+        cmds, refused = core.take_commands(t)
+        assert refused == []
+        got[t] = [type(c).__name__ for cs in cmds.values() for c in cs]
+        if t == 20:
+            assert not core.finished  # no task yet, but a command still on the link
+    assert [t for t, names in got.items() if names] == [40]  # sent at 3, 5 late: the window at 40
+    assert got[40] == ["Retrieve"]
+    [held] = [e for e in core.events if e.kind == "uplink_held"]
+    assert (held.tick, held.creature, held.reason, held.hops) == (3, "r1", "retrieve", 37)
+    assert [e.tick for e in core.events if e.kind == "intervention"] == [3]  # the world is the experiment's
+
+
+def test_the_link_delivers_at_the_first_window_after_the_delay() -> None:
+    link = OperatorLink(every=40, delay=5)
+    assert [link.due(t) for t in (0, 1, 35, 36, 40)] == [40, 40, 40, 80, 80]
+    assert OperatorLink(delay=7).due(3) == 10 and OperatorLink().due(3) == 3
+    assert OperatorLink(every=10).due(10) == 10

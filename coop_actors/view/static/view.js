@@ -294,6 +294,7 @@ function wire() {
     spec: $("partition").value, ticks: Number($("partition-ticks").value) || 0,
   });
   $("btn-heal").onclick = () => control("heal", {});
+  for (const op of ["pause", "continue"]) $(`btn-${op}`).onclick = () => control(op, {});
   const c = $("area");
   c.onmousedown = pressed;
   c.onmousemove = moved;
