@@ -49,9 +49,13 @@ def measure(buses: list[BusProfile], repeat: int, floor_ticks: int) -> list[dict
     digests: dict[str, set[str]] = {b: set() for b in buses}
     cpu: dict[str, list[float]] = {b: [] for b in buses}
     pss: dict[str, list[float]] = {b: [] for b in buses}
+    failed: dict[str, list[str]] = {b: [] for b in buses}
     for _ in range(repeat):
         for b in buses:
             s = paper_run(b)
+            if s.outcome != "done":
+                failed[b].append(s.outcome)  # not a rate of 0: a run that did not finish has none
+                continue
             tps[b].append(s.timing.ticks_per_s or 0.0)
             digests[b].add(s.trace_digest or "")
             cpu[b].extend(cpu_per_tick([s]))
@@ -75,6 +79,7 @@ def measure(buses: list[BusProfile], repeat: int, floor_ticks: int) -> list[dict
                 "creature_cpu_us_per_tick": _median(cpu[b]),
                 "creature_pss_mb": _median(pss[b]),
                 "digests": sorted(digests[b]),
+                "failed": failed[b],
             }
         )
     return rows
@@ -94,9 +99,11 @@ def _main(argv: list[str]) -> int:
             p.error(f"--bus {b!r}: not router or world")
         buses.append(b)
     rows = measure(buses, args.repeat, args.floor_ticks)
+    # Every run of every bus must be the one run: the same digest, and done.
+    agree = len({d for r in rows for d in r["digests"]}) == 1 and not any(r["failed"] for r in rows)
     if args.json:
-        print(json.dumps({"repeat": args.repeat, "target_ticks_per_s": TARGET_TPS, "rows": rows}))
-        return 0
+        print(json.dumps({"repeat": args.repeat, "target_ticks_per_s": TARGET_TPS, "rows": rows, "agree": agree}))
+        return 0 if agree else 1
     print(
         f"the paper fleet (5 creatures, coop run paper --seed 1 --no-trace), medians of {args.repeat} alternating runs"
     )
@@ -116,7 +123,12 @@ def _main(argv: list[str]) -> int:
                 f" floor {r['floor_ticks_per_s'] / max(1e-9, base['floor_ticks_per_s']):.2f}x"
             )
     print("digests:", ", ".join(f"{r['bus']} {'/'.join(r['digests'])}" for r in rows))
-    return 0
+    for r in rows:
+        if r["failed"]:
+            print(f"{r['bus']}: {len(r['failed'])} runs did not finish ({', '.join(r['failed'])})")
+    if not agree:
+        print("the runs disagree: not one digest, or a run that did not finish (exit 1)")
+    return 0 if agree else 1
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -107,3 +108,46 @@ def registered_run(launcher_pid: int) -> dict[str, Any] | None:
         if info.get("pid") == launcher_pid:
             return dict(info)
     return None
+
+
+@contextmanager
+def router_on_free_port(
+    argv_of: Any, scheme: str = "tcp", attempts: int = 3, ready_s: float = 20.0
+) -> Iterator[tuple[subprocess.Popen[bytes], str]]:
+    """A process that says ready on stdout (a router), listening on a free port; yields it and its endpoint.
+
+    A port found free can be taken by a parallel test before the router binds it; as the launcher does,
+    a router that does not say ready is stopped and another port tried. Stopped by its own pid at the end.
+    """
+    from protocol.transport import free_port
+
+    for _ in range(attempts):
+        endpoint = f"{scheme}/127.0.0.1:{free_port('127.0.0.1')}"
+        proc = subprocess.Popen(argv_of(endpoint), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+        assert proc.stdout is not None
+        ready, _, _ = select.select([proc.stdout], [], [], ready_s)
+        if ready and proc.stdout.readline().startswith(b"ready"):
+            break
+        _stop(proc)
+    else:
+        raise AssertionError(f"no router said ready in {attempts} attempts: {argv_of('ENDPOINT')}")
+    try:
+        yield proc, endpoint
+    finally:
+        _stop(proc)
+
+
+def _stop(proc: subprocess.Popen[bytes]) -> None:
+    """SIGTERM by pid, then SIGKILL if it has not gone in 10 s (and say so); its pipe closed either way."""
+    try:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+                raise AssertionError(f"{proc.args!r} did not stop within 10 s of SIGTERM") from None
+    finally:
+        if proc.stdout is not None:
+            proc.stdout.close()

@@ -9,20 +9,22 @@ import subprocess
 import sys
 import time
 from collections import Counter
+from contextlib import ExitStack
 from pathlib import Path
 
 import msgspec
 import pytest
+from fleet import router_on_free_port
 from helpers.synthetic import SynthOptions, key_of, synthetic_scenario, synthetic_traffic
 
 from coop_actors.trace.channels import topic_of
 from coop_actors.trace.lost import lost
 from coop_actors.trace.query import info
-from coop_actors.trace.reader import TraceReader
+from coop_actors.trace.reader import TraceError, TraceReader
 from protocol.codec import encode
 from protocol.faults import FaultPlan
 from protocol.keys import Keys
-from protocol.transport import Bus, client_config, free_port
+from protocol.transport import Bus, client_config
 
 pytestmark = pytest.mark.integration
 
@@ -43,14 +45,13 @@ class Rig:
 
     def __init__(self, tmp: Path, opts: SynthOptions) -> None:
         self.opts = opts
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
         self.out = tmp / "trace.mcap"
         scenario = tmp / "scenario.json"
         scenario.write_bytes(msgspec.json.encode(synthetic_scenario(opts)))
-        self.router = subprocess.Popen(
-            [*PY, "coop_actors", "router", "--listen", self.endpoint], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL
+        self._router = ExitStack()
+        self.router, self.endpoint = self._router.enter_context(
+            router_on_free_port(lambda endpoint: [*PY, "coop_actors", "router", "--listen", endpoint])
         )
-        _ready(self.router, "router")
         self.log = open(tmp / "recorder.log", "wb")  # noqa: SIM115
         self.recorder = subprocess.Popen(
             [
@@ -74,7 +75,7 @@ class Rig:
         _ready(self.recorder, "recorder")
 
     def stop(self) -> None:
-        for p in (self.recorder, self.router):
+        for p in (self.recorder,):
             if p.poll() is None:
                 p.send_signal(signal.SIGTERM)
                 try:
@@ -84,6 +85,7 @@ class Rig:
                     p.wait()
             if p.stdout is not None:
                 p.stdout.close()
+        self._router.close()  # the router last, by its own pid
         self.log.close()
 
 
@@ -155,11 +157,25 @@ async def test_the_recorder_keeps_up_with_a_full_speed_run_and_loses_nothing(rig
     )
 
 
+async def _until_whole(path: Path, ticks: int, timeout: float = 30.0) -> None:
+    """Poll the file a live recorder writes until its reader finds that many whole ticks in it."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            with TraceReader(str(path)) as r:
+                if (r.cut_at or 0) >= ticks:
+                    return
+        except TraceError:  # not yet a readable file: the writer has not flushed its first chunk
+            pass
+        await asyncio.sleep(0.05)
+    raise AssertionError(f"{path.name}: fewer than {ticks} whole ticks after {timeout} s")
+
+
 async def test_a_recorder_killed_by_sigkill_leaves_a_file_read_up_to_its_last_complete_chunk(rig_factory) -> None:  # type: ignore[no-untyped-def]
     opts = SynthOptions(run_id="rec-1-000002", ticks=100_000, wanderers=5, retrievers=0, beacons=0)
     rig = rig_factory(opts)
     task = asyncio.ensure_future(publish(rig, per_tick_pause=0.001, stop_after_s=6.0))
-    await asyncio.sleep(3.0)  # past the writer's flush interval: complete chunks are on disk
+    await _until_whole(rig.out, 101)  # complete chunks are on disk: the kill cuts a file with something in it
     os.kill(rig.recorder.pid, signal.SIGKILL)
     assert rig.recorder.wait(5) == -signal.SIGKILL
     size_at_kill = rig.out.stat().st_size

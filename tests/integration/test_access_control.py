@@ -7,18 +7,17 @@ would have arrived too: waiting for the marker is the synchronisation, not a sle
 
 from __future__ import annotations
 
-import subprocess
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
 import zenoh
-from fleet import COOP
+from fleet import COOP, router_on_free_port
 
 from coop_actors.keys import make_keys
 from protocol.keys import Keys
-from protocol.transport import client_config, free_port
+from protocol.transport import client_config
 
 pytestmark = pytest.mark.integration
 
@@ -32,30 +31,24 @@ def policed(tmp_path: Path) -> Iterator[Callable[[str], zenoh.Session]]:
     """A router enforcing the run's policy for creatures r2 and r3; a function opening a session as a role."""
     keys = tmp_path / "keys"
     make_keys(keys, ["r2", "r3"], ["localhost", "127.0.0.1"])
-    endpoint = f"tls/127.0.0.1:{free_port('127.0.0.1')}"
-    cmd = [*COOP, "router", "--listen", endpoint, "--zenoh-config", str(keys / "router.json5")]
-    cmd += ["--run-id", RUN, "--acl", "r2,r3"]
+    config = str(keys / "router.json5")
     sessions: list[zenoh.Session] = []
 
-    def session_as(role: str) -> zenoh.Session:
-        s = zenoh.open(client_config([endpoint], str(keys / f"{role}.json5")))
-        sessions.append(s)
-        return s
+    def argv(endpoint: str) -> list[str]:
+        return [*COOP, "router", "--listen", endpoint, "--zenoh-config", config, "--run-id", RUN, "--acl", "r2,r3"]
 
-    with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL) as router:
+    with router_on_free_port(argv, "tls") as (_, endpoint):
+
+        def session_as(role: str) -> zenoh.Session:
+            s = zenoh.open(client_config([endpoint], str(keys / f"{role}.json5")))
+            sessions.append(s)
+            return s
+
         try:
-            assert router.stdout is not None and router.stdout.readline().startswith(b"ready")
             yield session_as
         finally:
             for s in sessions:
                 s.close()  # type: ignore[no-untyped-call]
-            router.terminate()  # stopped by its own pid
-            try:
-                router.wait(10)
-            except subprocess.TimeoutExpired:
-                router.kill()
-                router.wait()
-                pytest.fail("the router did not stop within 10 s of SIGTERM")
 
 
 def _heard_until_marker(
@@ -124,6 +117,9 @@ def test_operator_commands_reach_the_world_only_with_the_operators_certificate(
     try:
         # Once the operator is answered the queryable is routed, so one more try is fair to the others.
         assert _answered(policed("operator"), tries=20)
+        # A fresh session of the permitted role is answered within the tries the others get, so their
+        # silence is the policy's, not a new session's wait for its routes.
+        assert _answered(policed("operator"), tries=2)
         assert not _answered(policed("r2"), tries=2)
         assert not _answered(policed("recorder"), tries=2)
     finally:

@@ -83,18 +83,7 @@ crafted = st.one_of(
 )
 
 
-@settings(
-    max_examples=150,
-    deadline=None,
-    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow, HealthCheck.data_too_large],
-)
-@given(payload=crafted, key_index=st.integers(0, 6))
-def test_garbage_on_any_key_is_rejected_without_killing_anyone(fleet: Fleet, payload: bytes, key_index: int) -> None:
-    payload = payload.replace(b"RUN", fleet.keys.run_id.encode()) if b"RUN" in payload else payload
-    fleet.session.put(_keys(fleet.keys)[key_index], payload)
-    fleet.sent += 1
-
-
+# The fuzzing test stops the fleet to read its verdict, so it comes last in the file (xdist_group keeps the order).
 def test_junk_operator_commands_get_an_error_reply(fleet: Fleet) -> None:
     for payload in (b"", b"\xff\xfe", msgspec.msgpack.encode({"type": "retrieve", "run": "other-run"})):
         replies = list(fleet.session.get(fleet.keys.cmd, payload=payload, timeout=5))
@@ -102,7 +91,16 @@ def test_junk_operator_commands_get_an_error_reply(fleet: Fleet) -> None:
         assert answers and answers[0]["ok"] is False and answers[0]["error"]
 
 
-def test_after_the_fuzzing_every_process_lives_the_fleet_ticks_on_and_rejections_were_counted(fleet: Fleet) -> None:
+def test_garbage_on_any_key_is_rejected_counted_and_logged_and_kills_no_one(fleet: Fleet) -> None:
+    # The puts are hypothesis's; the verdict is this test's own, taken after the last of them (no test order).
+    @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+    @given(payload=crafted, key_index=st.integers(0, 6))
+    def put_garbage(payload: bytes, key_index: int) -> None:
+        payload = payload.replace(b"RUN", fleet.keys.run_id.encode()) if b"RUN" in payload else payload
+        fleet.session.put(_keys(fleet.keys)[key_index], payload)
+        fleet.sent += 1
+
+    put_garbage()
     assert fleet.sent >= 100
     pids = descendants_of_run(fleet.info["run_id"])
     assert len(pids) >= 7 and all(pid_alive(p) for p in pids)

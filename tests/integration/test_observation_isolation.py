@@ -13,7 +13,7 @@ import pytest
 from fleet import background_run, descendants_of_run, registered_run, wait_for
 
 from coop_actors.process import CreatureOptions, _Shell
-from protocol.codec import encode, obs_codec, rf_codec, tick_codec
+from protocol.codec import encode, obs_codec, tick_codec
 from protocol.keys import Keys
 from protocol.messages import Act, Msg, Observation, RunEnd, Tick
 from protocol.scenario import Scenario, parse_scenario
@@ -38,10 +38,13 @@ def test_a_creature_hears_no_other_creatures_observation_on_any_key_it_listens_t
 
     from protocol.transport import client_config
 
+    listened = asyncio.run(_shell_subscriptions())  # what a creature's shell really declares, for a run named RUN
     with background_run("swarm", "--max-ticks", "200000", "--no-trace", workdir=tmp_path) as proc:
         info = wait_for(lambda: registered_run(proc.pid), 20, "the run to register")
         run_id, keys = info["run_id"], Keys(info["run_id"])
-        heard: dict[str, list[tuple[str, bytes]]] = {"tick": [], "mine": [], "rf": [], "all_obs": []}
+        mine = [key.replace(RUN, run_id) for key in listened]
+        assert keys.tick in mine and keys.obs("w1") in mine
+        heard: dict[str, list[tuple[str, bytes]]] = {key: [] for key in [*mine, keys.obs_all]}
         lock = threading.Lock()
 
         def keep(channel: str) -> Any:
@@ -53,32 +56,24 @@ def test_a_creature_hears_no_other_creatures_observation_on_any_key_it_listens_t
 
         with zenoh.open(client_config([info["endpoint"]])) as session:
             # What w1's process subscribes to, and (to show observations do flow) every creature's key.
-            subs = [
-                session.declare_subscriber(keys.tick, keep("tick")),
-                session.declare_subscriber(keys.obs("w1"), keep("mine")),
-                session.declare_subscriber(keys.rf_all, keep("rf")),
-                session.declare_subscriber(keys.obs_all, keep("all_obs")),
-            ]
-            wait_for(lambda: len(heard["tick"]) >= 100 and heard["rf"], 20, "100 ticks and some RF")
+            subs = [session.declare_subscriber(key, keep(key)) for key in heard]
+            wait_for(lambda: len(heard[keys.tick]) >= 100 and heard[keys.obs("w1")], 20, "100 ticks and w1's views")
             for sub in subs:
                 sub.undeclare()
         proc.send_signal(signal.SIGINT)
         proc.wait(30)
     assert descendants_of_run(run_id) == []
 
-    ticks = [tick_codec.decode(data, run_id) for _key, data in heard["tick"]]
-    assert all(isinstance(t, Tick) for t in ticks)
-    for _key, data in heard["tick"]:
+    assert all(isinstance(tick_codec.decode(data, run_id), Tick) for _, data in heard[keys.tick])
+    for _, data in heard[keys.tick]:
         raw = msgspec.msgpack.decode(data)
         assert set(raw) <= TICK_FIELDS and _observations_in(raw) == 0
-    for _key, data in heard["rf"]:
-        rf_codec.decode(data, run_id)
-        assert _observations_in(msgspec.msgpack.decode(data)) == 0
-    mine = [(key, obs_codec.decode(data, run_id)) for key, data in heard["mine"]]
-    assert mine and {key for key, _ in mine} == {keys.obs("w1")}
-    assert {o.to for _, o in mine} == {"w1"}
+    for key in mine:
+        if key != keys.obs("w1"):
+            assert all(_observations_in(msgspec.msgpack.decode(data)) == 0 for _, data in heard[key]), key
+    assert {(k, obs_codec.decode(data, run_id).to) for k, data in heard[keys.obs("w1")]} == {(keys.obs("w1"), "w1")}
     # The world does send every creature its observation, each on the key that names it.
-    everyone = [(key, obs_codec.decode(data, run_id)) for key, data in heard["all_obs"]]
+    everyone = [(key, obs_codec.decode(data, run_id)) for key, data in heard[keys.obs_all]]
     assert {o.to for _, o in everyone} == {"w1", "w2", "w3", "w4", "w5"}
     assert all(key == keys.obs(o.to or "") for key, o in everyone)
 
@@ -161,6 +156,13 @@ async def _shell() -> tuple[_Bus, Keys, asyncio.Task[None]]:
 async def _end(bus: _Bus, keys: Keys, task: asyncio.Task[None]) -> None:
     bus.send(keys.tick, RunEnd(run=RUN, sender="world", inc=0, seq=0, tick=0))
     await asyncio.wait_for(task, 5)
+
+
+async def _shell_subscriptions() -> list[str]:
+    """The keys a creature's shell subscribes to, as it declares them."""
+    bus, keys, task = await _shell()
+    await _end(bus, keys, task)
+    return list(bus.subs)
 
 
 async def test_the_shell_acts_on_a_tick_only_once_it_holds_its_observation_too_whichever_comes_first() -> None:

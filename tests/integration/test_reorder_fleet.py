@@ -19,11 +19,12 @@ def test_a_reordering_fleet_delivers_every_held_back_message_when_due_and_its_re
     trace = tmp_path / "reorder.mcap"
     code, doc, err = coop("run", "paper", "--seed", "2", "--reorder", "0.3", "--trace", str(trace))
     assert doc, err[-2000:]
-    assert doc["outcome"] not in ("error", "interrupted", "startup_failed"), err[-2000:]
+    # Reordering alone loses nothing: the run must succeed, with every check clean (exit 0).
+    assert (code, doc["outcome"]) == (0, "done"), err[-2000:]
+    assert [t["status"] for t in doc["tasks"]] == ["done", "done"]
     rf = doc["checks"]["rf_delivery"]
     assert rf["checked"] > 0 and rf["violations"] == [], rf["violations"][:5]
     assert "--reorder 0.3" in doc["reproduce"]
-    assert code in (0, 1), err[-2000:]
     with TraceReader(str(trace)) as r:
         decisions = info(r)["decisions"]
     held = sum(per.get("reorder", 0) + per.get("duplicate+reorder", 0) for per in decisions.values())

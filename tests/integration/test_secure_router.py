@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from fleet import COOP, background_run, coop, registered_run, wait_for
+from fleet import COOP, background_run, coop, registered_run, router_on_free_port, wait_for
 
 from coop_actors.keys import make_keys
-from protocol.transport import client_config, free_port
+from protocol.transport import client_config
 
 pytestmark = pytest.mark.integration
 SCENARIOS = Path(__file__).parents[2] / "coop_actors" / "scenarios"
@@ -24,21 +24,12 @@ def secure_router(tmp_path: Path) -> Iterator[tuple[str, int, Path, Path]]:
     keys, other = tmp_path / "keys", tmp_path / "other"
     make_keys(keys, ["r2", "r3"], ["localhost", "127.0.0.1"])
     make_keys(other, ["r2"], ["localhost", "127.0.0.1"])
-    port = free_port("127.0.0.1")
-    endpoint = f"tls/127.0.0.1:{port}"
-    cmd = [*COOP, "router", "--listen", endpoint, "--zenoh-config", str(keys / "router.json5")]
-    with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL) as router:
-        try:
-            assert router.stdout is not None and router.stdout.readline().startswith(b"ready")
-            yield endpoint, port, keys, other
-        finally:
-            router.terminate()  # stopped by its own pid
-            try:
-                router.wait(10)
-            except subprocess.TimeoutExpired:
-                router.kill()
-                router.wait()
-                pytest.fail("the router did not stop within 10 s of SIGTERM")
+    config = str(keys / "router.json5")
+    with router_on_free_port(lambda ep: [*COOP, "router", "--listen", ep, "--zenoh-config", config], "tls") as (
+        _,
+        endpoint,
+    ):
+        yield endpoint, int(endpoint.rsplit(":", 1)[1]), keys, other
 
 
 def _opens(conf: zenoh.Config) -> bool:
