@@ -22,7 +22,7 @@ def test_run_tells_the_paper_story_to_its_end() -> None:
     # The tow, both deliveries and the move: past the first dozen events, where the story used to stop.
     for line in ("r2 help_done object=Triangle4", "r3 task_done object=Cylinder1", "r1 task_done reason=move"):
         assert line in story, story
-    assert "more events" not in story and "1 encounter left out: coop run paper --seed 1 --json\n" in story
+    assert "more events" not in story and "2 encounters left out: coop run paper --seed 1 --json\n" in story
     assert story.endswith("verdict: clean (exit code 0)\n")
 
 
