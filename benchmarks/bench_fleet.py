@@ -11,20 +11,18 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
 import json
 import os
 import statistics
 import sys
 import tempfile
-import threading
-import time
 from pathlib import Path
 from typing import Any, cast
 
 import msgspec
 from fleet_figures import carried, cpu_per_tick, everywhere_row, everywhere_text, heard, pss_of
-from floor import FLOOR_TRANSPORT, FLOOR_VIA, bench_router, floor_options, floor_run, options_table, stop_processes
+from floor import FLOOR_TRANSPORT, FLOOR_VIA, floor_options, floor_run, options_table
+from round_trip import PING_TIMEOUT_S, round_trip
 
 from coop_actors.launcher import ZENOH_RUNTIME, BusProfile, RunConfig, launch, new_run_id
 from coop_actors.process import RF_EVERYWHERE_ENV
@@ -33,7 +31,7 @@ from coop_actors.spawners import SpawnMode
 from protocol.notation import parse_radio
 from protocol.scenario import CHIRP_EVERY, parse_scenario
 from protocol.summary import RunSummary
-from protocol.transport import PHASES_ENV, client_config, free_port, router_config, tick_breakdown
+from protocol.transport import PHASES_ENV, tick_breakdown
 
 __all__ = ["fleet_run", "main", "round_trip", "swarm_scenario"]
 
@@ -66,92 +64,6 @@ def swarm_scenario(
     if radio:
         data["faults"] = {"radio": msgspec.to_builtins(parse_radio(radio))}
     return data
-
-
-# ---------------------------------------------------------------- raw round trip
-
-
-def _echo(mode: str, endpoint: str) -> int:
-    """Child side of the round-trip probe: answer every ping on bench/pong."""
-    import zenoh
-
-    conf = router_config([endpoint]) if mode == "peer" else client_config([endpoint])
-    if mode == "peer":
-        conf.insert_json5("mode", '"peer"')
-    stop = threading.Event()
-    with zenoh.open(conf) as s:
-        pub = s.declare_publisher("bench/pong", congestion_control=zenoh.CongestionControl.BLOCK, express=True)
-
-        def on_ping(sample: zenoh.Sample) -> None:
-            if sample.payload.to_bytes() == b"stop":
-                stop.set()
-            else:
-                pub.put(sample.payload.to_bytes())
-
-        sub = s.declare_subscriber("bench/ping", on_ping)
-        sys.stdout.write("ready\n")
-        sys.stdout.flush()
-        stop.wait(120)
-        sub.undeclare()  # type: ignore[no-untyped-call]
-    return 0
-
-
-def _ping(mode: str, endpoint: str, count: int) -> dict[str, float]:
-    """This process's side of the probe: count timed pings after a warm-up, each waiting for its pong."""
-    import zenoh
-
-    if mode == "peer":
-        conf = router_config([])
-        conf.insert_json5("mode", '"peer"')
-        conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
-        conf.insert_json5("listen/endpoints", "[]")
-    else:
-        conf = client_config([endpoint])
-    got = threading.Event()
-    samples: list[float] = []
-    with zenoh.open(conf) as s:
-        sub = s.declare_subscriber("bench/pong", lambda _s: got.set())
-        pub = s.declare_publisher("bench/ping", congestion_control=zenoh.CongestionControl.BLOCK, express=True)
-        payload = b"x" * 64
-        for i in range(count + 200):
-            got.clear()
-            t0 = time.perf_counter()
-            pub.put(payload)
-            if not got.wait(2.0):
-                continue
-            if i >= 200:  # warm-up
-                samples.append((time.perf_counter() - t0) * 1e6)
-        pub.put(b"stop")
-        sub.undeclare()  # type: ignore[no-untyped-call]
-    samples.sort()
-    return {
-        "median_us": statistics.median(samples),
-        "p99_us": samples[int(len(samples) * 0.99) - 1],
-        "n": len(samples),
-    }
-
-
-async def _round_trip(mode: str, count: int) -> dict[str, float]:
-    async with contextlib.AsyncExitStack() as stack:
-        if mode == "router":
-            endpoint, _pid = await stack.enter_async_context(bench_router())
-        else:
-            endpoint = f"tcp/127.0.0.1:{free_port()}"
-        echo = await asyncio.create_subprocess_exec(
-            sys.executable, __file__, "--echo", mode, endpoint, stdout=asyncio.subprocess.PIPE
-        )
-        try:
-            assert echo.stdout is not None
-            await echo.stdout.readline()
-            # Zenoh's blocking API, off the loop: the loop only watches the children meanwhile.
-            return await asyncio.to_thread(_ping, mode, endpoint, count)
-        finally:
-            await stop_processes([echo])
-
-
-def round_trip(mode: str, count: int = 2000) -> dict[str, float]:
-    """Median and p99 round trip in microseconds between this process and a child, peer-to-peer or via a router."""
-    return asyncio.run(_round_trip(mode, count))
 
 
 # ---------------------------------------------------------------- fleets
@@ -223,15 +135,20 @@ def _bench(args: argparse.Namespace) -> int:
 
     # The round trip is measured with the same Zenoh runtime the fleets get (children inherit it).
     os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
-    if args.echo:
-        return _echo(args.echo[0], args.echo[1])
     sizes = [int(x) for x in args.sizes.split(",")]
     out: dict[str, Any] = {"round_trip": {}, "fleets": []}
     for mode in ("peer", "router"):
-        rts = [round_trip(mode, args.rt_count)["median_us"] for _ in range(args.repeat)]
-        out["round_trip"][mode] = {"median_us": round(statistics.median(rts), 1), "runs": [round(x, 1) for x in rts]}
+        probes = [round_trip(mode, args.rt_count) for _ in range(args.repeat)]
+        rts = [p["median_us"] for p in probes]
+        lost = int(sum(p["timeouts"] for p in probes))
+        out["round_trip"][mode] = {
+            "median_us": round(statistics.median(rts), 1),
+            "runs": [round(x, 1) for x in rts],
+            "timeouts": lost,
+        }
         say(
-            f"zenoh round trip {mode:>6}: median {statistics.median(rts):8.1f} us over {args.repeat} x {args.rt_count}",
+            f"zenoh round trip {mode:>6}: median {statistics.median(rts):8.1f} us over {args.repeat} x {args.rt_count}"
+            f" ({lost} pings unanswered in {PING_TIMEOUT_S:g} s, counted at the timeout)",
         )
     first = _startup(sizes[0], args.repeat)
     out["startup"] = first
@@ -396,7 +313,6 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", default=None)
-    p.add_argument("--echo", nargs=2, default=None, help=argparse.SUPPRESS)
     return _bench(p.parse_args(argv))
 
 
