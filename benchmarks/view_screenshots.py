@@ -3,8 +3,9 @@
     python benchmarks/view_screenshots.py [--out docs]
 
 Live: the paper's run at 60 ticks a second (so that a person could follow it), its page caught while
-r2 helps r3 past Triangle4. Replay: the same run's trace, scrubbed to tick 100. Each PNG is reduced
-to a small palette so that it stays small in the repository.
+r2 helps r3 past Triangle4. Before the first scene: a second page of the same run, every scene held
+back on its way, so it shows what the hello alone draws (the scenario at its start). Replay: the same
+run's trace, scrubbed to tick 100. Each PNG is reduced to a small palette so that it stays small in the repository.
 """
 
 from __future__ import annotations
@@ -33,9 +34,16 @@ def _save(page: Any, path: Path) -> None:
     print(f"wrote {path} ({path.stat().st_size // 1024} KB)")
 
 
+def _without_scenes(ws: Any) -> None:
+    """Pass the page's WebSocket through, except the scenes the view pushes."""
+    server = ws.connect_to_server()
+    ws.on_message(server.send)
+    server.on_message(lambda m: None if '"type":"scene"' in m else ws.send(m))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--out", default="docs", help="folder for view-live.png and view-replay.png")
+    ap.add_argument("--out", default="docs", help="folder for view-live.png, view-first.png and view-replay.png")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -62,6 +70,14 @@ def main(argv: list[str] | None = None) -> int:
                 timeout=60_000,
             )
             _save(page, out / "view-live.png")
+            first = browser.new_page(viewport={"width": WIDTH, "height": HEIGHT})
+            first.route_web_socket("**/ws", _without_scenes)
+            first.goto(url)
+            first.wait_for_function(
+                "window.coopView.state.mode === 'live' && window.coopView.state.view !== null", timeout=30_000
+            )
+            _save(first, out / "view-first.png")
+            first.close()
             run.wait(120)
         finally:
             stop(run)

@@ -5,13 +5,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-__all__ = ["draw_scene"]
+from coop_actors.view.legend import DROPPED, FAMILY, INK, LEGEND, SCAN, SONAR, TOW_RING, Rect, label_spots, place_label
 
-INK = "#111111"
-FAMILY = {"locate": "#1f5fbf", "help": "#d2691e", "chirp": "#999999", "other": "#666666"}
-DROPPED = "#c0392b"
-SCAN = "#2e8b57"
-TOW_RING = "#8e44ad"
+__all__ = ["draw_legend", "draw_scene"]
+
 FADE = 12  # as the page: ticks a message line or scan stays visible
 SERIF = "serif"
 
@@ -25,7 +22,18 @@ def _fade(age: int, span: int = FADE) -> float:
     return 1.0 if age < 0 else max(0.0, 1.0 - age / span)
 
 
-def _objects(ax: Any, scene: dict[str, Any]) -> None:
+def _pixels(ax: Any, x: float, y: float) -> tuple[float, float]:
+    """Where (x, y) is in the figure's pixels, y down as on the page's canvas."""
+    px, py = ax.transData.transform((x, y))
+    return float(px), float(ax.figure.bbox.height - py)
+
+
+def _text_size(ax: Any, text: str, points: float) -> tuple[float, float]:
+    scale = ax.figure.dpi / 72.0
+    return 0.55 * points * len(text) * scale, points * scale  # the serif's mean width: no renderer needed
+
+
+def _objects(ax: Any, scene: dict[str, Any], placed: list[Rect]) -> None:
     from matplotlib.patches import Circle, Polygon
 
     for o in scene["objects"]:
@@ -36,6 +44,12 @@ def _objects(ax: Any, scene: dict[str, Any]) -> None:
             patch = Polygon(o["outline"][:-1], closed=True, fc=face, ec=INK, lw=1.0, zorder=2)
         ax.add_patch(patch)
         ax.text(o["x"], o["y"] - o["size"] - 4, o["name"], ha="center", va="top", fontsize=7, family=SERIF, zorder=6)
+        px, py = _pixels(ax, o["x"], o["y"] - o["size"] - 4)
+        w, h = _text_size(ax, o["name"], 7)
+        placed.append((px - w / 2, py, px + w / 2, py + h))
+        x0, y0 = _pixels(ax, o["x"] - o["size"], o["y"] + o["size"])  # no label covers an object either
+        x1, y1 = _pixels(ax, o["x"] + o["size"], o["y"] - o["size"])
+        placed.append((x0, y0, x1, y1))
 
 
 def _rings(ax: Any, scene: dict[str, Any]) -> None:
@@ -44,7 +58,7 @@ def _rings(ax: Any, scene: dict[str, Any]) -> None:
     for b in scene["bodies"]:
         if b["ring"]:
             ax.add_patch(Circle((b["x"], b["y"]), b["ring_range"], fill=False, ec="#bbbbbb", lw=0.5, ls=":", zorder=1))
-        for ping, colour in ((b["ring"], "#444444"), (b["tow"], TOW_RING)):
+        for ping, colour in ((b["ring"], SONAR), (b["tow"], TOW_RING)):
             if ping:
                 hx, hy = _toward(b["x"], b["y"], ping["angle"], ping["distance"])
                 ax.plot([b["x"], hx], [b["y"], hy], color=colour, lw=1.1, zorder=4)
@@ -115,9 +129,13 @@ def _help(ax: Any, scene: dict[str, Any], where: dict[str, Any]) -> None:
             ax.add_patch(Circle((h["x"], h["y"]), h["radius"] + 4, fill=False, ec=colour, lw=1.2, zorder=5))
 
 
-def _bodies(ax: Any, scene: dict[str, Any], objects: dict[str, Any]) -> None:
+def _bodies(ax: Any, scene: dict[str, Any], objects: dict[str, Any], placed: list[Rect]) -> None:
     from matplotlib.patches import Circle
 
+    for b in scene["bodies"]:  # no label covers a creature
+        px, py = _pixels(ax, b["x"], b["y"])
+        rp = _pixels(ax, b["x"] + b["radius"], b["y"])[0] - px
+        placed.append((px - rp, py - rp, px + rp, py + rp))
     for b in scene["bodies"]:
         x, y, r = b["x"], b["y"], b["radius"]
         held = objects.get(b["holding"] or "")
@@ -135,7 +153,45 @@ def _bodies(ax: Any, scene: dict[str, Any], objects: dict[str, Any]) -> None:
             ex, ey = _toward(x, y, b["arm_dir"], b["reach"])
             ax.plot([ax_, ex], [ay, ey], color=INK, lw=2.0, zorder=8)
         tag = b["name"] + (" z" if b["asleep"] else "") + ("" if b["alive"] else " (gone)")
-        ax.text(x + r + 3, y + r + 3, tag, fontsize=8, family=SERIF, zorder=9)
+        _label(ax, x, y, r, tag, placed)
+
+
+LABEL_PT = 8.0  # a body label's font size, in points
+
+
+def _label(ax: Any, x: float, y: float, r: float, tag: str, placed: list[Rect]) -> None:
+    """A body's label at the first spot beside it that covers no label drawn before (as the page places them)."""
+    px, py = _pixels(ax, x, y)
+    rp = _pixels(ax, x + r, y)[0] - px
+    w, h = _text_size(ax, tag, LABEL_PT)
+    rect = place_label(label_spots(px, py, rp, w, h), w, h, placed)
+    placed.append(rect)
+    lx, ly = ax.transData.inverted().transform((rect[0], ax.figure.bbox.height - rect[3]))
+    ax.text(lx, ly, tag, fontsize=LABEL_PT, family=SERIF, zorder=9, va="baseline")
+
+
+def draw_legend(fig: Any) -> None:
+    """What every mark means, in a band below the work area (the page's legend, from the same LEGEND)."""
+    from matplotlib.lines import Line2D
+
+    ends = {"body": "o", "beacon": "P", "square": "s", "dot": "o", "cross": "x", "ring": "o"}
+    handles = [
+        Line2D(
+            [0],
+            [0],
+            color=m.colour,
+            lw=m.width,
+            ls=(0, m.dash) if m.dash else "-",
+            marker=ends.get(m.end, ""),
+            mfc="none" if m.end == "ring" else m.colour,
+            ms=6 if m.end in ("body", "beacon", "ring") else 4,
+            label=m.label,
+        )
+        for m in LEGEND
+    ]
+    fig.legend(
+        handles=handles, loc="lower center", ncol=4, fontsize=7, frameon=False, prop={"family": SERIF, "size": 7}
+    )
 
 
 def draw_scene(ax: Any, scene: dict[str, Any], title: str) -> None:
@@ -155,10 +211,11 @@ def draw_scene(ax: Any, scene: dict[str, Any], title: str) -> None:
         if len(pts) > 1:
             xs, ys = zip(*pts, strict=True)
             ax.plot(xs, ys, ls=":", lw=0.7, color="0.5", zorder=1)
-    _objects(ax, scene)
+    placed: list[Rect] = []  # labels (and bodies) drawn so far, in pixels: a label goes where it covers none
+    _objects(ax, scene, placed)
     _rings(ax, scene)
     _scans(ax, scene, where, objects)
     _messages(ax, scene, where)
     _help(ax, scene, where)
-    _bodies(ax, scene, objects)
+    _bodies(ax, scene, objects, placed)
     ax.set_title(title, fontsize=10, family=SERIF)

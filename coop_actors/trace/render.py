@@ -14,7 +14,8 @@ from protocol.errors import ScenarioError
 
 __all__ = ["SIZE_IN", "out_kind", "render"]
 
-SIZE_IN = 8.0  # inches: at the default 100 dpi, 800 x 800 pixels
+SIZE_IN = 8.0  # inches: at the default 100 dpi, the work area is 800 x 800 pixels
+LEGEND_IN = 0.8  # inches below it for the legend
 OutKind = Literal["png", "gif", "dir"]
 
 
@@ -41,7 +42,7 @@ def render(
     import matplotlib.pyplot as plt
     from matplotlib.animation import PillowWriter
 
-    from coop_actors.trace.draw import draw_scene
+    from coop_actors.trace.draw import draw_legend, draw_scene
     from coop_actors.view.replay import load_replay
 
     if every < 1:
@@ -59,8 +60,9 @@ def render(
         Path(out).mkdir(parents=True, exist_ok=True)
     else:
         Path(out).parent.mkdir(parents=True, exist_ok=True)
-    fig, ax = plt.subplots(figsize=(SIZE_IN, SIZE_IN))
-    fig.subplots_adjust(left=0.01, right=0.99, bottom=0.01, top=0.95)
+    fig, ax = plt.subplots(figsize=(SIZE_IN, SIZE_IN + LEGEND_IN))
+    fig.subplots_adjust(left=0.01, right=0.99, bottom=LEGEND_IN / (SIZE_IN + LEGEND_IN), top=0.96)
+    draw_legend(fig)  # once: ax.clear() for each frame leaves the figure's legend alone
     writer = PillowWriter(fps=fps) if kind == "gif" else None
     written: list[str] = []
     try:

@@ -33,6 +33,7 @@ __all__ = ["VIEW_COMMANDS", "ViewOptions", "add_view_parser", "serve", "view_alo
 log = structlog.get_logger("coop.view")
 
 START_S = 20.0  # how long `coop run --view` waits for its view to print its address
+RUN_INFO_WAIT_S = 1.0  # how long a view without --scenario asks the world for it (a secure run's policy may not answer)
 NICE = 10  # the view is an observer: on a busy machine the scheduler should run the fleet first
 
 
@@ -141,7 +142,11 @@ async def _attach(
     state: Any, info: dict[str, Any], opts: ViewOptions, stop: asyncio.Event, bridge: FoxgloveBridge | None
 ) -> None:
     """Show one live run until it ends (or stop): one more subscriber on its bus, nothing more."""
-    from coop_actors.view.live import FLUSH_S, LiveFeed, scenario_members
+    import msgspec
+
+    from coop_actors.scenarios import resolve_scenario
+    from coop_actors.view.live import FLUSH_S, LiveFeed, asked_scenario
+    from coop_actors.view.scene import layout_scene, members_of
     from coop_actors.view.sources import NEVER_WAKES, LiveSource
     from protocol.transport import Bus, client_config
 
@@ -149,7 +154,15 @@ async def _attach(
     # A secure run registers its keys folder: the view then listens, and commands, as its operator.
     config = str(Path(info["secure"]) / "operator.json5") if info.get("secure") else None
     with Bus(client_config([endpoint], config), run_id, asyncio.get_running_loop()) as bus:
-        feed = LiveFeed(run_id, scenario_members(opts.scenario), bus.rejects.reject)
+        # The scenario gives the creatures' kinds, arms and rings, and the picture drawn before the first scene.
+        scenario = (
+            resolve_scenario(opts.scenario)
+            if opts.scenario
+            else await asyncio.to_thread(asked_scenario, bus, run_id, RUN_INFO_WAIT_S)
+        )
+        members = members_of(msgspec.to_builtins(scenario)) if scenario is not None else {}
+        feed = LiveFeed(run_id, members, bus.rejects.reject)
+        feed.layout = layout_scene(run_id, scenario) if scenario is not None else None
         keys = feed.keys
         src = LiveSource(feed, bus, endpoint, int(info.get("pid") or 0), state.stats, config)
         # What nobody waits on (world frames, decisions, verdicts) and the launcher's answers; observations only

@@ -20,6 +20,7 @@ from dataclasses import replace
 from typing import Any
 
 import msgspec
+import structlog
 
 from coop_actors.operator import live_runs
 from coop_actors.trace.channels import decode_key
@@ -43,8 +44,12 @@ from coop_actors.view.scene import (
 from protocol.errors import DecodeError
 from protocol.keys import Keys
 from protocol.messages import Counters, FaultDecisions, MsgId, Observation, Verdicts, WorldFrame
+from protocol.scenario import Scenario
+from protocol.transport import Bus
 
-__all__ = ["FLUSH_S", "LiveFeed", "find_run", "scenario_members"]
+log = structlog.get_logger("coop.view")
+
+__all__ = ["FLUSH_S", "LiveFeed", "asked_scenario", "find_run", "scenario_members"]
 
 MAX_FLIGHTS = 20_000  # decisions kept for the lines; far more than FADE ticks of the busiest fleet
 MAX_EVENTS = 50_000  # events kept for a page that connects late; older ones are left out
@@ -99,6 +104,7 @@ class LiveFeed:
         self._changed = asyncio.Event()
         self._scene: tuple[int, bytes] | None = None
         self._rates: deque[tuple[float, int]] = deque(maxlen=64)
+        self.layout: dict[str, Any] | None = None  # the scenario's tick 0, drawn until the first scene comes
 
     # ------------------------------------------------------------------ what arrives (on the loop)
 
@@ -260,3 +266,16 @@ def scenario_members(path: str | None) -> dict[str, Member]:
     from coop_actors.scenarios import resolve_scenario
 
     return members_of(msgspec.to_builtins(resolve_scenario(path)))
+
+
+def asked_scenario(bus: Bus, run_id: str, timeout_s: float) -> Scenario | None:
+    """The resolved scenario the run's world answers with on ctl/run, or None (blocks: run it in a thread)."""
+    from protocol.runinfo import RunInfo
+
+    for payload in bus.ask(Keys(run_id).run_info, timeout_s):
+        try:
+            return msgspec.msgpack.decode(payload, type=RunInfo).scenario
+        except msgspec.DecodeError as exc:
+            bus.rejects.reject("run_info", Keys(run_id).run_info, DecodeError("malformed", str(exc)), len(payload))
+            log.warning("view_run_info_rejected", run=run_id, error=str(exc))  # the page draws from the first frame
+    return None

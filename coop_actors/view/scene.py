@@ -12,8 +12,11 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
+import msgspec
+
 from coop_actors.trace.foxglove import outline
 from protocol.messages import Counters, Event, FaultItem, WorldFrame
+from protocol.scenario import Scenario
 
 __all__ = [
     "FADE",
@@ -29,6 +32,7 @@ __all__ = [
     "family_of",
     "flight_of",
     "fold_status",
+    "layout_scene",
     "members_of",
     "scans_of",
     "sensed_of",
@@ -359,3 +363,17 @@ def build_scene(m: Moment, members: Mapping[str, Member], fade: int = FADE) -> d
         "faults": [_fault_row(x) for x in flights if x.cause != "deliver"][-20:],
         "tally": dict(sorted(m.tally.items())),
     }
+
+
+def layout_scene(run: str, scenario: Scenario) -> dict[str, Any]:
+    """The picture of a scenario before its first tick: the work area, and every body where it starts.
+
+    A page draws it until the run's first scene arrives, so it is never blank (`tick` is None).
+    """
+    from world_service.frames import frame_of  # the world's own tick 0, imported only when a page asks
+    from world_service.state import initial_state
+
+    frame = frame_of(run, initial_state(scenario), [], {})
+    doc = build_scene(Moment(frame), members_of(msgspec.to_builtins(scenario)))
+    doc["tick"] = None
+    return doc

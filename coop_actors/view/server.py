@@ -20,6 +20,7 @@ import structlog
 from aiohttp import WSCloseCode, WSMsgType, web
 
 from coop_actors.view.controls import MAX_MESSAGE, ControlError, ControlMsg, FollowMsg, SeekMsg, parse_client
+from coop_actors.view.legend import legend_doc
 from coop_actors.view.sources import ControlStats, Source, Waiting
 from protocol.errors import CoopError
 
@@ -28,6 +29,7 @@ __all__ = ["STATE", "STATIC", "ViewState", "make_app"]
 log = structlog.get_logger("coop.view")
 
 STATIC = Path(__file__).parent / "static"
+LEGEND_DOC = legend_doc()  # the same for every page and every run
 IDLE_S = 0.5  # a pusher looks again at least this often (a swapped source, a closed page)
 
 
@@ -98,7 +100,7 @@ async def _push(state: ViewState, ws: web.WebSocketResponse) -> None:
         src = state.source
         if state.generation != generation:
             generation, seen, cursor = state.generation, -1, 0
-            await _send(ws, {"type": "hello", "fps": state.fps, **src.hello()})
+            await _send(ws, {"type": "hello", "fps": state.fps, "legend": LEGEND_DOC, **src.hello()})
         change = asyncio.ensure_future(src.wait_change(seen, IDLE_S))
         swap = asyncio.ensure_future(state.swapped.wait())
         try:

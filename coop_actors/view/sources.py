@@ -152,7 +152,13 @@ class LiveSource:
         return self.feed.version
 
     def hello(self) -> dict[str, Any]:
-        return {"mode": self.mode, "run": self.feed.run, "unsupported": {}, "ended": self.feed.ended}
+        return {
+            "mode": self.mode,
+            "run": self.feed.run,
+            "unsupported": {},
+            "ended": self.feed.ended,
+            "layout": self.feed.layout,
+        }
 
     async def wait_change(self, seen: int, timeout: float) -> None:
         await self.feed.wait_change(seen, timeout)
@@ -174,6 +180,8 @@ class LiveSource:
         else:
             self.following.pop(page, None)
         wanted = set(self.following.values())
+        if self.bus.closed:  # the run has ended and its bus is gone: a page closed now subscribes to nothing
+            return
         for name in [n for n in self.observed if n not in wanted]:
             self.observed.pop(name).drop()
         for name in sorted(wanted - set(self.observed)):

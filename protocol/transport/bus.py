@@ -143,3 +143,10 @@ class Bus(AbstractContextManager["Bus"]):
                 query.drop()  # type: ignore[no-untyped-call]
 
         self._entities.append(self.session.declare_queryable(key, callback))
+
+    def ask(self, key: str, timeout_s: float) -> list[bytes]:
+        """The payloads of every answer to one query on key (blocks: call it off the loop, e.g. in a thread)."""
+        try:
+            return [r.ok.payload.to_bytes() for r in self.session.get(key, timeout=timeout_s) if r.ok is not None]
+        except zenoh.ZError as exc:
+            raise BusError(f"query on {key} failed: {exc}") from None

@@ -134,3 +134,18 @@ async def test_a_page_waiting_for_news_is_woken_by_the_next_frame() -> None:
     assert not waiter.done()
     f.on_raw(K.trace_world, frame(1))
     await asyncio.wait_for(waiter, 1.0)
+
+
+async def test_a_page_closed_after_its_run_ended_subscribes_to_nothing_on_the_closed_bus() -> None:
+    from coop_actors.view.sources import ControlStats, LiveSource
+    from protocol.transport import Bus, router_config
+
+    run = "paper-1-abcdef"
+    with Bus(router_config(["tcp/127.0.0.1:0"]), run) as bus:
+        src = LiveSource(LiveFeed(run, {}, bus.rejects.reject), bus, "tcp/127.0.0.1:1", 0, ControlStats())
+        src.follow(1, "r3")
+        src.follow(2, "r3")
+        assert set(src.observed) == {"r3"}
+        src.close()  # the run ended: what the view does before its bus closes
+    src.follow(1, None)  # a page closing now (it used to raise "bus is not open" in the page's handler)
+    assert src.following == {2: "r3"} and src.observed == {}

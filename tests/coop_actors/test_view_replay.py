@@ -198,10 +198,42 @@ def test_render_writes_one_picture_a_folder_of_frames_or_an_animation(trace: Pat
         gif = render(r, str(tmp_path / "run.gif"), every=4)
     assert one["files"] == [str(tmp_path / "run.png")] and (tmp_path / "run.png").is_file()
     with Image.open(tmp_path / "run.png") as im:
-        assert im.size == (800, 800)
+        assert im.size == (800, 880)  # the work area, and the legend below it
     assert folder["frames"] == 5 and sorted(p.name for p in (tmp_path / "frames").iterdir())[0] == "frame_000001.png"
     with Image.open(tmp_path / "run.gif") as im:
         assert im.n_frames == gif["frames"] == 6  # ticks 1, 5, 9, 13, 17 and the last
+
+
+def test_a_render_has_the_pages_legend_and_labels_of_crowded_creatures_do_not_overlap(trace: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from coop_actors.trace.draw import draw_legend, draw_scene
+    from coop_actors.view.legend import LEGEND
+
+    with TraceReader(str(trace)) as r:
+        scene = load_replay(r, checks=False).scene(9)
+    x, y = scene["bodies"][0]["x"], scene["bodies"][0]["y"]
+    for i, b in enumerate(scene["bodies"]):  # every creature nearly on one spot
+        b.update(x=x + 2 * i, y=y)
+    fig, ax = plt.subplots(figsize=(8, 8.8))
+    try:
+        draw_legend(fig)
+        draw_scene(ax, scene, "crowded")
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+        names = {b["name"] for b in scene["bodies"]}
+        boxes = [t.get_window_extent(renderer) for t in ax.texts if t.get_text().split(" ")[0] in names]
+        legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    finally:
+        plt.close(fig)
+    assert len(boxes) == len(names) == 3
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1 :]:
+            assert not a.overlaps(b), (a, b)
+    assert legend == [m.label for m in LEGEND]
 
 
 def test_an_out_that_is_neither_png_gif_nor_a_folder_is_refused() -> None:

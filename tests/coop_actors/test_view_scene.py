@@ -214,3 +214,41 @@ def test_members_come_from_a_scenarios_creatures() -> None:
     sc = {"creatures": [{"name": "r1", "kind": "retriever", "arm_length": 40, "range_factor": 3}, {"kind": "x"}]}
     assert members_of(sc) == {"r1": Member("retriever", 40.0, 3.0)}
     assert members_of({}) == {}
+
+
+def test_the_layout_is_the_scenario_at_its_start_before_any_tick() -> None:
+    from coop_actors.scenarios import resolve_scenario
+    from coop_actors.view.scene import layout_scene
+
+    sc = resolve_scenario("paper")
+    doc = layout_scene("paper-1-abcdef", sc)
+    assert doc["tick"] is None and doc["radius"] == sc.radius
+    assert {b["name"]: (b["x"], b["y"], b["kind"]) for b in doc["bodies"]} == {
+        c.name: (c.x, c.y, c.kind) for c in sc.creatures
+    }
+    assert sorted(o["name"] for o in doc["objects"]) == sorted(o.name for o in sc.objects)
+    assert doc["messages"] == [] and doc["help"] == [] and doc["trails"] == {}
+
+
+def test_a_label_goes_to_the_first_spot_beside_its_body_that_covers_no_other_label() -> None:
+    from coop_actors.view.legend import label_spots, place_label
+
+    placed: list[tuple[float, float, float, float]] = []
+    rects = []
+    for _ in range(4):  # four creatures on one spot: r3 on Triangle4 with its helpers
+        r = place_label(label_spots(100, 100, 8, 20, 12), 20, 12, placed)
+        placed.append(r)
+        rects.append(r)
+    assert len(set(rects)) == 4
+    for i, a in enumerate(rects):
+        for b in rects[i + 1 :]:
+            assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
+    assert rects[0] == (111, 77, 131, 89)  # the first spot: above right, GAP from the disc
+
+
+def test_with_every_spot_taken_a_label_keeps_the_first() -> None:
+    from coop_actors.view.legend import label_spots, place_label
+
+    spots = label_spots(0, 0, 5, 10, 10)
+    everything = [(-1000.0, -1000.0, 1000.0, 1000.0)]
+    assert place_label(spots, 10, 10, everything) == (spots[0][0], spots[0][1] - 10, spots[0][0] + 10, spots[0][1])

@@ -198,6 +198,53 @@ def test_the_live_page_shows_creatures_moving_steers_them_and_refuses_bad_input(
     assert vp.proc.returncode == 0
 
 
+def test_the_page_draws_the_work_area_and_its_legend_before_any_scene_arrives(browser: Any, tmp_path: Path) -> None:
+    from io import BytesIO
+
+    from PIL import Image
+
+    from coop_actors.view.legend import LEGEND
+
+    # Every scene the view pushes is held back on the way to the page: what it draws comes from the hello alone.
+    with background_run("paper", "--realtime", "5", "--no-trace", workdir=tmp_path / "run") as run:
+        info = wait_for(lambda: registered_run(run.pid), 20, "the run to register")
+        with view(info["run_id"]) as vp:  # no --scenario: the view asks the run's world for it
+            page = browser.new_page(viewport={"width": 1280, "height": 800})
+            held: list[str] = []
+
+            def route(ws: Any) -> None:
+                server = ws.connect_to_server()
+                ws.on_message(server.send)
+                server.on_message(lambda m: held.append(m) if '"type":"scene"' in m else ws.send(m))
+
+            page.route_web_socket("**/ws", route)
+            page.goto(vp.url)
+            page.wait_for_function("window.coopView.state.mode === 'live' && window.coopView.state.view !== null")
+            page.wait_for_function("() => document.querySelectorAll('#legend li').length > 0")
+            wait_for(lambda: held, 20, "the view to push a scene the page never gets")
+            drawn = page.evaluate(
+                "(() => { const s = window.coopView.state, v = s.view;"
+                " return {scenes: s.scenes, tick: s.layout.tick,"
+                " bodies: s.layout.bodies.map(b => [b.name, v.px(b.x), v.py(b.y)]),"
+                " rim: [v.px(s.layout.radius), v.py(0)], ratio: window.devicePixelRatio}; })()"
+            )
+            png = page.locator("#area").screenshot()
+            shot = Image.open(BytesIO(png)).convert("L")
+            (tmp_path / "before-the-first-tick.png").write_bytes(png)
+            legend = page.eval_on_selector_all("#legend li", "items => items.map(i => i.textContent)")
+            page.close()
+    assert drawn["scenes"] == 0 and drawn["tick"] is None  # the picture is the scenario's, before its first tick
+    assert sorted(name for name, _x, _y in drawn["bodies"]) == ["b1", "b2", "r1", "r2", "r3"]
+    k = 1 / drawn["ratio"]  # canvas pixels to screenshot pixels
+    for name, x, y in drawn["bodies"]:  # a dark disc there (a beacon's has a white cross at its centre)
+        cx, cy = round(x * k), round(y * k)
+        near = [shot.getpixel((cx + dx, cy + dy)) for dx in (-2, 2) for dy in (-2, 2)]
+        assert max(near) < 80, f"{name} is not drawn where the scenario puts it: {near}"
+    rim_x, rim_y = round(drawn["rim"][0] * k), round(drawn["rim"][1] * k)
+    assert min(shot.getpixel((x, rim_y)) for x in range(rim_x - 2, rim_x + 3)) < 128, "the work area's rim is missing"
+    assert legend == [m.label for m in LEGEND]
+
+
 def test_a_replay_scrubbed_to_tick_100_shows_the_positions_and_plans_the_trace_holds(
     browser: Any, tmp_path: Path
 ) -> None:

@@ -9,6 +9,25 @@ const INK = "#111";
 const FAMILY = { locate: "#1f5fbf", help: "#d2691e", chirp: "#999999", other: "#666666" };
 const DROPPED = "#c0392b";
 const SCAN = "#2e8b57";
+const SONAR = "#444";
+const TOW_RING = "#8e44ad";
+const GAP = 3; // pixels between a body and its label (coop_actors/view/legend.py GAP)
+
+// Where a w x h label of a body at pixel (px, py), rp pixels in radius, may start, best first
+// (coop_actors/view/legend.py label_spots: the renders place labels the same way).
+function labelSpots(px, py, rp, w, h) {
+  const right = px + rp + GAP, left = px - rp - GAP - w;
+  const above = py - rp - GAP, below = py + rp + GAP + h;
+  return [[right, above], [right, below], [left, above], [left, below], [right, above - h - GAP], [left, below + h]];
+}
+
+const overlaps = (a, b) => a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3];
+
+// The first spot at which the label covers nothing placed before it (the first spot if none is free).
+function placeLabel(spots, w, h, placed) {
+  const rects = spots.map(([x, y]) => [x, y - h, x + w, y]);
+  return rects.find((r) => !placed.some((t) => overlaps(r, t))) || rects[0];
+}
 
 // The view transform: world units (y up) to canvas pixels (y down), the work area filling the canvas.
 function makeView(canvas, radius) {
@@ -45,7 +64,7 @@ function label(ctx, v, text, x, y, dx, dy, font) {
   ctx.fillText(text, v.px(x) + dx, v.py(y) + dy);
 }
 
-function drawObjects(ctx, v, scene, dragging) {
+function drawObjects(ctx, v, scene, dragging, placed) {
   ctx.strokeStyle = INK;
   ctx.lineWidth = 1.2;
   for (const o of scene.objects) {
@@ -65,6 +84,9 @@ function drawObjects(ctx, v, scene, dragging) {
     ctx.textAlign = "center";
     label(ctx, v, o.name, o.x, o.y - o.size, 0, 12, "10px Georgia, serif");
     ctx.textAlign = "left";
+    const w = ctx.measureText(o.name).width;
+    placed.push([v.px(o.x) - w / 2, v.py(o.y - o.size) + 2, v.px(o.x) + w / 2, v.py(o.y - o.size) + 12]);
+    placed.push([v.px(o.x - o.size), v.py(o.y + o.size), v.px(o.x + o.size), v.py(o.y - o.size)]);
   }
   ctx.globalAlpha = 1;
   if (dragging && dragging.to) {
@@ -98,7 +120,7 @@ function drawRings(ctx, v, scene, selected) {
       ctx.stroke();
     }
     ctx.setLineDash([]);
-    for (const [ping, colour] of [[b.ring, "#444"], [b.tow, "#8e44ad"]]) {
+    for (const [ping, colour] of [[b.ring, SONAR], [b.tow, TOW_RING]]) {
       if (!ping) continue;
       const [hx, hy] = toward(b.x, b.y, ping.angle, ping.distance);
       ctx.strokeStyle = colour;
@@ -210,7 +232,11 @@ function drawHelp(ctx, v, scene, where) {
   }
 }
 
-function drawBodies(ctx, v, scene, selected, objects) {
+function drawBodies(ctx, v, scene, selected, objects, placed) {
+  for (const b of scene.bodies) { // no label covers a creature
+    const rp = b.radius * v.s;
+    placed.push([v.px(b.x) - rp, v.py(b.y) - rp, v.px(b.x) + rp, v.py(b.y) + rp]);
+  }
   for (const b of scene.bodies) {
     if (b.holding && objects[b.holding]) {
       const o = objects[b.holding];
@@ -252,7 +278,11 @@ function drawBodies(ctx, v, scene, selected, objects) {
     }
     ctx.fillStyle = INK;
     const tag = b.name + (b.asleep ? " z" : "") + (b.alive ? "" : " (gone)");
-    label(ctx, v, tag, b.x + b.radius, b.y + b.radius, 3, -3, "12px Georgia, serif");
+    ctx.font = "12px Georgia, serif";
+    const w = ctx.measureText(tag).width, h = 12;
+    const r = placeLabel(labelSpots(v.px(b.x), v.py(b.y), b.radius * v.s, w, h), w, h, placed);
+    placed.push(r);
+    ctx.fillText(tag, r[0], r[3]);
   }
 }
 
@@ -270,13 +300,42 @@ function drawScene(canvas, scene, ui) {
   circle(ctx, v, 0, 0, scene.radius);
   ctx.stroke();
   drawTrails(ctx, v, scene);
-  drawObjects(ctx, v, scene, ui.dragging);
+  const placed = []; // what a label must not cover, in pixels: labels, bodies and objects drawn so far
+  drawObjects(ctx, v, scene, ui.dragging, placed);
   drawRings(ctx, v, scene, ui.selected);
   drawScans(ctx, v, scene, where, objects);
   drawMessages(ctx, v, scene, where);
   drawHelp(ctx, v, scene, where);
-  drawBodies(ctx, v, scene, ui.selected, objects);
+  drawBodies(ctx, v, scene, ui.selected, objects, placed);
   ctx.fillStyle = INK;
-  label(ctx, v, `tick ${scene.tick}`, -scene.radius * 1.06, scene.radius * 1.02, 0, 0, "13px Georgia, serif");
+  const when = scene.tick === null ? "before the first tick" : `tick ${scene.tick}`;
+  label(ctx, v, when, -scene.radius * 1.06, scene.radius * 1.02, 0, 0, "13px Georgia, serif");
   return v;
+}
+
+// One legend swatch: the mark as the scene draws it (coop_actors/view/legend.py LEGEND, sent in the hello).
+function drawSwatch(canvas, m) {
+  const ctx = canvas.getContext("2d");
+  const w = canvas.width, h = canvas.height, y = h / 2;
+  ctx.strokeStyle = m.colour;
+  ctx.fillStyle = m.colour;
+  ctx.lineWidth = m.width;
+  ctx.setLineDash(m.dash);
+  ctx.beginPath();
+  ctx.moveTo(2, y);
+  ctx.lineTo(w - 2, y);
+  ctx.stroke();
+  ctx.setLineDash([]);
+  const cx = w / 2;
+  if (m.end === "body" || m.end === "beacon") {
+    ctx.beginPath(); ctx.arc(cx, y, 5, 0, 2 * Math.PI); ctx.fill();
+    if (m.end === "beacon") {
+      ctx.strokeStyle = "#fff"; ctx.lineWidth = 1;
+      ctx.beginPath(); ctx.moveTo(cx - 3, y); ctx.lineTo(cx + 3, y); ctx.moveTo(cx, y - 3); ctx.lineTo(cx, y + 3); ctx.stroke();
+    }
+  } else if (m.end === "square") ctx.fillRect(w - 6, y - 2, 4, 4);
+  else if (m.end === "dot") { ctx.beginPath(); ctx.arc(cx, y, 3, 0, 2 * Math.PI); ctx.fill(); }
+  else if (m.end === "cross") {
+    ctx.beginPath(); ctx.moveTo(cx - 4, y - 4); ctx.lineTo(cx + 4, y + 4); ctx.moveTo(cx - 4, y + 4); ctx.lineTo(cx + 4, y - 4); ctx.stroke();
+  } else if (m.end === "ring") { ctx.lineWidth = 2; ctx.beginPath(); ctx.arc(cx, y, 5, 0, 2 * Math.PI); ctx.stroke(); }
 }

@@ -5,7 +5,7 @@
 
 const $ = (id) => document.getElementById(id);
 const state = {
-  mode: "connecting", run: null, scene: null, selected: null, armed: null, dragging: null,
+  mode: "connecting", run: null, scene: null, layout: null, selected: null, armed: null, dragging: null,
   unsupported: {}, replay: null, playing: false, nextId: 1, scenes: 0, view: null, ended: null,
 };
 let ws = null;
@@ -45,6 +45,9 @@ function receive(msg) {
 
 function hello(msg) {
   Object.assign(state, { mode: msg.mode, run: msg.run || null, unsupported: msg.unsupported || {}, scene: null });
+  state.layout = msg.layout || null; // the scenario where it starts: drawn until the first scene arrives
+  if (msg.legend) fillLegend(msg.legend);
+  if (state.layout) fillSelects(state.layout);
   state.fps = msg.fps || 5;
   state.replay = msg.replay || null;
   $("mode").textContent = msg.mode;
@@ -69,6 +72,20 @@ function hello(msg) {
   }
   if (state.replay) startReplay(state.replay);
   draw();
+}
+
+function fillLegend(marks) {
+  const items = marks.map((m) => {
+    const li = document.createElement("li");
+    const c = document.createElement("canvas");
+    c.width = 30; c.height = 12;
+    drawSwatch(c, m);
+    const t = document.createElement("span");
+    t.textContent = m.label;
+    li.append(c, t);
+    return li;
+  });
+  $("legend").replaceChildren(...items);
 }
 
 function setStatus(text, ok) {
@@ -154,7 +171,7 @@ function drawNow() {
   const c = $("area");
   const px = Math.round(c.clientWidth * (window.devicePixelRatio || 1));
   if (c.width !== px) { c.width = px; c.height = px; }
-  state.view = drawScene(c, state.scene, state);
+  state.view = drawScene(c, state.scene || state.layout, state);
 }
 
 function fillSelects(scene) {
