@@ -102,6 +102,11 @@ def _checkers(summary: RunSummary) -> None:
             first = r.violations[0] if r.violations else None
             where = f"; first at t={first.tick}: {first.detail}" if first is not None else ""
             out.write(f"world checker {name}: {count(r.count, 'violation')}{where}\n")
+    if checks.rf_delivery.late_count:
+        rf = checks.rf_delivery
+        example = f"; first: {rf.late[0].detail}" if rf.late else ""
+        late = count(rf.late_count, "RF copy", "RF copies")
+        out.write(f"late on the wall clock: {late}, each after its receiver gave up waiting{example}\n")
     audit = checks.audit
     if not audit:
         out.write("checkers: ground truth not run (no trace to read; see --no-trace)\n")

@@ -68,6 +68,8 @@ class CheckResult(Struct, frozen=True):
     violations: list[Finding] = []
     count: int = 0
     checked: int = 0
+    late: list[Finding] = []  # a wall-clock run's copies the machine made late, each with its cause (not violations)
+    late_count: int = 0
 
 
 class Checks(Struct, frozen=True):

@@ -19,7 +19,7 @@ from protocol.radio import LINK_TICKS
 from world_service.geometry import cc_radius, circle_inside_area, circle_overlaps_object, circles_overlap, near_pairs
 from world_service.state import WorldState
 
-__all__ = ["RfLedger", "Violation", "safety_violations"]
+__all__ = ["Late", "RfLedger", "Violation", "safety_violations"]
 
 _Key = tuple[str, int, int, str, int]  # sender, inc, seq, receiver, tick
 
@@ -32,6 +32,26 @@ Violation = Verdict
 class _Sent:
     kind: str
     tick: int
+
+
+@dataclass(frozen=True, slots=True)
+class Late:
+    """A copy a wall-clock run handed over after the tick it was owed at, and why the machine made it late."""
+
+    msg: str  # sender.inc.seq
+    receiver: str
+    owed_at: int  # the tick it was due at, or the next tick the receiver acted on after that
+    delivered_at: int
+    gave_up_at: int  # the tick at which the receiver acted without it, having waited its RF deadline
+    skipped: int  # ticks between sending and owed_at that the receiver's loop did not act on (it lagged)
+
+    @property
+    def detail(self) -> str:
+        lag = f"; its loop skipped {self.skipped} ticks" if self.skipped else ""
+        return (
+            f"{self.msg} to {self.receiver} at {self.delivered_at}, {self.delivered_at - self.owed_at} ticks late:"
+            f" {self.receiver} acted on tick {self.gave_up_at} before it arrived (it waited its RF deadline){lag}"
+        )
 
 
 @dataclass(slots=True)
@@ -47,7 +67,9 @@ class RfLedger:
     # The radio's range: the last ticks' links, and each sender's (whom it could reach) when it sent.
     recent: dict[int, dict[str, list[Link]]] = field(default_factory=dict)
     reach: dict[tuple[str, int], dict[str, float]] = field(default_factory=dict)
-    late_ok: bool = False  # a wall-clock run: a copy delivered after its due tick is late, not wrong
+    late_ok: bool = False  # a wall-clock run: a copy delivered after its due tick may be late, not wrong
+    gave_up: dict[tuple[str, int], int] = field(default_factory=dict)  # (receiver, tick) -> its rf_missing then
+    lates: list[Late] = field(default_factory=list)  # what audit() found late, each with its cause
 
     def on_links(self, tick: int, links: dict[str, list[Link]]) -> None:
         """Whom each creature can hear at a tick (links are symmetric: also whom each one reaches)."""
@@ -68,11 +90,26 @@ class RfLedger:
             return 0.0
         return self.reach.get((sender, tick), {}).get(receiver, 1.0)
 
-    def on_act(self, receiver: str, inc: int, tick: int, delivered: list[MsgId]) -> None:
+    def on_act(self, receiver: str, inc: int, tick: int, delivered: list[MsgId], rf_missing: int = 0) -> None:
+        """A receiver acted on tick; rf_missing is its counter then (messages it gave up waiting for, so far)."""
         self.acted.setdefault(receiver, []).append((tick, inc))
+        if rf_missing:
+            self.gave_up[(receiver, tick)] = rf_missing
         self.joined[(receiver, inc)] = min(tick, self.joined.get((receiver, inc), tick))  # late acts come out of order
         if delivered:
             self.delivered[(receiver, tick)] = list(delivered)
+
+    def _gave_up_ticks(self) -> dict[str, list[int]]:
+        """Per receiver, the ticks it acted on without a message it waited for (its rf_missing grew there)."""
+        out: dict[str, list[int]] = {}
+        for receiver, acts in self.acted.items():
+            before: dict[int, int] = {}  # incarnation -> its counter at the act before (a restart starts at 0)
+            for tick, inc in sorted(acts):
+                n = self.gave_up.get((receiver, tick), 0)
+                if n > before.get(inc, 0):
+                    out.setdefault(receiver, []).append(tick)
+                before[inc] = max(n, before.get(inc, 0))
+        return out
 
     def audit(self, last_tick: int) -> tuple[int, list[Violation]]:
         """Check every (message, receiver) pair; returns how many were checked and what failed."""
@@ -103,9 +140,30 @@ class RfLedger:
                         continue
                     expected[(sender, inc, seq, receiver, at)] += 1
                 checked += 1
+        self.lates = []
         if self.late_ok:
-            for key, n in _late_matches(expected, got).items():
-                expected[key] += n  # a late copy counts as the one due; what is left unmatched is reported below
+            gave_up = self._gave_up_ticks()
+            for (sender, inc, seq, receiver, at), owed in _late_matches(expected, got):
+                expected[(sender, inc, seq, receiver, at)] += 1  # the late copy counts as the one owed
+                expected[(sender, inc, seq, receiver, owed)] -= 1
+                s = self.sent[(sender, inc, seq)]
+                # The machine made it late only if the receiver acted, between its sending and the tick it was
+                # owed at, without some message it was waiting for: else it held the copy and did not hand it over.
+                waited = [t for t in gave_up.get(receiver, []) if s.tick < t <= owed]
+                name = f"{sender}.{inc}.{seq}"
+                if not waited:
+                    violations.append(
+                        Violation(
+                            "rf_delivery",
+                            at,
+                            f"{name} delivered to {receiver} at {at}, {at - owed} ticks after it was owed at {owed},"
+                            f" though {receiver} gave up waiting for nothing since it was sent at {s.tick}",
+                        )
+                    )
+                    continue
+                ticks = acted_at[receiver]
+                skipped = sum(1 for t in range(s.tick + 1, owed) if t not in ticks)
+                self.lates.append(Late(name, receiver, owed, at, waited[-1], skipped))
         for key, n in expected.items():
             have = got.get(key, 0)
             if have != n and n > 0:
@@ -143,30 +201,28 @@ class RfLedger:
         return checked, violations
 
 
-def _late_matches(expected: Counter[_Key], got: Counter[_Key]) -> Counter[_Key]:
+def _late_matches(expected: Counter[_Key], got: Counter[_Key]) -> list[tuple[_Key, int]]:
     """Match each copy delivered after its due tick to the earliest copy due before it and not delivered then.
 
     On a wall clock a receiver acts when the period is up, not when the message is in: a copy may come a
-    tick or more late, and the creature counts it (rf_late). Returns the moves: +1 at the tick delivered,
-    -1 at the tick it was due.
+    tick or more late, and the creature counts it (rf_late). Returns each late copy's key (at the tick it
+    was delivered) with the tick it was owed at.
     """
     wanted: dict[tuple[str, int, int, str], list[int]] = {}  # (message, receiver) -> ticks due, not delivered then
     for (sender, inc, seq, receiver, t), n in expected.items():
         wanted.setdefault((sender, inc, seq, receiver), []).extend(
             [t] * max(0, n - got.get((sender, inc, seq, receiver, t), 0))
         )
-    moves: Counter[_Key] = Counter()
+    matches: list[tuple[_Key, int]] = []
     for (sender, inc, seq, receiver, t), n in sorted(got.items()):
         pair = (sender, inc, seq, receiver)
         extra = n - expected.get((sender, inc, seq, receiver, t), 0)
         due = sorted(wanted.get(pair, []))
         while extra > 0 and due and due[0] < t:
-            d = due.pop(0)
-            moves[(sender, inc, seq, receiver, t)] += 1
-            moves[(sender, inc, seq, receiver, d)] -= 1
+            matches.append(((sender, inc, seq, receiver, t), due.pop(0)))
             extra -= 1
         wanted[pair] = due
-    return moves
+    return matches
 
 
 def _next_after(ticks: list[int], t: int) -> int | None:

@@ -129,7 +129,7 @@ class WorldCore(RunSummaries):
             # On a wall clock the world does not wait: the act's motion is lost, its events are not (once,
             # though the creature may repeat the act).
             m.acted = msg.tick
-            self.ledger.on_act(msg.sender, msg.inc, msg.tick, msg.delivered)
+            self.ledger.on_act(msg.sender, msg.inc, msg.tick, msg.delivered, msg.counters.rf_missing)
             self._event(Event(tick=msg.tick, kind="late_act", creature=msg.sender, hops=self.tick - msg.tick))
             for ev in msg.events:
                 self._event(ev)
@@ -314,7 +314,7 @@ class WorldCore(RunSummaries):
         for name, act in sorted(actions.items()):
             m = self.members[name]
             m.acted = t
-            self.ledger.on_act(name, act.inc, t, act.delivered)
+            self.ledger.on_act(name, act.inc, t, act.delivered, act.counters.rf_missing)
             for ev in act.events:
                 if ev.kind == "stuck" and ev.object is None and ev.x is not None and ev.y is not None:
                     # Observer's annotation: the creature only knows UNKNOWN; the trace names the object.

@@ -10,7 +10,7 @@ from protocol.faults import FaultPlan
 from protocol.messages import Bye, Event
 from protocol.scenario import Scenario
 from protocol.summary import CheckResult, Checks, CreatureTally, Finding, Outcome, RunSummary, Timing, WorldTally
-from world_service.checkers import Violation
+from world_service.checkers import RfLedger, Violation
 from world_service.members import Member
 from world_service.state import WorldState
 from world_service.tasks import TaskBook
@@ -32,6 +32,7 @@ class RunSummaries:
     plan: FaultPlan
     digest: hashlib.blake2b
     audit: tuple[int, list[Violation]]
+    ledger: RfLedger
     violations: list[Violation]
     byes: dict[str, Bye]
 
@@ -60,7 +61,13 @@ class RunSummaries:
             timing=timing,
             trace_digest=self.digest.hexdigest(),
             checks=Checks(
-                rf_delivery=CheckResult([Finding.of(v) for v in rf_violations[:100]], len(rf_violations), checked),
+                rf_delivery=CheckResult(
+                    [Finding.of(v) for v in rf_violations[:100]],
+                    len(rf_violations),
+                    checked,
+                    late=[Finding("late", x.delivered_at, x.detail, [x.receiver]) for x in self.ledger.lates[:100]],
+                    late_count=len(self.ledger.lates),
+                ),
                 safety=CheckResult([Finding.of(v) for v in self.violations[:100]], len(self.violations), ticks),
             ),
             peak_rss_kb={k: b.peak_rss_kb for k, b in self.byes.items() if b.peak_rss_kb},

@@ -82,7 +82,7 @@ def check_ledger(tr: Transcript) -> list[Finding]:
             ledger.on_links(msg.tick, reach.links(msg.tick))
         ledger.on_sent(msg.sender, msg.inc, msg.seq, str(type(msg).__struct_config__.tag), msg.tick)
     for act in tr.all_acts():
-        ledger.on_act(act.sender, act.inc, act.tick, act.delivered)
+        ledger.on_act(act.sender, act.inc, act.tick, act.delivered, act.counters.rf_missing)
     _, violations = ledger.audit(tr.last_tick)
     out.extend(Finding("rf_ledger", v.tick, v.detail) for v in violations)
     return out

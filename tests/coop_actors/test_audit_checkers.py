@@ -192,17 +192,24 @@ def test_acting_with_manifest_messages_missing_is_a_lockstep_violation_once_per_
     assert [v.tick for v in check_lockstep(tr)] == [2, 4]
 
 
-def test_a_copy_handed_over_a_tick_late_breaks_the_rf_ledger_of_a_lockstep_run_but_not_of_a_realtime_one() -> None:
-    def run(wall_clock: bool) -> list[str]:
+def test_a_copy_handed_over_late_breaks_a_lockstep_runs_ledger_and_a_realtime_one_only_if_nobody_waited() -> None:
+    def run(wall_clock: bool, gave_up: bool = True) -> list[str]:
         tr = tr_with(Chirp(**env("r1", 0, 1), x=0, y=0))
         tr.wall_clock = wall_clock
         for t in (1, 2, 3, 4):
             tr.add_act(act("r1", t))
-            tr.add_act(act("r2", t, [MsgId("r1", 1, 0)] if t == 4 else []))
+            # r2 acts on tick 2, when the chirp was due, having given up waiting for it (its rf_missing grows).
+            missing = 1 if gave_up and t >= 2 else 0
+            tr.add_act(act("r2", t, [MsgId("r1", 1, 0)] if t == 4 else [], missing=missing))
         tr.frames.update({t: WorldFrame(**env("world", t, t), radius=300) for t in (1, 2, 3, 4)})
         return [f.detail for f in check_ledger(tr)]
 
     assert run(wall_clock=False) != [] and run(wall_clock=True) == []
+    # A copy r2 was never waiting for, handed over late all the same, is the runtime's bug on a wall clock too.
+    assert run(wall_clock=True, gave_up=False) == [
+        "r1.1.0 delivered to r2 at 4, 2 ticks after it was owed at 2, though r2 gave up waiting for nothing"
+        " since it was sent at 1"
+    ]
 
 
 def test_two_objects_overlapping_in_a_frame_are_reported_once_at_the_first_tick() -> None:

@@ -99,29 +99,56 @@ def test_the_ledger_names_a_duplicate_the_injector_did_not_make() -> None:
     assert "delivered 2 times, due 1" in v.detail
 
 
-def _late_run(late_ok: bool, acted: tuple[int, ...], at: int) -> list[str]:
-    """a sends one message at tick 1 (due at 2); b acts at the ticks given and is handed it at `at`."""
+def _late_run(late_ok: bool, acted: tuple[int, ...], at: int, gave_up: int | None = 2) -> tuple[list[str], RfLedger]:
+    """a sends one message at tick 1 (due at 2); b acts at the ticks given and is handed it at `at`.
+
+    b acts on tick `gave_up` without a message it waited for (its rf_missing grows there), or never with None.
+    """
     ledger = RfLedger(FaultPlan(), seed=1, late_ok=late_ok)
     ledger.on_sent("a", 1, 0, "chirp", 1)
     for t in acted:
-        ledger.on_act("b", 1, t, [MsgId("a", 1, 0)] if t == at else [])
-    return [v.detail for v in ledger.audit(6)[1]]
+        missing = 1 if gave_up is not None and t >= gave_up else 0
+        ledger.on_act("b", 1, t, [MsgId("a", 1, 0)] if t == at else [], missing)
+    return [v.detail for v in ledger.audit(6)[1]], ledger
 
 
-def test_on_a_wall_clock_a_message_handed_over_late_is_late_not_wrong() -> None:
-    assert _late_run(late_ok=True, acted=(1, 2, 3, 4), at=4) == []
+def test_on_a_wall_clock_a_message_handed_over_late_after_its_receiver_gave_up_waiting_is_late_not_wrong() -> None:
+    violations, ledger = _late_run(late_ok=True, acted=(1, 2, 3, 4), at=4)
+    assert violations == []
+    (late,) = ledger.lates
+    assert (late.msg, late.receiver, late.owed_at, late.delivered_at, late.gave_up_at) == ("a.1.0", "b", 2, 4, 2)
+    assert "2 ticks late: b acted on tick 2 before it arrived" in late.detail
     # In lockstep the same delivery is a bug: the receiver acted at the due tick without it.
-    assert _late_run(late_ok=False, acted=(1, 2, 3, 4), at=4) == [
+    assert _late_run(late_ok=False, acted=(1, 2, 3, 4), at=4)[0] == [
         "a.1.0 to b: never delivered",
         "a.1.0 delivered to b at 4 but due at [2]",
     ]
 
 
+def test_on_a_wall_clock_a_late_copy_its_receiver_never_waited_for_is_a_violation() -> None:
+    # b acted on ticks 2 and 3 missing nothing, so it held the message and did not hand it over: a runtime bug.
+    violations, ledger = _late_run(late_ok=True, acted=(1, 2, 3, 4), at=4, gave_up=None)
+    assert violations == [
+        "a.1.0 delivered to b at 4, 2 ticks after it was owed at 2, though b gave up waiting for nothing"
+        " since it was sent at 1"
+    ]
+    assert ledger.lates == []
+    # Giving up on something only after the tick it was owed at does not explain it either.
+    assert _late_run(late_ok=True, acted=(1, 2, 3, 4), at=4, gave_up=3)[0] != []
+
+
+def test_a_late_copy_names_the_ticks_its_receivers_loop_skipped() -> None:
+    _, ledger = _late_run(late_ok=True, acted=(1, 4, 5), at=5, gave_up=4)
+    (late,) = ledger.lates
+    assert (late.owed_at, late.delivered_at, late.skipped) == (4, 5, 2)
+    assert late.detail.endswith("its loop skipped 2 ticks")
+
+
 def test_a_receiver_that_skipped_the_due_tick_is_owed_the_message_at_the_next_tick_it_acts() -> None:
-    assert _late_run(late_ok=False, acted=(1, 3, 4), at=3) == []
-    assert _late_run(late_ok=False, acted=(1, 3, 4), at=4) != []
+    assert _late_run(late_ok=False, acted=(1, 3, 4), at=3)[0] == []
+    assert _late_run(late_ok=False, acted=(1, 3, 4), at=4)[0] != []
     # Late is not never: a message never handed over is named on a wall clock too.
-    assert _late_run(late_ok=True, acted=(1, 2, 3, 4), at=99) == ["a.1.0 to b: never delivered"]
+    assert _late_run(late_ok=True, acted=(1, 2, 3, 4), at=99)[0] == ["a.1.0 to b: never delivered"]
 
 
 def _rejoined_run(late_ok: bool) -> list[str]:
