@@ -215,7 +215,7 @@ class Fleet:
         return args
 
     async def start_recorder(self, path: str) -> Child:
-        args = ["record", *self._common("recorder"), "--out", path]
+        args = ["record", *self._common("recorder"), "--out", path, "--realtime", str(self.cfg.realtime_hz)]
         return await self._spawn("recorder", "recorder", args, stdout=True)
 
     def find(self, name: str, inc: int) -> Child | None:

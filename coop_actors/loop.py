@@ -100,6 +100,10 @@ class CreatureLoop:
         self.last_act: Act | None = None
         self.stalled_until = 0  # a stalled loop (a robot fault) skips every tick before this one
         self._held: Act | None = None  # the act of the stalled tick, published when the stall ends
+        # A replay of a wall-clock run: each tick's inbox is what the run handed over then (tick -> ids), taken
+        # from every message heard, instead of what the injector made due; None in a live run.
+        self.script: dict[int, list[MsgId]] | None = None
+        self._heard: dict[MsgId, RfMsg] = {}
         # What the run id adds to each encoded message. It names the run on a shared bus, not anything a
         # creature knows or its radio would carry, so no budget counts it: were it counted, a run's
         # behaviour would depend on its id (a fleet's is longer than the in-process engine's).
@@ -122,6 +126,8 @@ class CreatureLoop:
         if not link.add(msg.seq):
             return  # the bus itself repeated it; only injected copies count as duplicates
         self.c.rf_heard += 1
+        if self.script is not None:
+            self._heard[MsgId(msg.sender, msg.inc, msg.seq)] = msg
         if msg.tick > self.last_tick:
             # Sent in a tick this creature has not acted on: its links (the radio's range) and the fault plan
             # (an operator may change it live) come with that tick, so the decision waits for it. It loses
@@ -214,6 +220,10 @@ class CreatureLoop:
         self._decide_waiting(t)
         inbox: list[RfMsg] = []
         delivered: list[MsgId] = []
+        if self.script is not None:
+            self._due.clear()  # the run's own schedule decides, not the injector's
+            delivered = list(self.script.pop(t, []))
+            inbox = [self._heard[m] for m in delivered if m in self._heard]
         while self._due and self._due[0][0] <= t:
             due, sender, inc, seq, _copy, msg = heapq.heappop(self._due)
             if due < t:

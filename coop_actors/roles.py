@@ -72,6 +72,7 @@ def add_record_parser(sub: Any) -> None:
     _process_args(rec)
     rec.add_argument("--out", required=True, help="the MCAP file to write")
     rec.add_argument("--no-scene", action="store_true", help="do not write the foxglove.SceneUpdate channel")
+    rec.add_argument("--realtime", type=float, default=0.0, help="the run's wall-clock rate (0: lockstep)")
 
 
 LOOP_ENV = "COOP_LOOP"
@@ -180,6 +181,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
         args.zenoh_config,
         scenes=not args.no_scene,
         peer=args.peer,
+        realtime_hz=args.realtime,
     )
     return asyncio.run(run_recorder(opts))
 

@@ -89,7 +89,14 @@ def print_summary(summary: RunSummary) -> None:
     out.write(f"trace digest {summary.trace_digest}\n")
     if summary.trace:
         out.write(f"trace file {summary.trace}\n")
-    out.write(f"reproduce: {summary.reproduce}\n")
+    if "--realtime" in summary.reproduce.split():
+        # The seed does not decide a wall-clock run: which ticks each creature acted on, what it held when it
+        # did and which acts reached the world in time were the machine's doing. Its trace records them.
+        again = f"coop trace replay {summary.trace}" if summary.trace else "none: it was not traced (drop --no-trace)"
+        out.write(f"reproduce: {again}  (a wall-clock run: its seed alone gives another run)\n")
+        out.write(f"rerun the seed: {summary.reproduce}\n")
+    else:
+        out.write(f"reproduce: {summary.reproduce}\n")
     if summary.verdict:
         out.write(f"verdict: {summary.verdict} (exit code {summary.exit_code})\n")
 
@@ -106,7 +113,7 @@ def _checkers(summary: RunSummary) -> None:
         rf = checks.rf_delivery
         example = f"; first: {rf.late[0].detail}" if rf.late else ""
         late = count(rf.late_count, "RF copy", "RF copies")
-        out.write(f"late on the wall clock: {late}, each after its receiver gave up waiting{example}\n")
+        out.write(f"late on the wall clock: {late}, each the machine's doing{example}\n")
     audit = checks.audit
     if not audit:
         out.write("checkers: ground truth not run (no trace to read; see --no-trace)\n")

@@ -110,7 +110,7 @@ class RunSummary(Struct, frozen=True, kw_only=True):
     processes: list[ProcessInfo] = []
     reproduce: str = ""
     trace: str | None = None
-    engine: Literal["fleet", "inproc"] = "fleet"
+    engine: Literal["fleet", "inproc", "replay"] = "fleet"
     cpu_ms: dict[str, int] = {}  # each creature incarnation's CPU time (user and system), from its bye
     pss_kb: dict[str, int] = {}  # each creature incarnation's proportional set size as it left, from its bye
     # What `coop run` exits with and its name (coop_actors.exits has the table); unset in the world's own file.

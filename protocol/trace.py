@@ -5,6 +5,7 @@ from __future__ import annotations
 from msgspec import Struct
 
 from protocol.acts import Event
+from protocol.control import Command
 from protocol.envelope import Msg, MsgId
 from protocol.faults import FaultPlan
 from protocol.poses import BodyPose, ObjectPose
@@ -51,6 +52,7 @@ class WorldFrame(Msg, frozen=True, tag="frame"):
     plans: dict[str, str] = {}
     faults: FaultPlan | None = None  # the run's fault plan, on the frame of a tick an operator changed it live
     acted: dict[str, int] = {}  # creature -> the tick of the act the step applied (its own, unless a bug)
+    commands: list[Command] = []  # the operator's live commands the world took as the tick opened, in order
 
 
 class Verdict(Struct, frozen=True, array_like=True):

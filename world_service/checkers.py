@@ -42,16 +42,19 @@ class Late:
     receiver: str
     owed_at: int  # the tick it was due at, or the next tick the receiver acted on after that
     delivered_at: int
-    gave_up_at: int  # the tick at which the receiver acted without it, having waited its RF deadline
+    gave_up_at: int  # the tick the receiver acted on without it, after waiting its RF deadline (0: it did not)
     skipped: int  # ticks between sending and owed_at that the receiver's loop did not act on (it lagged)
+    sender_late: bool = False  # the sender's act (which counts it) reached the world late: no tick named it in time
 
     @property
     def detail(self) -> str:
         lag = f"; its loop skipped {self.skipped} ticks" if self.skipped else ""
-        return (
-            f"{self.msg} to {self.receiver} at {self.delivered_at}, {self.delivered_at - self.owed_at} ticks late:"
-            f" {self.receiver} acted on tick {self.gave_up_at} before it arrived (it waited its RF deadline){lag}"
-        )
+        if self.sender_late:
+            why = "its sender's act of the tick it was sent in reached the world late, so no tick named it in time"
+        else:
+            why = f"{self.receiver} acted on tick {self.gave_up_at} before it arrived (it waited its RF deadline)"
+        late = self.delivered_at - self.owed_at
+        return f"{self.msg} to {self.receiver} at {self.delivered_at}, {late} ticks late: {why}{lag}"
 
 
 @dataclass(slots=True)
@@ -70,6 +73,7 @@ class RfLedger:
     late_ok: bool = False  # a wall-clock run: a copy delivered after its due tick may be late, not wrong
     gave_up: dict[tuple[str, int], int] = field(default_factory=dict)  # (receiver, tick) -> its rf_missing then
     lates: list[Late] = field(default_factory=list)  # what audit() found late, each with its cause
+    late_acts: set[tuple[str, int]] = field(default_factory=set)  # (creature, tick) of acts the world took late
 
     def on_links(self, tick: int, links: dict[str, list[Link]]) -> None:
         """Whom each creature can hear at a tick (links are symmetric: also whom each one reaches)."""
@@ -90,9 +94,16 @@ class RfLedger:
             return 0.0
         return self.reach.get((sender, tick), {}).get(receiver, 1.0)
 
-    def on_act(self, receiver: str, inc: int, tick: int, delivered: list[MsgId], rf_missing: int = 0) -> None:
-        """A receiver acted on tick; rf_missing is its counter then (messages it gave up waiting for, so far)."""
+    def on_act(
+        self, receiver: str, inc: int, tick: int, delivered: list[MsgId], rf_missing: int = 0, late: bool = False
+    ) -> None:
+        """A receiver acted on tick; rf_missing is its counter then (messages it gave up waiting for, so far).
+
+        late: the act reached the world after it had stepped that tick (a wall-clock run).
+        """
         self.acted.setdefault(receiver, []).append((tick, inc))
+        if late:
+            self.late_acts.add((receiver, tick))
         if rf_missing:
             self.gave_up[(receiver, tick)] = rf_missing
         self.joined[(receiver, inc)] = min(tick, self.joined.get((receiver, inc), tick))  # late acts come out of order
@@ -150,20 +161,22 @@ class RfLedger:
                 # The machine made it late only if the receiver acted, between its sending and the tick it was
                 # owed at, without some message it was waiting for: else it held the copy and did not hand it over.
                 waited = [t for t in gave_up.get(receiver, []) if s.tick < t <= owed]
+                sender_late = (sender, s.tick) in self.late_acts
                 name = f"{sender}.{inc}.{seq}"
-                if not waited:
+                if not waited and not sender_late:
                     violations.append(
                         Violation(
                             "rf_delivery",
                             at,
                             f"{name} delivered to {receiver} at {at}, {at - owed} ticks after it was owed at {owed},"
-                            f" though {receiver} gave up waiting for nothing since it was sent at {s.tick}",
+                            f" though {receiver} gave up waiting for nothing since it was sent at {s.tick}"
+                            f" and its sender's act of that tick was on time",
                         )
                     )
                     continue
                 ticks = acted_at[receiver]
                 skipped = sum(1 for t in range(s.tick + 1, owed) if t not in ticks)
-                self.lates.append(Late(name, receiver, owed, at, waited[-1], skipped))
+                self.lates.append(Late(name, receiver, owed, at, waited[-1] if waited else 0, skipped, sender_late))
         for key, n in expected.items():
             have = got.get(key, 0)
             if have != n and n > 0:

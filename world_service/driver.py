@@ -126,8 +126,10 @@ async def run_lockstep(
         if t == 1:
             first_tick_at = clock.now()
         if period:
-            # A fixed schedule, not a fixed sleep: step time does not stretch the period.
-            await until(lambda: False, max(0.0, first_tick_at + paused + t * period - clock.now()), clock, stop)
+            # A fixed schedule, not a fixed sleep: step time does not stretch the period. Behind it, the loop
+            # still yields once, so the acts that came are taken: a world that fell behind heard none of them.
+            left = first_tick_at + paused + t * period - clock.now()
+            await (until(lambda: False, left, clock, stop) if left > 0 else clock.wait(stop.wake, 0.0))
         else:
             await _barrier(core, port, clock, pacing, stop, t, cmds)
         mark("acted", t)

@@ -72,6 +72,7 @@ class WorldCore(RunSummaries):
         self.acts: dict[str, Act] = {}
         self.sense: dict[str, list[Any]] = {}
         self.pending_cmds: list[Command] = []
+        self._live_cmds: dict[int, list[Command]] = {}  # tick -> the live commands taken as it opened
         self.scheduled = sorted(
             ((c.tick, i, scheduled_to_command(run_id, c, i)) for i, c in enumerate(scenario.commands)),
             key=lambda x: (x[0], x[1]),
@@ -80,8 +81,7 @@ class WorldCore(RunSummaries):
         self.events: list[Event] = []
         self._tick_events: dict[int, list[Event]] = {}  # by tick, until the tick's frame is made
         self.digest = hashlib.blake2b(digest_size=16)
-        self.late_acts = 0
-        self.tick = 0
+        self.late_acts = self.tick = 0
         self.ledger = RfLedger(scenario.faults, seed)
         self.violations: list[Violation] = []
         self.byes: dict[str, Bye] = {}  # each incarnation's last word: its peak RSS and CPU time
@@ -90,8 +90,7 @@ class WorldCore(RunSummaries):
         self.plan: FaultPlan = scenario.faults  # changed only by an operator's live fault commands
         self.plan_changed = 0  # the tick it last changed at
         self.procs: list[tuple[Literal["kill", "restart"], str]] = []  # live kills and restarts, due now
-        # With a radio range: the batches of messages sent since the last tick, (sender, inc, first) -> (count,
-        # send tick), which become each receiver's `owed`; and the owed of the tick being sent (its resends too).
+        # With a radio range: what was sent since the last tick (each receiver's `owed`), and the tick's owed.
         self._fresh: dict[tuple[str, int, int], tuple[int, int]] = {}
         self._owed: tuple[int, dict[str, list[SentRange]]] = (0, {})
         self._stepped: Stepped | None = None  # the tick stepped last, while its frame is owed
@@ -129,7 +128,7 @@ class WorldCore(RunSummaries):
             # On a wall clock the world does not wait: the act's motion is lost, its events are not (once,
             # though the creature may repeat the act).
             m.acted = msg.tick
-            self.ledger.on_act(msg.sender, msg.inc, msg.tick, msg.delivered, msg.counters.rf_missing)
+            self.ledger.on_act(msg.sender, msg.inc, msg.tick, msg.delivered, msg.counters.rf_missing, late=True)
             self._event(Event(tick=msg.tick, kind="late_act", creature=msg.sender, hops=self.tick - msg.tick))
             for ev in msg.events:
                 self._event(ev)
@@ -228,6 +227,8 @@ class WorldCore(RunSummaries):
         due: list[Command] = []
         while self.scheduled and self.scheduled[0][0] <= t:
             due.append(self.scheduled.pop(0)[2])
+        if self.pending_cmds:  # on the tick's frame: a replay gives them back here
+            self._live_cmds[t] = list(self.pending_cmds)
         due, held = self.uplink.route(t, [*due, *self.pending_cmds])
         self.pending_cmds = []
         for c, at in held:  # on the operator's link until its next window: told, with the ticks it waits
@@ -353,8 +354,10 @@ class WorldCore(RunSummaries):
         plans = {n: a.plan for n, a in done.actions.items()}
         frame = frame_of(self.run_id, done.state, done.events, plans)
         self._digest(done.tick, done.actions, frame)
-        acted = {n: a.tick for n, a in done.actions.items()}
-        return msgspec.structs.replace(frame, digest=self.digest.hexdigest(), faults=done.live, acted=acted)
+        acted, t = {n: a.tick for n, a in done.actions.items()}, done.tick
+        return msgspec.structs.replace(
+            frame, digest=self.digest.hexdigest(), faults=done.live, acted=acted, commands=self._live_cmds.pop(t, [])
+        )
 
     def _event(self, ev: Event) -> None:
         self.events.append(ev)

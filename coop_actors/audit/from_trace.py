@@ -19,8 +19,11 @@ _obs = msgspec.json.Decoder(Observation)
 _tick = msgspec.json.Decoder(Tick)
 
 
-def transcript_of(path: str | Path, wall_clock: bool = False) -> Transcript:
-    """Everything the checkers need of one recorded run (wall_clock: it was paced by one, ``--realtime``)."""
+def transcript_of(path: str | Path, wall_clock: bool | None = None) -> Transcript:
+    """Everything the checkers need of one recorded run (wall_clock: it was paced by one, ``--realtime``).
+
+    Without wall_clock, the trace's own metadata says whether it was.
+    """
     with TraceReader(str(path)) as reader:
         meta = run_meta(reader)
         if not meta.scenario_data:
@@ -28,7 +31,7 @@ def transcript_of(path: str | Path, wall_clock: bool = False) -> Transcript:
         sc = msgspec.convert(meta.scenario_data, Scenario)
         if meta.live_faults is not None:
             sc = msgspec.structs.replace(sc, faults=meta.faults)  # an operator changed them during the run
-        tr = Transcript(sc, meta.seed, wall_clock=wall_clock)
+        tr = Transcript(sc, meta.seed, wall_clock=meta.realtime_hz > 0 if wall_clock is None else wall_clock)
         restarted: list[tuple[str, int]] = []  # (creature, tick): the new incarnation is read off its acts below
         for _, f in frames(reader):
             tr.frames[f.tick] = f

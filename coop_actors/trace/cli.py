@@ -12,7 +12,7 @@ from protocol.notation import parse_range
 
 __all__ = ["TRACE_COMMANDS", "add_trace_parser"]
 
-VERBS = ("info", "show", "lost", "why", "diff", "render")
+VERBS = ("info", "show", "lost", "why", "diff", "render", "replay")
 
 
 def add_trace_parser(sub: Any) -> None:
@@ -57,6 +57,8 @@ def add_trace_parser(sub: Any) -> None:
         help="one picture (the last tick asked for), an animation, or a folder of frames",
     )
     p.add_argument("--dpi", type=int, default=100, help="pixels per inch of the 8-inch picture (default: 800 px)")
+    p = verbs.add_parser("replay", help="run it again in lockstep on its own schedule (a wall-clock run too)")
+    p.add_argument("file")
     for name in VERBS:
         verbs.choices[name].add_argument("--json", action="store_true", help="print one JSON document")
 
@@ -70,6 +72,8 @@ def _cmd_trace(args: argparse.Namespace) -> int:
     from coop_actors.trace import explain, lost, query, render
     from coop_actors.trace.reader import TraceReader
 
+    if args.verb == "replay":
+        return _replay(args)
     ticks = _ticks(args)  # before opening the file: a bad range is the caller's mistake, not the trace's
     if args.verb == "render":
         render.out_kind(args.out)  # so is an --out that is neither FILE.png, FILE.gif nor a folder
@@ -119,3 +123,37 @@ def _cmd_trace(args: argparse.Namespace) -> int:
 
 
 TRACE_COMMANDS: dict[str, Handler] = {"trace": _cmd_trace}
+
+
+def _replay(args: argparse.Namespace) -> int:
+    """``coop trace replay FILE``: exit 0 with the trace's digest, 1 with another, 3 with a checker violation."""
+    import msgspec
+
+    from coop_actors.campaign.replay_trace import replay_trace
+    from coop_actors.run_text import violations
+    from coop_actors.trace.text import TEXT
+
+    r = replay_trace(args.file)
+    s = r.summary
+    found = violations(s)
+    code = EXIT_VIOLATIONS if found else EXIT_OK if r.same else EXIT_FAILED
+    d = r.diverged
+    out: dict[str, Any] = {
+        "file": args.file,
+        "wall_clock": r.wall_clock,
+        "ticks": s.ticks,
+        "recorded_ticks": r.recorded_ticks,
+        "outcome": s.outcome,
+        "digest": s.trace_digest,
+        "recorded_digest": r.recorded_digest,
+        "same": r.same,
+        "diverged": None if d is None else {"tick": d[0], "creature": d[1], "field": d[2]},
+        "violations": found,
+        "late": s.checks.rf_delivery.late_count,
+        **verdict_fields(code),
+    }
+    if args.json:
+        sys.stdout.buffer.write(msgspec.json.encode(out) + b"\n")
+    else:
+        TEXT["replay"](out, args)
+    return code

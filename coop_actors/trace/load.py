@@ -95,6 +95,7 @@ class RunMeta(Struct):
     scenario: str = ""
     scenario_data: dict[str, Any] = {}
     live_faults: dict[str, Any] | None = None  # the plan as an operator changed it live, if one did
+    realtime_hz: float = 0.0  # a wall-clock run's rate (0: lockstep)
 
     @property
     def faults(self) -> FaultPlan:
@@ -138,7 +139,11 @@ def run_meta(reader: TraceReader) -> RunMeta:
         except msgspec.DecodeError:
             live = None
     scenario_data = data if isinstance(data, dict) else {}
-    return RunMeta(meta.get("run_id", ""), seed, meta.get("scenario", ""), scenario_data, live)
+    try:
+        hz = max(0.0, float(meta.get("realtime_hz", "0")))
+    except ValueError:
+        hz = 0.0
+    return RunMeta(meta.get("run_id", ""), seed, meta.get("scenario", ""), scenario_data, live, hz)
 
 
 def _decode(cls: Any, data: bytes) -> Any:

@@ -46,6 +46,7 @@ class RecorderOptions:
     config_file: str | None = None
     scenes: bool = True
     peer: bool = False  # a peer session (the peer bus profile) instead of a client of the router
+    realtime_hz: float = 0.0  # the run's wall-clock rate, for its readers (0: lockstep)
 
 
 class _Recorder:
@@ -127,7 +128,8 @@ async def run_recorder(opts: RecorderOptions) -> int:
     name = str(scenario.get("name", "")) if isinstance(scenario, dict) else ""
     Path(opts.out).parent.mkdir(parents=True, exist_ok=True)
     writer = TraceWriter(opts.out, scenes=_scene_builder(scenario) if opts.scenes else None)
-    writer.write_run(opts.run_id, opts.seed, name, text)
+    extra = {"realtime_hz": repr(opts.realtime_hz)} if opts.realtime_hz > 0 else {}
+    writer.write_run(opts.run_id, opts.seed, name, text, **extra)
     rec: _Recorder | None = None
     try:
         with Bus(client_config(opts.connect, opts.config_file, peer=opts.peer), opts.run_id, loop) as bus:

@@ -180,6 +180,17 @@ def _render(out: Out, _args: argparse.Namespace) -> None:
     _w(f"wrote {count(out['frames'], 'picture')} to {out['out']}")
 
 
+def _replay(out: Out, args: argparse.Namespace) -> None:
+    how = "a wall-clock run" if out["wall_clock"] else "a lockstep run"
+    _w(f"replayed {args.file} ({how}) in lockstep on its own schedule: {out['ticks']} ticks, outcome {out['outcome']}")
+    _w(f"digest {out['digest']} (the trace's: {out['recorded_digest']}): {'the same' if out['same'] else 'DIFFERENT'}")
+    d = out["diverged"]
+    if d is not None:
+        _w(f"first act made otherwise: {d['creature']} at tick {d['tick']} ({d['field']})")
+    _w(f"checkers: {out['violations']} violations; late RF copies {out['late']}")
+    _w(f"verdict: {out['verdict']} (exit code {out['exit_code']})")
+
+
 TEXT: dict[str, Callable[[Out, argparse.Namespace], None]] = {
     "info": _info,
     "show": _show,
@@ -187,4 +198,5 @@ TEXT: dict[str, Callable[[Out, argparse.Namespace], None]] = {
     "why": _why,
     "diff": _diff,
     "render": _render,
+    "replay": _replay,
 }

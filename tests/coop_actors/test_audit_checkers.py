@@ -208,7 +208,7 @@ def test_a_copy_handed_over_late_breaks_a_lockstep_runs_ledger_and_a_realtime_on
     # A copy r2 was never waiting for, handed over late all the same, is the runtime's bug on a wall clock too.
     assert run(wall_clock=True, gave_up=False) == [
         "r1.1.0 delivered to r2 at 4, 2 ticks after it was owed at 2, though r2 gave up waiting for nothing"
-        " since it was sent at 1"
+        " since it was sent at 1 and its sender's act of that tick was on time"
     ]
 
 

@@ -76,3 +76,17 @@ def test_coop_bench_paper_runs_the_paper_fleet_on_both_buses_with_one_digest() -
     recorded = json.loads((Path(__file__).parents[1] / "data" / "digests.json").read_text())["paper 1 none"]
     assert {d for r in rows for d in r["digests"]} == {recorded}
     assert all(r["ticks_per_s"] > 0 and r["floor_ticks_per_s"] > 0 and r["of_floor"] > 0 for r in rows)
+
+
+def test_a_realtime_run_under_a_cpu_hog_and_live_commands_explains_every_late_copy_and_violates_nothing() -> None:
+    stress = Path(__file__).resolve().parents[2] / "benchmarks" / "wallclock_stress.py"
+    proc = subprocess.run(
+        [sys.executable, str(stress), "--runs", "1", "--hz", "60", "--hogs", "1", "--no-page"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=stress.parent,
+    )
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "runs with a violation: 0" in proc.stdout and "outcomes: {'done': 1}" in proc.stdout, proc.stdout
+    assert "(0 refused)" in proc.stdout  # the live commands all reached the world

@@ -130,11 +130,25 @@ def test_on_a_wall_clock_a_late_copy_its_receiver_never_waited_for_is_a_violatio
     violations, ledger = _late_run(late_ok=True, acted=(1, 2, 3, 4), at=4, gave_up=None)
     assert violations == [
         "a.1.0 delivered to b at 4, 2 ticks after it was owed at 2, though b gave up waiting for nothing"
-        " since it was sent at 1"
+        " since it was sent at 1 and its sender's act of that tick was on time"
     ]
     assert ledger.lates == []
     # Giving up on something only after the tick it was owed at does not explain it either.
     assert _late_run(late_ok=True, acted=(1, 2, 3, 4), at=4, gave_up=3)[0] != []
+
+
+def test_on_a_wall_clock_a_copy_whose_senders_act_reached_the_world_late_is_late_not_wrong() -> None:
+    # a's act of tick 1 (which counts the message) came after the world stepped tick 1: tick 2 did not name it,
+    # so b acted on tick 2 without waiting for it, and had it at tick 3.
+    ledger = RfLedger(FaultPlan(), seed=1, late_ok=True)
+    ledger.on_sent("a", 1, 0, "chirp", 1)
+    ledger.on_act("a", 1, 1, [], late=True)
+    for t in (1, 2, 3):
+        ledger.on_act("b", 1, t, [MsgId("a", 1, 0)] if t == 3 else [])
+    assert ledger.audit(4)[1] == []
+    (late,) = ledger.lates
+    assert late.sender_late and late.gave_up_at == 0
+    assert "its sender's act of the tick it was sent in reached the world late" in late.detail
 
 
 def test_a_late_copy_names_the_ticks_its_receivers_loop_skipped() -> None:

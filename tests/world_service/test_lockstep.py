@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import heapq
 import itertools
 from collections.abc import Callable, Mapping
@@ -40,6 +41,7 @@ class FakeClock:
         heapq.heappush(self._timers, (when, next(self._order), fn))
 
     async def wait(self, waker: Waker, timeout: float) -> None:
+        await asyncio.sleep(0)  # a wait yields to the loop, as a real one does: what the bus handed over runs
         self.waited.append(timeout)
         end = self.t + timeout
         if self._timers and self._timers[0][0] <= end:
@@ -76,6 +78,8 @@ class Port:
         self.frames: list[WorldFrame] = []
         self.hello_after_s: float | None = 0.5  # a restarted creature says hello this long after its restart
         self.act_order: Callable[[list[str]], list[str]] = lambda names: names
+        self.acts_by_callback = False  # acts reach the world as a bus hands them over: once its loop yields
+        self.tick_costs_s = 0.0  # the clock moves on this much while the creatures work on a tick
 
     def publish_tick(self, tick: Tick, obs: Mapping[str, Observation]) -> None:
         targets = sorted(obs)
@@ -89,7 +93,11 @@ class Port:
                 continue
             out = self.loops[name].step(tick, obs[name], 0)
             heard.extend(rf_codec.decode(data, RUN) for _, data in out.rf)
-            self.core.on_act(out.act)
+            if self.acts_by_callback:
+                asyncio.get_running_loop().call_soon(self.core.on_act, out.act)
+            else:
+                self.core.on_act(out.act)
+        self.clock.t += self.tick_costs_s
         for msg in heard:
             for loop in self.loops.values():
                 loop.receive(msg)
@@ -189,6 +197,15 @@ async def test_realtime_ticks_follow_a_fixed_schedule_whatever_the_step_costs() 
     core, port, clock, pacing = start(scenario(max_ticks=4), realtime_hz=10.0)
     await run_lockstep(core, port, clock, pacing, Stop())
     assert [round(at, 6) for _, _, at in port.publishes] == [0.0, 0.1, 0.2, 0.3]
+
+
+async def test_a_wall_clock_world_behind_its_schedule_still_takes_every_act_that_came() -> None:
+    # Each tick costs ten periods, so the world never has to wait for its schedule; it must still let the acts in.
+    core, port, clock, pacing = start(scenario(max_ticks=6), realtime_hz=1000.0)
+    port.acts_by_callback, port.tick_costs_s = True, 0.01
+    await run_lockstep(core, port, clock, pacing, Stop())
+    assert [sorted(f.acted) for f in port.frames] == [["w1", "w2"]] * 6
+    assert core.late_acts == 0
 
 
 async def test_a_stop_during_the_barrier_ends_the_run_as_interrupted_at_once() -> None:
