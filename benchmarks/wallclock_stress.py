@@ -20,6 +20,7 @@ import argparse
 import json
 import os
 import shutil
+import signal
 import statistics
 import subprocess
 import sys
@@ -85,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--hogs", type=int, default=os.cpu_count() or 2, help="busy-looping processes beside the runs")
     ap.add_argument("--no-page", action="store_true", help="no view and no browser page")
     args = ap.parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))  # a SIGTERM still stops the hogs, view and browser
     chromium = shutil.which("chromium")
     if not args.no_page and chromium is None:
         raise SystemExit("chromium is not installed (apt-get install chromium), or pass --no-page")
@@ -110,9 +112,8 @@ def main(argv: list[str] | None = None) -> int:
                 audit = {k: v["count"] for k, v in doc["checks"]["audit"].items() if v["count"]}
                 violations = rf["count"] + doc["checks"]["safety"]["count"] + sum(audit.values())
                 for late in rf.get("late", []):
-                    causes[
-                        "its loop skipped ticks" if "skipped" in late["detail"] else "it waited its RF deadline"
-                    ] += 1
+                    why = "its sender's act came late" if "sender's act" in late["detail"] else "its receiver gave up"
+                    causes[why + (" (and the receiver skipped ticks)" if "skipped" in late["detail"] else "")] += 1
                 row = {
                     "seed": i + 1,
                     "ticks": doc["ticks"],

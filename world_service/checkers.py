@@ -41,18 +41,22 @@ class Late:
     msg: str  # sender.inc.seq
     receiver: str
     owed_at: int  # the tick it was due at, or the next tick the receiver acted on after that
-    delivered_at: int
+    delivered_at: int | None  # None: the receiver acted no more (the run ended first) before it could have it
     gave_up_at: int  # the tick the receiver acted on without it, after waiting its RF deadline (0: it did not)
     skipped: int  # ticks between sending and owed_at that the receiver's loop did not act on (it lagged)
-    sender_late: bool = False  # the sender's act (which counts it) reached the world late: no tick named it in time
+    sender_late: bool = False  # the sender's act (which counts it) did not reach the world in time: no tick named it
 
     @property
     def detail(self) -> str:
         lag = f"; its loop skipped {self.skipped} ticks" if self.skipped else ""
         if self.sender_late:
-            why = "its sender's act of the tick it was sent in reached the world late, so no tick named it in time"
+            why = "its sender's act of the tick it was sent in did not reach the world in time, so no tick named it"
         else:
             why = f"{self.receiver} acted on tick {self.gave_up_at} before it arrived (it waited its RF deadline)"
+        if self.delivered_at is None:
+            return (
+                f"{self.msg} to {self.receiver}, owed at {self.owed_at}: it acted no more before the run ended; {why}"
+            )
         late = self.delivered_at - self.owed_at
         return f"{self.msg} to {self.receiver} at {self.delivered_at}, {late} ticks late: {why}{lag}"
 
@@ -73,7 +77,7 @@ class RfLedger:
     late_ok: bool = False  # a wall-clock run: a copy delivered after its due tick may be late, not wrong
     gave_up: dict[tuple[str, int], int] = field(default_factory=dict)  # (receiver, tick) -> its rf_missing then
     lates: list[Late] = field(default_factory=list)  # what audit() found late, each with its cause
-    late_acts: set[tuple[str, int]] = field(default_factory=set)  # (creature, tick) of acts the world took late
+    on_time: set[tuple[str, int]] = field(default_factory=set)  # (creature, tick) of acts applied at their tick
 
     def on_links(self, tick: int, links: dict[str, list[Link]]) -> None:
         """Whom each creature can hear at a tick (links are symmetric: also whom each one reaches)."""
@@ -99,16 +103,24 @@ class RfLedger:
     ) -> None:
         """A receiver acted on tick; rf_missing is its counter then (messages it gave up waiting for, so far).
 
-        late: the act reached the world after it had stepped that tick (a wall-clock run).
+        late: the act was not applied at its tick (it reached the world after that tick's step, in a wall-clock run).
         """
         self.acted.setdefault(receiver, []).append((tick, inc))
-        if late:
-            self.late_acts.add((receiver, tick))
+        if not late:
+            self.on_time.add((receiver, tick))
         if rf_missing:
             self.gave_up[(receiver, tick)] = rf_missing
         self.joined[(receiver, inc)] = min(tick, self.joined.get((receiver, inc), tick))  # late acts come out of order
         if delivered:
             self.delivered[(receiver, tick)] = list(delivered)
+
+    def _why_late(
+        self, sender: str, sent: int, receiver: str, owed: int, gave_up: dict[str, list[int]]
+    ) -> tuple[list[int], bool]:
+        """What made a copy late, if the machine did: the ticks (sent, owed] its receiver acted on without some
+        message it waited for, and whether its sender's act of the send tick missed its tick (then no manifest
+        named it in time). With neither the runtime held a copy it had and did not hand it over."""
+        return [t for t in gave_up.get(receiver, []) if sent < t <= owed], (sender, sent) not in self.on_time
 
     def _gave_up_ticks(self) -> dict[str, list[int]]:
         """Per receiver, the ticks it acted on without a message it waited for (its rf_missing grew there)."""
@@ -152,16 +164,13 @@ class RfLedger:
                     expected[(sender, inc, seq, receiver, at)] += 1
                 checked += 1
         self.lates = []
+        gave_up = self._gave_up_ticks() if self.late_ok else {}
         if self.late_ok:
-            gave_up = self._gave_up_ticks()
             for (sender, inc, seq, receiver, at), owed in _late_matches(expected, got):
                 expected[(sender, inc, seq, receiver, at)] += 1  # the late copy counts as the one owed
                 expected[(sender, inc, seq, receiver, owed)] -= 1
                 s = self.sent[(sender, inc, seq)]
-                # The machine made it late only if the receiver acted, between its sending and the tick it was
-                # owed at, without some message it was waiting for: else it held the copy and did not hand it over.
-                waited = [t for t in gave_up.get(receiver, []) if s.tick < t <= owed]
-                sender_late = (sender, s.tick) in self.late_acts
+                waited, sender_late = self._why_late(sender, s.tick, receiver, owed, gave_up)
                 name = f"{sender}.{inc}.{seq}"
                 if not waited and not sender_late:
                     violations.append(
@@ -181,6 +190,15 @@ class RfLedger:
             have = got.get(key, 0)
             if have != n and n > 0:
                 sender, inc, seq, receiver, due = key
+                if self.late_ok and have == 0 and _next_after(acted_order[receiver], due) is None:
+                    # Owed at the receiver's last act: on a wall clock it may have come just after it.
+                    waited, sender_late = self._why_late(
+                        sender, self.sent[(sender, inc, seq)].tick, receiver, due, gave_up
+                    )
+                    if waited or sender_late:
+                        label = f"{sender}.{inc}.{seq}"
+                        self.lates.append(Late(label, receiver, due, None, waited[-1] if waited else 0, 0, sender_late))
+                        continue
                 what = "never delivered" if have == 0 else f"delivered {have} times, due {n}"
                 violations.append(Violation("rf_delivery", due, f"{sender}.{inc}.{seq} to {receiver}: {what}"))
         for key in got:

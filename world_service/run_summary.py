@@ -65,7 +65,10 @@ class RunSummaries:
                     [Finding.of(v) for v in rf_violations[:100]],
                     len(rf_violations),
                     checked,
-                    late=[Finding("late", x.delivered_at, x.detail, [x.receiver]) for x in self.ledger.lates[:100]],
+                    late=[
+                        Finding("late", x.owed_at if x.delivered_at is None else x.delivered_at, x.detail, [x.receiver])
+                        for x in self.ledger.lates[:100]
+                    ],
                     late_count=len(self.ledger.lates),
                 ),
                 safety=CheckResult([Finding.of(v) for v in self.violations[:100]], len(self.violations), ticks),

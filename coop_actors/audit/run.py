@@ -81,11 +81,10 @@ def check_ledger(tr: Transcript) -> list[Finding]:
         if plan.radio.on and msg.tick not in ledger.recent:
             ledger.on_links(msg.tick, reach.links(msg.tick))
         ledger.on_sent(msg.sender, msg.inc, msg.seq, str(type(msg).__struct_config__.tag), msg.tick)
-    late = {(ev.creature, ev.tick) for f in tr.frames.values() for ev in f.events if ev.kind == "late_act"}
+    applied = {(name, t) for t, f in tr.frames.items() for name in f.acted}  # by the world, at their own tick
     for act in tr.all_acts():
-        ledger.on_act(
-            act.sender, act.inc, act.tick, act.delivered, act.counters.rf_missing, (act.sender, act.tick) in late
-        )
+        late = (act.sender, act.tick) not in applied
+        ledger.on_act(act.sender, act.inc, act.tick, act.delivered, act.counters.rf_missing, late)
     _, violations = ledger.audit(tr.last_tick)
     out.extend(Finding("rf_ledger", v.tick, v.detail) for v in violations)
     return out

@@ -201,7 +201,9 @@ def test_a_copy_handed_over_late_breaks_a_lockstep_runs_ledger_and_a_realtime_on
             # r2 acts on tick 2, when the chirp was due, having given up waiting for it (its rf_missing grows).
             missing = 1 if gave_up and t >= 2 else 0
             tr.add_act(act("r2", t, [MsgId("r1", 1, 0)] if t == 4 else [], missing=missing))
-        tr.frames.update({t: WorldFrame(**env("world", t, t), radius=300) for t in (1, 2, 3, 4)})
+        tr.frames.update(
+            {t: WorldFrame(**env("world", t, t), radius=300, acted={"r1": t, "r2": t}) for t in (1, 2, 3, 4)}
+        )
         return [f.detail for f in check_ledger(tr)]
 
     assert run(wall_clock=False) != [] and run(wall_clock=True) == []

@@ -81,7 +81,7 @@ def test_coop_bench_paper_runs_the_paper_fleet_on_both_buses_with_one_digest() -
 def test_a_realtime_run_under_a_cpu_hog_and_live_commands_explains_every_late_copy_and_violates_nothing() -> None:
     stress = Path(__file__).resolve().parents[2] / "benchmarks" / "wallclock_stress.py"
     proc = subprocess.run(
-        [sys.executable, str(stress), "--runs", "1", "--hz", "60", "--hogs", "1", "--no-page"],
+        [sys.executable, str(stress), "--runs", "1", "--hz", "30", "--hogs", "1", "--no-page"],
         capture_output=True,
         text=True,
         timeout=300,

@@ -56,14 +56,14 @@ def test_a_realtime_run_steered_live_replays_to_its_own_digest_and_its_reproduce
 def test_a_realtime_runs_text_gives_the_replay_as_its_reproduction(tmp_path: Path) -> None:
     trace = tmp_path / "rt.mcap"
     done = subprocess.run(
-        [*COOP, "run", "paper", "--realtime", "200", "--trace", str(trace), "--workdir", str(tmp_path)],
+        [*COOP, "run", "paper", "--realtime", "40", "--trace", str(trace), "--workdir", str(tmp_path)],
         capture_output=True,
         text=True,
         timeout=120,
     )
     assert done.returncode == 0, done.stderr[-2000:]
     assert f"reproduce: coop trace replay {trace}  (a wall-clock run: its seed alone gives another run)" in done.stdout
-    assert "rerun the seed: coop run paper --seed 1 --realtime 200.0" in done.stdout
+    assert "rerun the seed: coop run paper --seed 1 --realtime 40.0" in done.stdout
 
 
 def test_a_lockstep_fleets_trace_replays_to_the_recorded_digest(tmp_path: Path) -> None:

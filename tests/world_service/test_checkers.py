@@ -106,6 +106,7 @@ def _late_run(late_ok: bool, acted: tuple[int, ...], at: int, gave_up: int | Non
     """
     ledger = RfLedger(FaultPlan(), seed=1, late_ok=late_ok)
     ledger.on_sent("a", 1, 0, "chirp", 1)
+    ledger.on_act("a", 1, 1, [])  # the sender's act of the send tick, applied at its tick: the manifest names it
     for t in acted:
         missing = 1 if gave_up is not None and t >= gave_up else 0
         ledger.on_act("b", 1, t, [MsgId("a", 1, 0)] if t == at else [], missing)
@@ -148,7 +149,23 @@ def test_on_a_wall_clock_a_copy_whose_senders_act_reached_the_world_late_is_late
     assert ledger.audit(4)[1] == []
     (late,) = ledger.lates
     assert late.sender_late and late.gave_up_at == 0
-    assert "its sender's act of the tick it was sent in reached the world late" in late.detail
+    assert "its sender's act of the tick it was sent in did not reach the world in time" in late.detail
+
+
+def test_on_a_wall_clock_a_copy_owed_at_its_receivers_last_act_may_never_come_if_the_machine_made_it_late() -> None:
+    def run(sender_late: bool) -> tuple[list[str], RfLedger]:
+        ledger = RfLedger(FaultPlan(), seed=1, late_ok=True)
+        ledger.on_sent("a", 1, 0, "chirp", 1)
+        ledger.on_act("a", 1, 1, [], late=sender_late)
+        for t in (1, 2):  # b's act of tick 2 is its last: the run ended before it acted again
+            ledger.on_act("b", 1, t, [])
+        return [v.detail for v in ledger.audit(2)[1]], ledger
+
+    violations, ledger = run(sender_late=True)
+    assert violations == [] and [x.delivered_at for x in ledger.lates] == [None]
+    assert "it acted no more before the run ended" in ledger.lates[0].detail
+    # With nothing late about it, a copy owed at b's last act and never handed over was lost by the runtime.
+    assert run(sender_late=False)[0] == ["a.1.0 to b: never delivered"]
 
 
 def test_a_late_copy_names_the_ticks_its_receivers_loop_skipped() -> None:
