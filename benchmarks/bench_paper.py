@@ -17,6 +17,7 @@ import json
 import os
 import statistics
 import sys
+from pathlib import Path
 from typing import Any
 
 from fleet_figures import cpu_per_tick, pss_of
@@ -38,6 +39,17 @@ def paper_run(bus: BusProfile) -> RunSummary:
     return asyncio.run(launch(cfg))
 
 
+def inproc_rate() -> float:
+    """The same run (seed 1) in the in-process engine: ticks/s of its whole wall time, the audit included."""
+    import time
+
+    from coop_actors.campaign.inproc import run_inproc
+
+    t0 = time.perf_counter()
+    s = run_inproc(resolve_scenario("paper"), 1)
+    return s.ticks / (time.perf_counter() - t0)
+
+
 def _median(xs: list[float]) -> float:
     return round(statistics.median(xs), 1) if xs else 0.0
 
@@ -50,7 +62,9 @@ def measure(buses: list[BusProfile], repeat: int, floor_ticks: int) -> list[dict
     cpu: dict[str, list[float]] = {b: [] for b in buses}
     pss: dict[str, list[float]] = {b: [] for b in buses}
     failed: dict[str, list[str]] = {b: [] for b in buses}
+    inproc: list[float] = []
     for _ in range(repeat):
+        inproc.append(inproc_rate())
         for b in buses:
             s = paper_run(b)
             if s.outcome != "done":
@@ -66,7 +80,10 @@ def measure(buses: list[BusProfile], repeat: int, floor_ticks: int) -> list[dict
             )
     rows = []
     for b in buses:
-        med, floor = _median(tps[b]), _median(floors[b])
+        med, floor, alone = _median(tps[b]), _median(floors[b]), _median(inproc)
+        # The fleet's period against the floor's period plus the in-process period: 1.0 would be a fleet whose
+        # cost is its hops and its work and nothing else.
+        gap = (1 / med) / (1 / floor + 1 / alone) if med and floor and alone else None
         rows.append(
             {
                 "bus": b,
@@ -75,6 +92,8 @@ def measure(buses: list[BusProfile], repeat: int, floor_ticks: int) -> list[dict
                 "floor_ticks_per_s": floor,
                 "floor_runs": floors[b],
                 "of_floor": round(med / floor, 2) if floor else None,
+                "inproc_ticks_per_s": alone,
+                "period_over_floor_plus_inproc": round(gap, 2) if gap else None,
                 "of_target": round(med / TARGET_TPS, 2),
                 "creature_cpu_us_per_tick": _median(cpu[b]),
                 "creature_pss_mb": _median(pss[b]),
@@ -91,6 +110,7 @@ def _main(argv: list[str]) -> int:
     p.add_argument("--bus", default="router,world", help="bus profiles (router, world)")
     p.add_argument("--floor-ticks", type=int, default=1000)
     p.add_argument("--json", action="store_true", help="stdout holds only the JSON document")
+    p.add_argument("--profile", default=None, metavar="DIR", help="also sample one fleet: a profile per process in DIR")
     args = p.parse_args(argv)
     os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
     buses: list[BusProfile] = []
@@ -101,18 +121,28 @@ def _main(argv: list[str]) -> int:
     rows = measure(buses, args.repeat, args.floor_ticks)
     # Every run of every bus must be the one run: the same digest, and done.
     agree = len({d for r in rows for d in r["digests"]}) == 1 and not any(r["failed"] for r in rows)
+    prof = None
+    if args.profile:
+        from paper_profile import profile_paper
+
+        prof = profile_paper(Path(args.profile), rows[-1]["creature_cpu_us_per_tick"] or None)
     if args.json:
-        print(json.dumps({"repeat": args.repeat, "target_ticks_per_s": TARGET_TPS, "rows": rows, "agree": agree}))
+        doc = {"repeat": args.repeat, "target_ticks_per_s": TARGET_TPS, "rows": rows, "agree": agree, "profile": prof}
+        print(json.dumps(doc))
         return 0 if agree else 1
     print(
         f"the paper fleet (5 creatures, coop run paper --seed 1 --no-trace), medians of {args.repeat} alternating runs"
     )
-    print("| bus | paper ticks/s | zero-work floor, same hops | share of floor | of 600 | creature CPU a tick | PSS |")
-    print("|---|---|---|---|---|---|---|")
+    print(
+        "| bus | paper ticks/s | zero-work floor, same hops | share of floor | in-process engine | fleet period /"
+        " (floor + in-process) | of 600 | creature CPU a tick | PSS |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(
             f"| {r['bus']} | {r['ticks_per_s']} ({min(r['runs_ticks_per_s'])}-{max(r['runs_ticks_per_s'])})"
-            f" | {r['floor_ticks_per_s']} | {r['of_floor']:.0%} | {r['of_target']:.0%}"
+            f" | {r['floor_ticks_per_s']} | {r['of_floor']:.0%} | {r['inproc_ticks_per_s']}"
+            f" | {r['period_over_floor_plus_inproc']}x | {r['of_target']:.0%}"
             f" | {r['creature_cpu_us_per_tick']:.0f} us | {r['creature_pss_mb']} MB |"
         )
     if len(rows) > 1:
@@ -126,6 +156,10 @@ def _main(argv: list[str]) -> int:
     for r in rows:
         if r["failed"]:
             print(f"{r['bus']}: {len(r['failed'])} runs did not finish ({', '.join(r['failed'])})")
+    if prof is not None:
+        from paper_profile import profile_table
+
+        print("\n".join(profile_table(prof)))
     if not agree:
         print("the runs disagree: not one digest, or a run that did not finish (exit 1)")
     return 0 if agree else 1

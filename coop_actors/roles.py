@@ -75,6 +75,7 @@ def add_record_parser(sub: Any) -> None:
     rec.add_argument("--realtime", type=float, default=0.0, help="the run's wall-clock rate (0: lockstep)")
 
 
+SAMPLE_ENV = "COOP_SAMPLE"
 LOOP_ENV = "COOP_LOOP"
 """``uvloop`` (the default) or ``asyncio``: the event loop of the creature, world and recorder processes."""
 
@@ -90,9 +91,18 @@ def _runner() -> asyncio.Runner:
 
 
 def run_role(main: Coroutine[Any, Any, T], suffix: str) -> T:
-    """Run a process's main coroutine; with COOP_PROFILE=PATH, under cProfile, its stats in PATH + suffix."""
+    """Run a process's main coroutine.
+
+    With COOP_PROFILE=PATH, under cProfile, its stats in PATH + suffix; with COOP_SAMPLE=DIR, under the
+    pyinstrument sampler, its profile in DIR/<role><suffix>.txt and .json (``coop_actors.sampling``).
+    """
     path = os.environ.get("COOP_PROFILE")
+    sample = os.environ.get(SAMPLE_ENV)
     with _runner() as runner:
+        if sample:
+            from coop_actors.sampling import sampled
+
+            return sampled(lambda: runner.run(main), sample, suffix)
         if not path:
             return runner.run(main)
         import cProfile
@@ -183,7 +193,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
         peer=args.peer,
         realtime_hz=args.realtime,
     )
-    return asyncio.run(run_recorder(opts))
+    return run_role(run_recorder(opts), ".recorder")
 
 
 ROLE_COMMANDS: dict[str, Handler] = {
