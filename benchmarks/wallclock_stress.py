@@ -60,7 +60,7 @@ def _one(seed: int, hz: float, env: dict[str, str], work: Path) -> dict[str, Any
         stderr=subprocess.DEVNULL,
         text=True,
     )
-    refused = 0
+    refused: list[str] = []  # a command that came after the run ended is refused: that is no fault of the run
     try:
         time.sleep(2.0)  # a user's pace: the run is under way when the commands come, not a synchronisation
         for args in (
@@ -69,7 +69,8 @@ def _one(seed: int, hz: float, env: dict[str, str], work: Path) -> dict[str, Any
             ("cmd", "restart", "b2"),
             ("world", "faults", "--loss", "0"),
         ):
-            refused += _command(env, *args) != 0
+            if _command(env, *args) != 0:
+                refused.append(" ".join(args))
             time.sleep(0.5)
         out, _ = run.communicate(timeout=300)
     finally:
@@ -129,7 +130,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(
                     f"seed {row['seed']:3d}  {row['ticks']:4d} ticks  {row['outcome']:9s}  late {row['late']:3d}"
                     f"  late acts {row['late_acts']:3d}  violations {violations}"
-                    + (f" {audit} {rf['violations'][:1]}" if violations else ""),
+                    + (f" {audit} {rf['violations'][:1]}" if violations else "")
+                    + (f"  refused: {'; '.join(row['refused'])}" if row["refused"] else ""),
                     flush=True,
                 )
         finally:
@@ -146,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"\n{len(rows)} realtime runs at {args.hz:g} Hz, {args.hogs} CPU hogs,"
         f" {'no page' if args.no_page else 'the view and a page open'}, live commands in each"
-        f" ({sum(r['refused'] for r in rows)} refused); {time.monotonic() - started:.0f} s"
+        f" ({sum(len(r['refused']) for r in rows)} refused); {time.monotonic() - started:.0f} s"
     )
     print(f"ticks: {sum(r['ticks'] for r in rows)} in all, median {statistics.median(r['ticks'] for r in rows):.0f}")
     print(f"outcomes: {dict(Counter(r['outcome'] for r in rows))}")
