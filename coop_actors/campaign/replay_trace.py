@@ -142,6 +142,7 @@ class Replayed:
     recorded_ticks: int
     diverged: tuple[int, str, str] | None  # (tick, creature, what of its act differed)
     wall_clock: bool
+    cut_at: int | None = None  # the trace's writer did not finish: replayed up to this tick
 
     @property
     def same(self) -> bool:
@@ -157,6 +158,9 @@ def replay_trace(path: str | Path) -> Replayed:
     with TraceReader(str(path)) as reader:
         # The scenario as it started: the operator's live changes are replayed from the frames, at their ticks.
         sc, seed = msgspec.convert(run_meta(reader).scenario_data, Scenario), recorded.seed
+        cut_at = reader.cut_at
+    # No further than the run's last whole tick: a run that ended there ends there again, a cut one stops at the cut.
+    sc = msgspec.structs.replace(sc, max_ticks=min(sc.max_ticks, schedule.last_tick))
     tr = Transcript(sc, seed, wall_clock=schedule.wall_clock)
     core = WorldCore(sc, seed, RUN_ID)
     core.ledger.late_ok = schedule.wall_clock
@@ -174,4 +178,4 @@ def replay_trace(path: str | Path) -> Replayed:
     summary = core.summary(outcome, Timing(run_s=round(run_s, 4)), rejected=0)
     tr.scenario = msgspec.structs.replace(sc, faults=core.plan)  # the audit reads the plan the run ended with
     summary = audited(msgspec.structs.replace(summary, engine="replay"), tr)
-    return Replayed(summary, schedule.digest, schedule.last_tick, port.diverged, schedule.wall_clock)
+    return Replayed(summary, schedule.digest, schedule.last_tick, port.diverged, schedule.wall_clock, cut_at)

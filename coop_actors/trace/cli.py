@@ -150,8 +150,13 @@ def _replay(args: argparse.Namespace) -> int:
         "diverged": None if d is None else {"tick": d[0], "creature": d[1], "field": d[2]},
         "violations": found,
         "late": s.checks.rf_delivery.late_count,
+        "cut_at": r.cut_at,
         **verdict_fields(code),
     }
+    if r.cut_at is not None:
+        from coop_actors.trace.text import cut_text
+
+        sys.stderr.write(f"coop trace replay: {args.file} is {cut_text(r.cut_at)}; replayed up to it\n")
     if args.json:
         sys.stdout.buffer.write(msgspec.json.encode(out) + b"\n")
     else:

@@ -51,6 +51,12 @@ def test_a_realtime_run_steered_live_replays_to_its_own_digest_and_its_reproduce
     assert again["wall_clock"] is True and again["ticks"] == doc["ticks"]
     assert again["digest"] == again["recorded_digest"] == doc["trace_digest"], again
     assert again["diverged"] is None and again["violations"] == 0 and code == 0
+    # A copy of the trace cut at half its length replays to the digest of its last whole tick, and says so.
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(trace.read_bytes()[: trace.stat().st_size // 2])
+    code, part = replay(cut)
+    assert part["cut_at"] is not None and part["ticks"] == part["recorded_ticks"] <= part["cut_at"]
+    assert part["digest"] == part["recorded_digest"] and code == 0, part
 
 
 def test_a_realtime_runs_text_gives_the_replay_as_its_reproduction(tmp_path: Path) -> None:
