@@ -39,6 +39,22 @@ def _command(env: dict[str, str], *args: str) -> int:
     return subprocess.run([*COOP, *args], env=env, capture_output=True, timeout=60).returncode
 
 
+def _registered(pid: int, runtime: Path, timeout_s: float = 60.0) -> None:
+    """Return once the launcher pid has registered its run (so an operator command can find it)."""
+    from coop_actors.operator import RUNS_PREFIX
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for f in runtime.glob(f"{RUNS_PREFIX}*/*.json"):
+            try:
+                if json.loads(f.read_text()).get("pid") == pid:
+                    return
+            except (OSError, ValueError):
+                continue  # being written
+        time.sleep(0.05)  # a polling interval: the registry is a folder of files
+    raise SystemExit(f"the run of launcher {pid} did not register within {timeout_s:g} s")
+
+
 def _one(seed: int, hz: float, env: dict[str, str], work: Path) -> dict[str, Any]:
     """One realtime paper run with live operator and fault commands; its summary."""
     run = subprocess.Popen(
@@ -62,7 +78,8 @@ def _one(seed: int, hz: float, env: dict[str, str], work: Path) -> dict[str, Any
     )
     refused: list[str] = []  # a command that came after the run ended is refused: that is no fault of the run
     try:
-        time.sleep(2.0)  # a user's pace: the run is under way when the commands come, not a synchronisation
+        _registered(run.pid, Path(env["XDG_RUNTIME_DIR"]))
+        time.sleep(1.0)  # a user's pace once the run is live (the wait above is the synchronisation)
         for args in (
             ("world", "faults", "--loss", "0.2", "--latency", "1..2"),
             ("cmd", "kill", "b2"),
