@@ -89,7 +89,9 @@ def profile_paper(folder: Path, creature_cpu_us: float | None) -> dict[str, Any]
         else:
             creatures.append(row)
     if creatures:
-        roles["creature (median of 5)"] = {k: statistics.median(c[k] for c in creatures) for k in creatures[0]}
+        # The creature whose CPU a tick is the median of the five: one process's own split (medians of each share
+        # taken apart would not add up to its CPU).
+        roles["creature (the median of 5)"] = sorted(creatures, key=lambda c: c["cpu_us_per_tick"])[len(creatures) // 2]
     step = inproc_step_us()
     return {
         "ticks": ticks,

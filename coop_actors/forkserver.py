@@ -44,12 +44,14 @@ def die_with_parent(sig: int = signal.SIGKILL) -> None:
         pass
 
 
-def _run_child(req: Spawn, stdout_fd: int | None, main: Main) -> None:
+def _run_child(req: Spawn, stdout_fd: int | None, main: Main, server: int) -> None:
     """In the forked child: become `coop ARGV` and never return."""
     code = 1
     try:
         os.setsid()
         die_with_parent(signal.SIGKILL)
+        if os.getppid() != server:  # the fork server died between the fork and the line above: no one to die with
+            os._exit(1)
         signal.set_wakeup_fd(-1)
         signal.signal(signal.SIGCHLD, signal.SIG_DFL)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -101,6 +103,7 @@ class _Server:
         rfd = wfd = None
         if req.capture_stdout:
             rfd, wfd = os.pipe()
+        server = os.getpid()
         try:
             pid = os.fork()
         except OSError as exc:
@@ -110,7 +113,7 @@ class _Server:
             self.report(SpawnFailed(id=req.id, error=f"fork failed: {exc}"))
             return
         if pid == 0:
-            _run_child(req, wfd, self.main)
+            _run_child(req, wfd, self.main, server)
         self.live.add(pid)
         if rfd is not None and wfd is not None:
             os.close(wfd)

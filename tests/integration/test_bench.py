@@ -110,7 +110,7 @@ def test_coop_bench_paper_profile_splits_every_processs_cpu_a_tick_and_writes_it
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     prof = json.loads(proc.stdout)["profile"]
-    assert set(prof["roles"]) == {"world", "recorder", "creature (median of 5)"}
+    assert set(prof["roles"]) == {"world", "recorder", "creature (the median of 5)"}
     for role, row in prof["roles"].items():
         shares = [row[k] for k in [*KINDS, "zenoh threads"]]
         assert abs(sum(shares) - 1) < 0.02 and row["cpu_us_per_tick"] > 0, (role, row)

@@ -183,7 +183,8 @@ def test_a_launcher_killed_by_sigkill_leaves_no_process_behind(tmp_path: Path, b
         proc.kill()  # no handler runs: only the kernel's parent-death signals can clean up
         proc.wait(30)
         wait_for(lambda: not any(pid_alive(p) for p in fleet), 10, "every process of the fleet to die")
-    assert descendants_of_run(info["run_id"]) == []
+    # And any process the fork server was starting as the launcher died (the recorder, say) is gone too.
+    wait_for(lambda: descendants_of_run(info["run_id"]) == [], 10, "no process of the run to be left")
     wait_for(lambda: not _listening(info["endpoint"]), 5, "the port the run listened on to close")
 
 
