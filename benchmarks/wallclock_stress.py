@@ -39,18 +39,14 @@ def _command(env: dict[str, str], *args: str) -> int:
     return subprocess.run([*COOP, *args], env=env, capture_output=True, timeout=60).returncode
 
 
-def _registered(pid: int, runtime: Path, timeout_s: float = 60.0) -> None:
+def _registered(pid: int, timeout_s: float = 60.0) -> None:
     """Return once the launcher pid has registered its run (so an operator command can find it)."""
-    from coop_actors.operator import RUNS_PREFIX
+    from coop_actors.operator import live_runs
 
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        for f in runtime.glob(f"{RUNS_PREFIX}*/*.json"):
-            try:
-                if json.loads(f.read_text()).get("pid") == pid:
-                    return
-            except (OSError, ValueError):
-                continue  # being written
+        if any(info.get("pid") == pid for info in live_runs().values()):
+            return
         time.sleep(0.05)  # a polling interval: the registry is a folder of files
     raise SystemExit(f"the run of launcher {pid} did not register within {timeout_s:g} s")
 
@@ -78,7 +74,7 @@ def _one(seed: int, hz: float, env: dict[str, str], work: Path) -> dict[str, Any
     )
     refused: list[str] = []  # a command that came after the run ended is refused: that is no fault of the run
     try:
-        _registered(run.pid, Path(env["XDG_RUNTIME_DIR"]))
+        _registered(run.pid)
         time.sleep(1.0)  # a user's pace once the run is live (the wait above is the synchronisation)
         for args in (
             ("world", "faults", "--loss", "0.2", "--latency", "1..2"),
@@ -112,7 +108,8 @@ def main(argv: list[str] | None = None) -> int:
     causes: Counter[str] = Counter()
     started = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="wallclock-") as tmp:
-        env = {**os.environ, "XDG_RUNTIME_DIR": tmp}  # the view and the commands see these runs alone
+        os.environ["XDG_RUNTIME_DIR"] = tmp  # the view, the commands and this script see these runs alone
+        env = dict(os.environ)
         hogs = [subprocess.Popen([sys.executable, "-c", HOG]) for _ in range(args.hogs)]
         view = page = pw = browser = None
         try:

@@ -21,13 +21,10 @@ from protocol.errors import BusError, CoopError, ScenarioError
 __all__ = ["OPERATOR_COMMANDS", "add_operator_parsers", "live_runs", "register_run", "runs_dir", "unregister_run"]
 
 
-RUNS_PREFIX = "coop-runs-"
-
-
 def runs_dir() -> Path:
     """Where live runs register themselves (per user, on this machine)."""
     base = os.environ.get("XDG_RUNTIME_DIR") or tempfile.gettempdir()
-    return Path(base) / f"{RUNS_PREFIX}{os.getuid()}"
+    return Path(base) / f"coop-runs-{os.getuid()}"
 
 
 def register_run(run_id: str, endpoint: str, pid: int, secure: str | None = None) -> Path:

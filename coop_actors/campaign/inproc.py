@@ -28,7 +28,7 @@ from protocol.transport.clock import Waker
 from world_service.driver import Pacing, Stop, run_lockstep
 from world_service.lockstep import WorldCore
 
-__all__ = ["run_inproc"]
+__all__ = ["drive", "greeted_core", "run_inproc"]
 
 RUN_ID = "inproc"
 
@@ -89,9 +89,12 @@ class _Loops:
             tr.rf.extend(sent)
             if out.faults is not None:
                 tr.decisions.extend(Decision(name, out.act.inc, item) for item in out.faults.items)
+        self._hear(heard)
+
+    def _hear(self, heard: list[tuple[RfMsg, tuple[str, ...]]]) -> None:
+        """Every live loop hears the tick's RF; with a radio range only those in range, as on a fleet's bus."""
         ranged = self.core.sc.faults.radio.on
         for msg, to in heard:
-            # With a radio range a message goes only to the creatures in range, as on a fleet's bus.
             for name in to if ranged else list(self.loops):
                 loop = self.loops.get(name)
                 if loop is not None:
@@ -116,6 +119,27 @@ class _Loops:
         pass
 
 
+def greeted_core(sc: Scenario, seed: int) -> WorldCore:
+    """A world core whose every creature has said hello, as the in-process engine starts one."""
+    core = WorldCore(sc, seed, RUN_ID)
+    for c in sc.creatures:
+        core.on_hello(Hello(run=RUN_ID, sender=c.name, inc=1, seq=0, tick=0, kind=c.kind, pid=0))
+    return core
+
+
+def drive(core: WorldCore, port: _Loops, realtime_hz: float = 0.0) -> RunSummary:
+    """Run the tick loop on a clock that never waits, end the run (the world's own RF ledger) and summarise it."""
+    sc = core.sc
+    clock = _NoWait()
+    pacing = Pacing(sc.timing.tick_deadline_ms / 1000.0, sc.timing.startup_timeout_s, realtime_hz)
+    started = clock.now()
+    outcome, _ = asyncio.run(run_lockstep(core, port, clock, pacing, Stop()))
+    core.end(outcome)  # the world's own RF ledger, as a fleet's world audits it at the end
+    run_s = clock.now() - started
+    timing = Timing(ticks_per_s=round(core.state.tick / run_s, 1) if run_s > 0 else None, run_s=round(run_s, 4))
+    return core.summary(outcome, timing, rejected=0)
+
+
 def run_inproc(sc: Scenario, seed: int, transcript: Transcript | None = None) -> RunSummary:
     """Run scenario sc with seed to its end in this process; returns the world's summary, audited.
 
@@ -123,15 +147,6 @@ def run_inproc(sc: Scenario, seed: int, transcript: Transcript | None = None) ->
     fresh one unless given), and the ground-truth checkers read it.
     """
     tr = transcript if transcript is not None else Transcript(sc, seed)
-    core = WorldCore(sc, seed, RUN_ID)
-    for c in sc.creatures:
-        core.on_hello(Hello(run=RUN_ID, sender=c.name, inc=1, seq=0, tick=0, kind=c.kind, pid=0))
-    clock = _NoWait()
-    pacing = Pacing(sc.timing.tick_deadline_ms / 1000.0, sc.timing.startup_timeout_s)
-    started = clock.now()
-    outcome, _ = asyncio.run(run_lockstep(core, _Loops(core, seed, tr), clock, pacing, Stop()))
-    core.end(outcome)  # the world's own RF ledger, as a fleet's world audits it at the end
-    run_s = clock.now() - started
-    timing = Timing(ticks_per_s=round(core.state.tick / run_s, 1) if run_s > 0 else None, run_s=round(run_s, 4))
-    summary = core.summary(outcome, timing, rejected=0)
+    core = greeted_core(sc, seed)
+    summary = drive(core, _Loops(core, seed, tr))
     return audited(msgspec.structs.replace(summary, engine="inproc"), tr)

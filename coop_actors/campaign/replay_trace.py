@@ -10,7 +10,6 @@ replay gives the run's digest. A lockstep trace replays too, every act on time.
 
 from __future__ import annotations
 
-import asyncio
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,16 +19,15 @@ import msgspec
 from coop_actors.audit import audited
 from coop_actors.audit.from_trace import transcript_of
 from coop_actors.audit.transcript import Decision, Transcript
-from coop_actors.campaign.inproc import RUN_ID, _Loops, _NoWait
+from coop_actors.campaign.inproc import RUN_ID, _Loops, drive, greeted_core
 from coop_actors.loop import CreatureLoop
 from coop_actors.trace.load import run_meta
 from coop_actors.trace.reader import TraceReader
 from protocol.codec import rf_codec
 from protocol.errors import CoopError
-from protocol.messages import Act, Command, Hello, MsgId, Observation, RfMsg, Tick
+from protocol.messages import Act, Command, MsgId, Observation, RfMsg, Tick
 from protocol.scenario import Scenario
-from protocol.summary import RunSummary, Timing
-from world_service.driver import Pacing, Stop, run_lockstep
+from protocol.summary import RunSummary
 from world_service.lockstep import WorldCore
 
 __all__ = ["Replayed", "Schedule", "replay_trace", "schedule_of"]
@@ -116,11 +114,7 @@ class _Scheduled(_Loops):
                 self.arriving.setdefault(frame, []).append((order, came, out.act))
             if out.faults is not None:
                 tr.decisions.extend(Decision(name, out.act.inc, item) for item in out.faults.items)
-        for msg, to in heard:
-            for name in to if core.sc.faults.radio.on else list(self.loops):
-                loop = self.loops.get(name)
-                if loop is not None:
-                    loop.receive(msg)
+        self._hear(heard)
         # The commands the next tick opens with came in while this one was open.
         core.pending_cmds.extend(self.sched.commands.get(t + 1, []))
 
@@ -162,20 +156,12 @@ def replay_trace(path: str | Path) -> Replayed:
     # No further than the run's last whole tick: a run that ended there ends there again, a cut one stops at the cut.
     sc = msgspec.structs.replace(sc, max_ticks=min(sc.max_ticks, schedule.last_tick))
     tr = Transcript(sc, seed, wall_clock=schedule.wall_clock)
-    core = WorldCore(sc, seed, RUN_ID)
+    core = greeted_core(sc, seed)
     core.ledger.late_ok = schedule.wall_clock
-    for c in sc.creatures:
-        core.on_hello(Hello(run=RUN_ID, sender=c.name, inc=1, seq=0, tick=0, kind=c.kind, pid=0))
     core.pending_cmds.extend(schedule.commands.get(1, []))
     port = _Scheduled(core, seed, tr, schedule)
-    clock = _NoWait()
     # A wall-clock pace on a clock that jumps: the world never waits for an act the run did not apply in time.
-    pacing = Pacing(sc.timing.tick_deadline_ms / 1000.0, sc.timing.startup_timeout_s, 1.0 if schedule.wall_clock else 0)
-    started = clock.now()
-    outcome, _ = asyncio.run(run_lockstep(core, port, clock, pacing, Stop()))
-    core.end(outcome)
-    run_s = clock.now() - started
-    summary = core.summary(outcome, Timing(run_s=round(run_s, 4)), rejected=0)
+    summary = drive(core, port, realtime_hz=1.0 if schedule.wall_clock else 0.0)
     tr.scenario = msgspec.structs.replace(sc, faults=core.plan)  # the audit reads the plan the run ended with
     summary = audited(msgspec.structs.replace(summary, engine="replay"), tr)
     return Replayed(summary, schedule.digest, schedule.last_tick, port.diverged, schedule.wall_clock, cut_at)

@@ -162,7 +162,7 @@ async def _attach(
         )
         members = members_of(msgspec.to_builtins(scenario)) if scenario is not None else {}
         feed = LiveFeed(run_id, members, bus.rejects.reject)
-        feed.layout = layout_scene(run_id, scenario) if scenario is not None else None
+        feed.layout = layout_scene(run_id, scenario, members) if scenario is not None else None
         keys = feed.keys
         src = LiveSource(feed, bus, endpoint, int(info.get("pid") or 0), state.stats, config)
         # What nobody waits on (world frames, decisions, verdicts) and the launcher's answers; observations only

@@ -365,7 +365,7 @@ def build_scene(m: Moment, members: Mapping[str, Member], fade: int = FADE) -> d
     }
 
 
-def layout_scene(run: str, scenario: Scenario) -> dict[str, Any]:
+def layout_scene(run: str, scenario: Scenario, members: Mapping[str, Member] | None = None) -> dict[str, Any]:
     """The picture of a scenario before its first tick: the work area, and every body where it starts.
 
     A page draws it until the run's first scene arrives, so it is never blank (`tick` is None).
@@ -374,6 +374,6 @@ def layout_scene(run: str, scenario: Scenario) -> dict[str, Any]:
     from world_service.state import initial_state
 
     frame = frame_of(run, initial_state(scenario), [], {})
-    doc = build_scene(Moment(frame), members_of(msgspec.to_builtins(scenario)))
+    doc = build_scene(Moment(frame), members if members is not None else members_of(msgspec.to_builtins(scenario)))
     doc["tick"] = None
     return doc

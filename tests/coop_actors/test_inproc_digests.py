@@ -6,26 +6,17 @@ a change that means to alter behaviour re-records them with `record` and says so
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
-from types import ModuleType
 
 import pytest
+from helpers.benchmarks import load
 
 ROOT = Path(__file__).resolve().parents[2]
 RECORDED: dict[str, str] = json.loads((ROOT / "tests" / "data" / "digests.json").read_text())
 
 
-def _digests() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("digests", ROOT / "benchmarks" / "digests.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-DIGESTS = _digests()
+DIGESTS = load("digests")
 
 
 def test_the_recorded_set_is_every_built_in_scenario_with_seeds_1_to_3_with_and_without_faults() -> None:

@@ -1,3 +1,3 @@
 """Builders the tests share (importable because pytest puts tests/ on the path)."""
 
-__all__ = ["synthetic", "world"]
+__all__ = ["benchmarks", "synthetic", "world"]

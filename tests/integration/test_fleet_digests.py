@@ -12,11 +12,13 @@ from pathlib import Path
 
 import pytest
 from fleet import coop
+from helpers.benchmarks import load
 
 pytestmark = pytest.mark.integration
 
 ROOT = Path(__file__).resolve().parents[2]
 RECORDED: dict[str, str] = json.loads((ROOT / "tests" / "data" / "digests.json").read_text())
+DIGESTS = load("digests")  # its fault sets, as `benchmarks/digests.py check` runs them
 
 
 def _sample() -> list[str]:
@@ -39,13 +41,7 @@ def test_the_sample_walks_every_scenario_seed_and_fault_set() -> None:
 
 @pytest.mark.parametrize("key", _sample())
 def test_a_fleet_gives_the_recorded_digest(key: str) -> None:
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("digests", ROOT / "benchmarks" / "digests.py")
-    assert spec is not None and spec.loader is not None
-    digests = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(digests)
     scenario, seed, faults = key.split()
-    code, doc, err = coop("run", scenario, "--seed", seed, *digests.FAULTS[faults], "--no-trace")
+    code, doc, err = coop("run", scenario, "--seed", seed, *DIGESTS.FAULTS[faults], "--no-trace")
     assert doc, err[-2000:]
     assert doc["trace_digest"] == RECORDED[key], f"{key}: exit {code}"
