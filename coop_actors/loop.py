@@ -108,6 +108,8 @@ class CreatureLoop:
         # creature knows or its radio would carry, so no budget counts it: were it counted, a run's
         # behaviour would depend on its id (a fleet's is longer than the in-process engine's).
         self._run_bytes = len(encode(persona.run)) - len(encode(""))
+        # A creature without a space map stores none: the empty field's encoding is not state it keeps.
+        self._no_map = len(encode({"nav": None})) - len(encode({}))
 
     # ------------------------------------------------------------------ reception
 
@@ -331,7 +333,8 @@ class CreatureLoop:
 
     def _state_size(self, memory: Memory) -> int:
         """The encoded memory, less the run id each waiting message carries."""
-        return len(encode(memory)) - self._run_bytes * len(memory.deferred)
+        no_map = self._no_map if memory.nav is None else 0
+        return len(encode(memory)) - self._run_bytes * len(memory.deferred) - no_map
 
     def _send(
         self, t: int, fresh: Sequence[RfMsg], ops: int | None = None

@@ -62,7 +62,7 @@ class _Shell:
         self.clock = clock
         self.keys = Keys(opts.run_id)
         spec = scenario.creature(opts.name)
-        self.persona = persona_from_spec(spec, opts.run_id, opts.inc, opts.seed, scenario.radius)
+        self.persona = persona_from_spec(spec, opts.run_id, opts.inc, opts.seed, scenario.radius, scenario.navigation)
         self.loop = CreatureLoop(self.persona, spec.budget, scenario.faults, opts.seed)
         if os.environ.get(RF_EVERYWHERE_ENV) == "1":
             self.loop.scoped = False  # a baseline: every message to every creature, out of range dropped on arrival

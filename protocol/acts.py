@@ -82,6 +82,12 @@ class Event(Struct, frozen=True, omit_defaults=True):
     other: Name | None = None
     x: Int16 | None = None
     y: Int16 | None = None
+    # A space map's events (omitted otherwise): the entry's radius, the tick it was seen, the message it came
+    # from, and a planned path's waypoints.
+    size: UInt16 | None = None
+    seen: UInt32 | None = None
+    cause: MsgId | None = None
+    path: list[tuple[Int16, Int16]] | None = None
 
 
 class Hello(Msg, frozen=True, tag="hello"):

@@ -49,6 +49,10 @@ EventKind = Literal[
     "uplink_held",  # the operator's link holds a command to a creature (reason: its tag; hops: the ticks it waits)
     "paused",  # the operator paused the whole co-op after this tick
     "resumed",  # ... and let it continue
+    # a space map (navigation = "map"): an entry taken or changed, one forgotten, a path planned
+    "map_update",  # object (None: an unnamed obstacle), x, y; reason: where from; by: who saw it
+    "map_forget",  # object or x, y; reason: why (contradicted by the ring, reported moved)
+    "path_planned",  # x, y: the goal; hops: the waypoints; the path itself in `path`
     # only the synthetic traces that load-test the trace tools tell these
     "help_confirmed",
     "unstuck",

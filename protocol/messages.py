@@ -46,6 +46,7 @@ from protocol.rf import (
     HelpRequest,
     LocateReply,
     LocateRequest,
+    MapReport,
     RfMsg,
     TaskNote,
 )
@@ -95,6 +96,7 @@ __all__ = [
     "Link",
     "LocateReply",
     "LocateRequest",
+    "MapReport",
     "MoveObject",
     "MoveTo",
     "Msg",

@@ -15,6 +15,7 @@ __all__ = [
     "HelpRequest",
     "LocateReply",
     "LocateRequest",
+    "MapReport",
     "RfMsg",
     "TaskNote",
 ]
@@ -126,6 +127,24 @@ class TaskNote(Msg, frozen=True, tag="task_note"):
     at_y: Int16 | None = None
 
 
+class MapReport(Msg, frozen=True, tag="map_report"):
+    """What moved, from where to where: a space map's broadcast (the paper's "results of the retrievals").
+
+    `what` says how: "delivered" (towed home and let go), "dropped" (let go on the way, or it slipped),
+    "moved" (towed out of someone's way), "seen" (a beacon saw it somewhere new). `seen` is the tick the
+    sender last knew it at its new place; a map takes a report only if it is newer than what it holds.
+    """
+
+    object: Name
+    from_x: Int16
+    from_y: Int16
+    to_x: Int16
+    to_y: Int16
+    what: str = "moved"
+    size: UInt16 = 0  # its radius as the sender knows it (0: unknown)
+    seen: UInt32 = 0
+
+
 RfMsg = (
     Chirp
     | LocateRequest
@@ -137,4 +156,5 @@ RfMsg = (
     | HelpDone
     | HelpCancel
     | TaskNote
+    | MapReport
 )

@@ -18,6 +18,7 @@ __all__ = [
     "CHIRP_EVERY",
     "Budget",
     "CreatureSpec",
+    "Navigation",
     "ObjectSpec",
     "OperatorLink",
     "Scenario",
@@ -30,6 +31,10 @@ __all__ = [
 Coord = Annotated[float, Meta(ge=-30000, le=30000)]
 Positive = Annotated[float, Meta(gt=0, le=10000)]
 
+
+# "reactive": the paper's co-op, detours and help only. "map": a space map shared by broadcast guides the way
+# (the paper's future work), with the reactive competences still in charge of safety.
+Navigation = Literal["reactive", "map"]
 
 CHIRP_EVERY = 10  # ticks between a wanderer's chirps, unless its scenario says otherwise
 
@@ -75,6 +80,7 @@ class CreatureSpec(Struct, frozen=True, forbid_unknown_fields=True):
     vision_range: Annotated[float, Meta(ge=0, le=100000)] = 0.0
     budget: Budget = Budget()
     chirp_every: Annotated[int, Meta(ge=0, le=100000)] = CHIRP_EVERY  # a wanderer's ticks between chirps; 0: silent
+    navigation: Navigation | None = None  # None: the scenario's
 
 
 class ScheduledCommand(Struct, frozen=True, forbid_unknown_fields=True):
@@ -133,6 +139,7 @@ class Scenario(Struct, frozen=True, forbid_unknown_fields=True):
     # so two retrievers can hold one object and pull it each their way (the paper's tug-of-war).
     grasp: Literal["exclusive", "paper"] = "exclusive"
     operator: OperatorLink = OperatorLink()
+    navigation: Navigation = "reactive"  # every creature's, unless its own entry says otherwise
 
     def creature(self, name: str) -> CreatureSpec:
         for c in self.creatures:

@@ -14,6 +14,7 @@ import msgspec
 
 from coop_actors.audit.coverage import coverage
 from coop_actors.audit.handover import check_handover
+from coop_actors.audit.maps import check_map_paths, check_map_provenance, check_map_ring
 from coop_actors.audit.model import HOP_TIMEOUT, RETRIEVE_SPEED
 from coop_actors.audit.radio import check_duplicates, check_help, check_incarnations, check_locate
 from coop_actors.audit.robot import check_late_acts, check_power, check_robot_ledger, check_tow
@@ -56,6 +57,9 @@ CHECKERS: tuple[Checker, ...] = (
     _checker("late_acts", check_late_acts),
     _checker("power", check_power),
     _checker("handover", check_handover),
+    _checker("map_provenance", check_map_provenance),
+    _checker("map_ring", check_map_ring),
+    _checker("map_paths", check_map_paths),
 )
 
 

@@ -33,6 +33,7 @@ import coop_actors.behaviours.handover as handover
 import coop_actors.behaviours.help as help
 import coop_actors.behaviours.locate as locate
 import coop_actors.behaviours.retrieval as retrieval
+import coop_actors.behaviours.spacemap as spacemap
 from coop_actors.behaviours.context import Ctx, Output, msg_id
 from coop_actors.behaviours.memory import Memory
 from coop_actors.behaviours.motion import hold_course, record_obstacle, runaway, sense, wander
@@ -98,19 +99,25 @@ def _handle_inbox(ctx: Ctx, inbox: Sequence[RfMsg]) -> int:
     seen = set(ctx.mem.seen)
     fresh = list(ctx.mem.seen)
     rest: list[RfMsg] = []
+    mapped = ctx.p.navigation == "map" and ctx.p.kind == "retriever"
     for i, msg in enumerate(queue):
         if i >= limit or not ctx.affords(COST_MESSAGE, keep):
             rest = queue[i:]
             break
         ctx.charge(COST_MESSAGE)
-        if not _for_me(ctx, msg):
+        mine = _for_me(ctx, msg)
+        # A space map also learns from the locate answers it overhears, sent to others.
+        if not mine and not (mapped and isinstance(msg, LocateReply) and msg.sender != ctx.me):
             continue
         mid = msg_id(msg)
         if mid in seen:
             continue  # a duplicated delivery: the first copy was handled already
         seen.add(mid)
         fresh.append(mid)
-        _dispatch(ctx, msg)
+        if mapped:
+            spacemap.feed_message(ctx, msg)
+        if mine:
+            _dispatch(ctx, msg)
     waiting = rest[-MAX_DEFERRED:]
     ctx.dropped += len(rest) - len(waiting)
     ctx.update(seen=fresh[-MAX_SEEN:], deferred=waiting)

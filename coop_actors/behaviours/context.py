@@ -24,6 +24,7 @@ from protocol.messages import (
     HelpRequest,
     LocateReply,
     LocateRequest,
+    MapReport,
     MsgId,
     Observation,
     RfMsg,
@@ -83,6 +84,7 @@ M = TypeVar(
     HelpDone,
     HelpCancel,
     TaskNote,
+    MapReport,
 )
 
 

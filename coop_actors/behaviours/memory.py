@@ -14,8 +14,10 @@ from protocol.messages import MsgId, RfMsg
 __all__ = [
     "Answer",
     "Claim",
+    "Entry",
     "Mark",
     "Memory",
+    "Nav",
     "Note",
     "Relay",
     "Rescue",
@@ -164,6 +166,33 @@ class Watch(Struct, frozen=True, array_like=True):
     at: tuple[int, int] | None = None
 
 
+class Entry(Struct, frozen=True, array_like=True):
+    """One thing the map knows: an object (named) or an unnamed ring return, where, how big, seen when and by whom."""
+
+    name: str | None
+    x: int
+    y: int
+    r: int
+    seen: int
+    by: str
+    src: MsgId | None = None  # the message it came from; None: the creature's own knowledge
+    gone: bool = False  # a tombstone: known not to be at (x, y) since `seen`
+
+
+class Nav(Struct, frozen=True):
+    """A map-guided creature's navigation memory: the map, the path it follows, and what its arm holds."""
+
+    entries: list[Entry] = []
+    path: list[tuple[int, int]] = []  # waypoints still to reach, nearest first
+    goal: tuple[int, int] | None = None  # the target the path leads to
+    planned: int = -1000  # the tick of the last plan (or failed plan)
+    held: str | None = None  # what the arm held at the last tick, as the map tracks it
+    held_from: tuple[int, int] | None = None  # where it was picked up
+    held_off: tuple[int, int] = (0, 0)  # from the creature to the tow's centre
+    held_kind: str = ""  # the task it was grasped for
+    no_path: bool = False  # the last plan found no way round what the map knows
+
+
 class Memory(Struct, frozen=True):
     """Everything a creature remembers between ticks (measured against its state budget)."""
 
@@ -197,6 +226,7 @@ class Memory(Struct, frozen=True):
     done_notes: list[tuple[str, int, str]] = []  # (owner, given, task) just ended: said done again next ticks
     ended: list[tuple[str, int]] = []  # the operator tasks this creature ended, newest last (a note of one is stale)
     seers: list[str] = []  # creatures heard to have vision (a locate answered by their own eyes), newest last
+    nav: Nav | None = None  # navigation = "map": the space map and the path it guides (None: the paper's co-op)
 
 
 def initial_memory(persona: Persona) -> Memory:
@@ -214,9 +244,9 @@ def trim_memory(memory: Memory) -> Memory:
 
     The groups, in order: radio bookkeeping (ids kept to suppress duplicates, replies kept to repair a
     lost one); what others asked (the waiting inbox, relays carried for others); the creature's own
-    senses (obstacle notes, distance marks, who has vision); its own locate requests (all at once: a task whose locate
-    is forgotten asks again); a claim not yet confirmed (the requester re-broadcasts); and last the
-    KEEP_SEEN newest ids the first group spared. Each pass drops
+    senses (obstacle notes, distance marks, who has vision, the space map's older half); its own locate
+    requests (all at once: a task whose locate is forgotten asks again); a claim not yet confirmed (the
+    requester re-broadcasts); and last the KEEP_SEEN newest ids the first group spared. Each pass drops
     the older half of each list in its group. With nothing left to drop the memory comes back as it is;
     it then holds only counters, flags, the task and a help episode, which fit the smallest state budget.
     """
@@ -231,13 +261,20 @@ def trim_memory(memory: Memory) -> Memory:
         kept: list[int] = _newer_half(others)
         gone = set(others) - set(kept)
         return _without_relays(msgspec.structs.replace(m, deferred=_newer_half(m.deferred)), gone)
-    if m.notes or m.marks or m.watch or m.seers:
+    mapped = m.nav is not None and bool(m.nav.entries or m.nav.path)
+    if m.notes or m.marks or m.watch or m.seers or mapped:
+        nav = m.nav
+        if nav is not None and mapped:
+            # The map's oldest entries go; the path was planned on them, so it goes too (the next tick re-plans).
+            entries = _newer_half(sorted(nav.entries, key=lambda e: e.seen))
+            nav = msgspec.structs.replace(nav, entries=entries, path=[], goal=None)
         return msgspec.structs.replace(
             m,
             notes=_newer_half(m.notes),
             marks=_newer_half(m.marks),
             watch=_newer_half(m.watch),
             seers=_newer_half(m.seers),
+            nav=nav,
         )
     if m.relays:
         return _without_relays(m, {r.key for r in m.relays})

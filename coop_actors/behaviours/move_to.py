@@ -6,6 +6,7 @@ import math
 
 import coop_actors.behaviours.help as help
 import coop_actors.behaviours.locate as locate
+import coop_actors.behaviours.navigate as navigate
 from coop_actors.behaviours.context import Ctx
 from coop_actors.behaviours.memory import Mark
 from coop_actors.behaviours.motion import (
@@ -115,6 +116,8 @@ def move_to(ctx: Ctx, target: tuple[int, int], ping: Ping | None) -> None:
             ctx.update(detour=None, marks=[])  # aside, or long enough: come at the target again
         else:
             target = ctx.mem.detour
+    if r is None:
+        target = navigate.waypoint(ctx, target)  # the paper's co-op: the target itself
     dist = distance(ctx.xy, target)
     if ctx.mem.marks_target != target or ctx.now - ctx.mem.last_move_to > 1 or ctx.now < ctx.mem.last_move_to:
         # A new target or a gap in :move-tos: the old history says nothing about progress now.

@@ -5,7 +5,7 @@ from __future__ import annotations
 from msgspec import Struct
 
 from protocol.messages import CreatureKind
-from protocol.scenario import CHIRP_EVERY, CreatureSpec
+from protocol.scenario import CHIRP_EVERY, CreatureSpec, Navigation
 
 __all__ = ["Persona", "persona_from_spec"]
 
@@ -26,10 +26,13 @@ class Persona(Struct, frozen=True):
     has_vision: bool = False
     chirp_every: int = CHIRP_EVERY  # a wanderer's ticks between chirps; 0: never
     area: float = 0.0  # the work area's radius, known from the scenario; 0: not known
+    navigation: Navigation = "reactive"
 
 
-def persona_from_spec(spec: CreatureSpec, run: str, inc: int, seed: int, area: float = 0.0) -> Persona:
-    """Build a creature's persona from its scenario entry."""
+def persona_from_spec(
+    spec: CreatureSpec, run: str, inc: int, seed: int, area: float = 0.0, navigation: Navigation = "reactive"
+) -> Persona:
+    """Build a creature's persona from its scenario entry (navigation: the scenario's, unless the entry has one)."""
     return Persona(
         run=run,
         name=spec.name,
@@ -44,4 +47,5 @@ def persona_from_spec(spec: CreatureSpec, run: str, inc: int, seed: int, area: f
         has_vision=spec.vision_range > 0,
         chirp_every=spec.chirp_every,
         area=area,
+        navigation=spec.navigation or navigation,
     )

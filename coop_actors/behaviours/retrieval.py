@@ -6,6 +6,7 @@ import math
 
 import coop_actors.behaviours.help as help
 import coop_actors.behaviours.locate as locate
+import coop_actors.behaviours.spacemap as spacemap
 from coop_actors.behaviours.context import Ctx
 from coop_actors.behaviours.memory import Task
 from coop_actors.behaviours.motion import (
@@ -295,6 +296,8 @@ def step(ctx: Ctx) -> None:
     Sensing and survival always run; each Table 2 precondition is checked against the ops budget first.
     """
     apply_outcomes(ctx)
+    if ctx.p.navigation == "map":
+        spacemap.feed_ring(ctx)  # the map first: the plan below follows it
     ping = relevant_ping(ctx)
     task = ctx.mem.task
     if task is None:

@@ -14,6 +14,8 @@ __all__ = [
     "COST_MESSAGE",
     "COST_NOTE",
     "COST_PING",
+    "COST_PLAN_NODE",
+    "COST_PLAN_TESTS",
     "COST_PRECONDITION",
     "COST_RF_BASE",
     "COST_RING",
@@ -30,6 +32,11 @@ __all__ = [
     "KEEP_SEEN",
     "LOCATE_RETRY_EVERY",
     "LOCATE_RETRY_MAX",
+    "MAP_GUESS",
+    "MAP_MAX",
+    "MAP_MERGE",
+    "MAP_OBJECT",
+    "MAP_UNNAMED_TTL",
     "MAX_ANSWERS",
     "MAX_DEFERRED",
     "MAX_EPISODES",
@@ -37,6 +44,11 @@ __all__ = [
     "MAX_RELAYS",
     "MAX_SEEN",
     "MAX_SEERS",
+    "NAV_CORRIDOR",
+    "NAV_MARGIN",
+    "NAV_REPLAN",
+    "NAV_RETRY",
+    "NAV_SIDES",
     "NOTE_EVERY",
     "NOTE_SILENCE",
     "OBSTACLE_MEMORY",
@@ -116,3 +128,17 @@ MAX_SEERS = 4  # creatures remembered to have vision, for the locate chain's ord
 KEEP_SEEN = 8  # the newest of them, kept until nothing else is left to trim from a memory over its budget
 MAX_DEFERRED = 1024  # inbox messages carried over at most; beyond it the oldest are dropped and counted
 MAX_MARKS = 32  # distance-and-time records kept
+
+# The space map and map-guided navigation (navigation = "map", the paper's future work).
+MAP_MAX = 40  # entries a map holds; past it the oldest unnamed returns go first (each one an event)
+MAP_MERGE = 12  # a ring return this near an entry is that entry
+MAP_GUESS = 12  # the radius an unnamed obstacle is given, its centre this far beyond the surface the ring hit
+MAP_OBJECT = 20  # the radius of a named object whose size nobody said (a locate answer carries none)
+MAP_UNNAMED_TTL = 150  # ticks an unnamed return is kept unrefreshed: it may have been a creature passing by
+NAV_MARGIN = 4  # room kept between a planned path and an obstacle, beyond the creature's radius
+NAV_REPLAN = 40  # ticks a path is followed before it is planned again on what the map knows then
+NAV_RETRY = 5  # ticks at least between two plans for the same goal (a leg blocked by news waits this long)
+NAV_SIDES = 8  # waypoints around each obstacle (the vertices of a polygon drawn round its grown disc)
+NAV_CORRIDOR = 12  # obstacles a plan considers at most: those nearest the straight way
+COST_PLAN_NODE = 2  # one waypoint the planner expands
+COST_PLAN_TESTS = 32  # segment-against-obstacle tests per op

@@ -66,8 +66,9 @@ class _Loops:
 
     def _loop(self, name: str, inc: int) -> CreatureLoop:
         c = self.core.sc.creature(name)
+        sc = self.core.sc
         return CreatureLoop(
-            persona_from_spec(c, RUN_ID, inc, self.seed, self.core.sc.radius), c.budget, self.core.sc.faults, self.seed
+            persona_from_spec(c, RUN_ID, inc, self.seed, sc.radius, sc.navigation), c.budget, sc.faults, self.seed
         )
 
     def publish_tick(self, tick: Tick, obs: Mapping[str, Observation]) -> None:
