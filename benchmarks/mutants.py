@@ -33,6 +33,7 @@ class Mutant:
     new: str
     checker: str
     why: str
+    grid: str = "co-op"  # the grid it is hunted on: "co-op" (the paper's creatures) or "maps" (navigation = "map")
 
     @contextmanager
     def applied(self) -> Iterator[None]:
@@ -292,5 +293,41 @@ MUTANTS: tuple[Mutant, ...] = (
         "others = []",
         "vision",
         "vision occlusion: a creature standing in the line of sight no longer blocks it",
+    ),
+    Mutant(
+        "map_takes_older_news",
+        "coop_actors.behaviours.spacemap:_older",
+        "return old.seen > new.seen or",
+        "return old.seen < new.seen or",
+        "map_order",
+        "map merge order: a map takes news seen before what it holds, and refuses newer news",
+        grid="maps",
+    ),
+    Mutant(
+        "map_ring_reach_is_the_body",
+        "coop_actors.behaviours.spacemap:feed_ring",
+        "reach = ctx.p.range_factor * ctx.p.radius",
+        "reach = ctx.p.radius",
+        "map_ring",
+        "stale entries: the ring is taken to reach only the body's radius, so what it finds gone beyond stays mapped",
+        grid="maps",
+    ),
+    Mutant(
+        "map_path_tests_only_its_waypoints",
+        "coop_actors.behaviours.navigate:_visible",
+        "t = np.clip((d @ rel.T) / ll[:, None], 0.0, 1.0)",
+        "t = np.clip((d @ rel.T) / ll[:, None], 1.0, 1.0)",
+        "map_paths",
+        "planning: a leg is tested for obstacles only at the waypoint it ends on, not along its length",
+        grid="maps",
+    ),
+    Mutant(
+        "map_takes_every_copy",
+        "coop_actors.behaviours.brain:_handle_inbox",
+        "if mid in seen:",
+        "if mid in seen and not mapped:",
+        "map_provenance",
+        "a report applied twice: a map-guided creature handles every duplicated copy, not only the first",
+        grid="maps",
     ),
 )

@@ -26,7 +26,7 @@ from protocol.notation import parse_kill
 from protocol.robot_notation import parse_robot_specs
 from protocol.scenario import Scenario
 
-__all__ = ["GRID", "grid", "score"]
+__all__ = ["GRID", "MAP_GRID", "grid", "map_grid", "score"]
 
 SCENARIOS = ("paper", "rescue-restart", "tug", "crowded", "same-target", "blocked-path", "moved-target")
 SEEDS = (1, 2, 3, 4)
@@ -46,6 +46,25 @@ FAULTS: tuple[tuple[str, dict[str, object]], ...] = (
 # And a carrier lost for good: the paper's r3 killed mid-retrieval, so its task must be handed over.
 LOST: tuple[tuple[str, str, dict[str, object]], ...] = (("paper", " kill r3@60", {"kills": [parse_kill("r3@60")]}),)
 GRID = len(SCENARIOS) * len(SEEDS) * len(FAULTS) + len(LOST) * len(SEEDS)
+
+
+# The space maps' grid: the map-guided co-op (navigation = "map") on the scenarios with obstacles in the way.
+MAP_SCENARIOS = ("paper", "crowded", "blocked-path", "moved-target", "rescue-restart")
+MAP_SEEDS = (1, 2)
+MAP_FAULTS = FAULTS[:2]
+MAP_GRID = len(MAP_SCENARIOS) * len(MAP_SEEDS) * len(MAP_FAULTS)
+
+
+def map_grid() -> Iterator[tuple[str, int, Scenario]]:
+    """Every run of the space maps' grid: (label, seed, scenario with its faults)."""
+    for name in MAP_SCENARIOS:
+        for label, faults in MAP_FAULTS:
+            base = resolve_scenario(name)
+            sc = msgspec.structs.replace(
+                base, navigation="map", faults=msgspec.structs.replace(base.faults, **faults)
+            )
+            for seed in MAP_SEEDS:
+                yield f"{name} maps seed {seed}{label}", seed, sc
 
 
 def grid() -> Iterator[tuple[str, int, Scenario]]:
@@ -84,7 +103,7 @@ def hunt(m: Mutant) -> Row:
     """Run the grid with m applied until its checker flags a run (or the grid ends)."""
     row = Row(m, {}, 0)
     with m.applied():
-        for label, seed, sc in grid():
+        for label, seed, sc in map_grid() if m.grid == "maps" else grid():
             row.runs += 1
             try:
                 found = flags(sc, seed)
@@ -100,7 +119,7 @@ def hunt(m: Mutant) -> Row:
 
 def score() -> tuple[list[tuple[str, dict[str, int]]], list[Row]]:
     """The unmodified code's flags on the whole grid, and every mutant's row."""
-    clean = [(label, f) for label, seed, sc in grid() if (f := flags(sc, seed))]
+    clean = [(label, f) for label, seed, sc in [*grid(), *map_grid()] if (f := flags(sc, seed))]
     return clean, [hunt(m) for m in MUTANTS]
 
 
@@ -112,6 +131,8 @@ def main() -> int:
     clean, rows = score()
     print(f"grid: {GRID} in-process runs ({', '.join(SCENARIOS)}; seeds {SEEDS[0]}..{SEEDS[-1]}; no faults,")
     print("      loss 0.3 latency 1..3 dup 0.2, and loss 0.1 with every robot fault; paper with r3 killed at 60)")
+    print(f"maps: {MAP_GRID} in-process runs, navigation = map ({', '.join(MAP_SCENARIOS)}; seeds 1..{MAP_SEEDS[-1]};")
+    print("      no faults, and loss 0.3 latency 1..3 dup 0.2)")
     print(f"unmodified code: {'nothing flagged' if not clean else f'{len(clean)} runs flagged'}")
     for label, f in clean:
         print(f"  {label}: {f}")

@@ -36,6 +36,12 @@ def add_run_parser(sub: Any) -> None:
     run.add_argument("scenario", nargs="?", default="paper", help="built-in name or path to a TOML file")
     run.add_argument("--seed", type=int, default=1)
     run.add_argument("--max-ticks", type=int, default=None)
+    run.add_argument(
+        "--navigation",
+        choices=("reactive", "map"),
+        default=None,
+        help="reactive: the paper's co-op; map: space maps shared by broadcast guide the way (default: the scenario's)",
+    )
     run.add_argument("--loss", default=None, help="RF loss probability on every link")
     run.add_argument("--latency", default=None, help="RF latency in ticks: N or A..B")
     run.add_argument("--dup", default=None, help="RF duplication probability")
@@ -186,6 +192,9 @@ def _resolve_run(args: argparse.Namespace) -> Any:
                 raise ScenarioError(f"{opt}: {value} must be >= 0 ticks")
             data.setdefault("operator", {})[key] = value
             argv += [opt, str(value)]
+    if args.navigation is not None:
+        data["navigation"] = args.navigation
+        argv += ["--navigation", args.navigation]
     if args.max_ticks is not None:
         if args.max_ticks < 1:
             raise ScenarioError(f"--max-ticks: {args.max_ticks} must be >= 1")

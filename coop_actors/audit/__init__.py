@@ -14,7 +14,7 @@ import msgspec
 
 from coop_actors.audit.coverage import coverage
 from coop_actors.audit.handover import check_handover
-from coop_actors.audit.maps import check_map_paths, check_map_provenance, check_map_ring
+from coop_actors.audit.maps import check_map_order, check_map_paths, check_map_provenance, check_map_ring
 from coop_actors.audit.model import HOP_TIMEOUT, RETRIEVE_SPEED
 from coop_actors.audit.radio import check_duplicates, check_help, check_incarnations, check_locate
 from coop_actors.audit.robot import check_late_acts, check_power, check_robot_ledger, check_tow
@@ -58,6 +58,7 @@ CHECKERS: tuple[Checker, ...] = (
     _checker("power", check_power),
     _checker("handover", check_handover),
     _checker("map_provenance", check_map_provenance),
+    _checker("map_order", check_map_order),
     _checker("map_ring", check_map_ring),
     _checker("map_paths", check_map_paths),
 )

@@ -19,7 +19,7 @@ from coop_actors.audit.transcript import Transcript
 from protocol.messages import Act, Event, LocateReply, MapReport, MsgId, RfMsg
 from protocol.summary import Finding
 
-__all__ = ["check_map_paths", "check_map_provenance", "check_map_ring", "map_staleness", "walk"]
+__all__ = ["check_map_order", "check_map_paths", "check_map_provenance", "check_map_ring", "map_staleness", "walk"]
 
 @dataclass(slots=True)
 class Known:
@@ -110,14 +110,12 @@ def _says(msg: RfMsg, e: Event) -> bool:
 
 
 def check_map_provenance(tr: Transcript) -> list[Finding]:
-    """map_provenance: a map takes news only from a message its creature was handed, once, and never over newer news."""
+    """map_provenance: a map takes news only from a message its creature was handed, as it says, and once."""
     got = tr.deliveries()
     sent = tr.by_id()
     out: list[Finding] = []
     taken: set[tuple[str, int, MsgId]] = set()
-    maps: dict[tuple[str, int], Rebuilt] = {}
     for act in tr.all_acts():
-        m = maps.setdefault((act.sender, act.inc), Rebuilt())
         for e in _map_events(act):
             if e.kind == "path_planned":
                 continue
@@ -133,11 +131,57 @@ def check_map_provenance(tr: Transcript) -> list[Finding]:
                 if (act.sender, act.inc, cause) in taken:
                     out.append(_finding("map_provenance", act, f"{what} into its map twice"))
                 taken.add((act.sender, act.inc, cause))
+    return out
+
+
+def _mapped(tr: Transcript, name: str) -> bool:
+    c = tr.scenario.creature(name)
+    return c.kind == "retriever" and (c.navigation or tr.scenario.navigation) == "map"
+
+
+def _news(msg: RfMsg | None) -> tuple[str, int] | None:
+    """The object and seen tick a message tells a map of (None: it tells none)."""
+    if isinstance(msg, LocateReply) and msg.found and msg.object is not None and msg.by is not None:
+        return msg.object, msg.tick
+    if isinstance(msg, MapReport):
+        return msg.object, msg.seen
+    return None
+
+
+def check_map_order(tr: Transcript) -> list[Finding]:
+    """map_order: newer news replaces older in a map, never the other way round, and none newer is refused."""
+    sent = tr.by_id()
+    out: list[Finding] = []
+    maps: dict[tuple[str, int], Rebuilt] = {}
+    deferred: dict[tuple[str, int], int] = {}
+    trimmed: set[tuple[str, int]] = set()
+    for act in tr.all_acts():
+        key = (act.sender, act.inc)
+        if key in trimmed or act.counters.state_trims > 0 or not _mapped(tr, act.sender):
+            trimmed.add(key)
+            continue
+        m = maps.setdefault(key, Rebuilt())
+        waited = act.counters.inbox_deferred + act.counters.inbox_dropped
+        handled_all = waited == deferred.get(key, 0)  # nothing handed this tick waits for a later one
+        deferred[key] = waited
+        for e in _map_events(act):
+            if e.kind == "path_planned":
+                continue
             old = m.apply(e)
-            older = old is not None and e.seen is not None and e.kind == "map_update"
-            if older and old is not None and e.seen is not None and _loses(old, e.seen, e.cause is None):
+            own = e.cause is None
+            if old is not None and e.seen is not None and e.kind == "map_update" and _loses(old, e.seen, own):
                 detail = f"{act.sender} put {e.object} seen at tick {e.seen} over what it knew from tick {old.seen}"
-                out.append(_finding("map_provenance", act, detail))
+                out.append(_finding("map_order", act, detail))
+        causes = {e.cause for e in act.events if e.cause is not None}
+        for mid in act.delivered if handled_all else []:
+            news = _news(sent.get(mid))
+            if news is None or mid.sender == act.sender or mid in causes:
+                continue
+            name, seen = news
+            held = m.named.get(name)  # after the act: news handled later in the tick may have beaten it
+            if held is None or held.seen < seen:
+                detail = f"{act.sender} refused {name} seen at tick {seen} ({_name(mid)}), newer than what it held"
+                out.append(_finding("map_order", act, detail))
     return out
 
 
@@ -196,28 +240,35 @@ def check_map_paths(tr: Transcript) -> list[Finding]:
 
 
 def map_staleness(tr: Transcript) -> dict[str, float]:
-    """How far each named entry of each map, at the run's end, is from where the world has that object, and its age."""
-    end = tr.frames.get(tr.last_tick)
-    if end is None:
-        return {}
-    where = {o.name: (o.x, o.y) for o in end.objects}
+    """The maps' named entries held to the world's history each time a map was used to plan a path.
+
+    For each plan, each named entry the map held then: its error (how far the object truly was from
+    where the map said, at that tick) and its age (ticks since it was seen there). Returns the median
+    error and age, and the share of entries more than 20 units off (empty: no plan used a named entry).
+    """
     errors: list[float] = []
     ages: list[int] = []
-    for m in walk(tr, lambda act, m, plan: None).values():
+
+    def visit(act: Act, m: Rebuilt, plan: Event | None) -> None:
+        frame = tr.frames.get(act.tick - 1) or tr.frames.get(act.tick)
+        if plan is None or frame is None:
+            return
+        where = {o.name: (o.x, o.y) for o in frame.objects}
         for k in m.named.values():
-            if k.gone or k.name not in where:
-                continue
-            wx, wy = where[k.name]
-            errors.append(math.hypot(wx - k.x, wy - k.y))
-            ages.append(tr.last_tick - k.seen)
+            if not k.gone and k.name in where:
+                wx, wy = where[k.name]
+                errors.append(math.hypot(wx - k.x, wy - k.y))
+                ages.append(act.tick - k.seen)
+
+    walk(tr, visit)
     if not errors:
         return {}
     errors.sort()
     ages.sort()
     return {
         "entries": float(len(errors)),
-        "median_error": errors[len(errors) // 2],
-        "stale_share": sum(1 for e in errors if e > 20) / len(errors),
+        "median_error": round(errors[len(errors) // 2], 1),
+        "stale_share": round(sum(1 for e in errors if e > 20) / len(errors), 3),
         "median_age": float(ages[len(ages) // 2]),
     }
 

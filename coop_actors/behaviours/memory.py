@@ -166,7 +166,7 @@ class Watch(Struct, frozen=True, array_like=True):
     at: tuple[int, int] | None = None
 
 
-class Entry(Struct, frozen=True, array_like=True):
+class Entry(Struct, frozen=True, array_like=True, omit_defaults=True):
     """One thing the map knows: an object (named) or an unnamed ring return, where, how big, seen when and by whom."""
 
     name: str | None
@@ -179,7 +179,7 @@ class Entry(Struct, frozen=True, array_like=True):
     gone: bool = False  # a tombstone: known not to be at (x, y) since `seen`
 
 
-class Nav(Struct, frozen=True):
+class Nav(Struct, frozen=True, array_like=True, omit_defaults=True):
     """A map-guided creature's navigation memory: the map, the path it follows, and what its arm holds."""
 
     entries: list[Entry] = []
@@ -191,6 +191,7 @@ class Nav(Struct, frozen=True):
     held_off: tuple[int, int] = (0, 0)  # from the creature to the tow's centre
     held_kind: str = ""  # the task it was grasped for
     no_path: bool = False  # the last plan found no way round what the map knows
+    replans: int = 0  # plans made for this goal since a waypoint was last reached
 
 
 class Memory(Struct, frozen=True):
@@ -243,8 +244,8 @@ def trim_memory(memory: Memory) -> Memory:
     """Drop the oldest memories, least needed first: one pass trims the first group that has anything left.
 
     The groups, in order: radio bookkeeping (ids kept to suppress duplicates, replies kept to repair a
-    lost one); what others asked (the waiting inbox, relays carried for others); the creature's own
-    senses (obstacle notes, distance marks, who has vision, the space map's older half); its own locate
+    lost one); what others asked (the waiting inbox, relays carried for others); the space map's older half
+    and its path; the creature's own senses (obstacle notes, distance marks, who has vision); its own locate
     requests (all at once: a task whose locate is forgotten asks again); a claim not yet confirmed (the
     requester re-broadcasts); and last the KEEP_SEEN newest ids the first group spared. Each pass drops
     the older half of each list in its group. With nothing left to drop the memory comes back as it is;
@@ -261,20 +262,18 @@ def trim_memory(memory: Memory) -> Memory:
         kept: list[int] = _newer_half(others)
         gone = set(others) - set(kept)
         return _without_relays(msgspec.structs.replace(m, deferred=_newer_half(m.deferred)), gone)
-    mapped = m.nav is not None and bool(m.nav.entries or m.nav.path)
-    if m.notes or m.marks or m.watch or m.seers or mapped:
-        nav = m.nav
-        if nav is not None and mapped:
-            # The map's oldest entries go; the path was planned on them, so it goes too (the next tick re-plans).
-            entries = _newer_half(sorted(nav.entries, key=lambda e: e.seen))
-            nav = msgspec.structs.replace(nav, entries=entries, path=[], goal=None)
+    if m.nav is not None and (m.nav.entries or m.nav.path):
+        # The map is a help, not a need: its older half goes before the creature's own senses, and the path
+        # planned on it goes too (the next tick plans again on what is left).
+        entries = _newer_half(sorted(m.nav.entries, key=lambda e: e.seen))
+        return msgspec.structs.replace(m, nav=msgspec.structs.replace(m.nav, entries=entries, path=[], goal=None))
+    if m.notes or m.marks or m.watch or m.seers:
         return msgspec.structs.replace(
             m,
             notes=_newer_half(m.notes),
             marks=_newer_half(m.marks),
             watch=_newer_half(m.watch),
             seers=_newer_half(m.seers),
-            nav=nav,
         )
     if m.relays:
         return _without_relays(m, {r.key for r in m.relays})

@@ -7,7 +7,9 @@ reactive competences stay in charge: :move-to still runs away from what the ring
 finds the creature stuck; navigation only chooses the point it moves towards. A path is planned
 again when its next leg crosses something the map learned since, when its goal moves, and every
 NAV_REPLAN ticks; with no path known (or no ops to plan), the creature heads straight for its
-target, as the paper's co-op does.
+target, as the paper's co-op does. So does one that planned NAV_GIVE_UP times for one goal without
+reaching a waypoint: a map that misleads must not keep :see-if-stalled from ever finding it stuck
+(each new waypoint starts its progress history afresh), so it goes the reactive way for a while.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from coop_actors.behaviours.tunables import (
     COST_PLAN_NODE,
     COST_PLAN_TESTS,
     NAV_CORRIDOR,
+    NAV_GIVE_UP,
     NAV_MARGIN,
     NAV_REPLAN,
     NAV_RETRY,
@@ -170,6 +173,13 @@ def waypoint(ctx: Ctx, target: Point) -> Point:
         return target
     here = ctx.xy
     path = [p for p in nav.path if distance(here, p) >= RETRIEVE_SPEED] if nav.goal == target else []
+    if nav.goal != target or len(path) < len(nav.path):
+        nav = msgspec.structs.replace(nav, replans=0)  # a new goal, or a waypoint reached: progress
+        ctx.update(nav=nav)
+    if nav.replans >= NAV_GIVE_UP and ctx.now - nav.planned < NAV_REPLAN:
+        # Plan after plan for this goal and no waypoint reached: the map misleads it here. The reactive way, whose
+        # :see-if-stalled and help requests handle a jam, until a plan is worth trying again.
+        return target
     discs = _discs(ctx, here, target, obstacles(ctx, _exclude(ctx)))
     legs = list(zip([here, *path], [*path, target], strict=True))
     same = nav.goal == target
@@ -189,7 +199,13 @@ def waypoint(ctx: Ctx, target: Point) -> Point:
         return target  # no ops to plan this tick: the reactive way, and a plan on a later tick
     found, spent = _plan(ctx, here, target, discs, _discs(ctx, here, target, obstacles(ctx, _exclude(ctx)), None))
     ctx.charge(spent)
-    ctx.update(nav=msgspec.structs.replace(nav, path=found or [], goal=target, planned=ctx.now, no_path=found is None))
+    replans = nav.replans + 1 if nav.goal == target else 1
+    ctx.update(
+        nav=msgspec.structs.replace(
+            nav, path=found or [], goal=target, planned=ctx.now, no_path=found is None, replans=replans
+        )
+    )
     reason = "ok" if found else "no_path"
     ctx.event("path_planned", x=target[0], y=target[1], hops=len(found or []), path=found or [], reason=reason)
     return found[0] if found else target
+

@@ -15,6 +15,7 @@ checkers can rebuild the map from the trace and hold it to the world's history.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import msgspec
 
@@ -38,13 +39,14 @@ def _nav(ctx: Ctx) -> Nav:
     return ctx.mem.nav if ctx.mem.nav is not None else Nav()
 
 
-def _event(ctx: Ctx, kind: str, e: Entry, reason: str) -> None:
-    fields: dict[str, object] = {"x": e.x, "y": e.y, "size": e.r, "seen": e.seen, "by": e.by, "reason": reason}
+def _fields(e: Entry, reason: str) -> dict[str, Any]:
+    """An entry as a map event's fields: where, how big, seen when and by whom, and the message it came from."""
+    fields: dict[str, Any] = {"x": e.x, "y": e.y, "size": e.r, "seen": e.seen, "by": e.by, "reason": reason}
     if e.name is not None:
         fields["object"] = e.name
     if e.src is not None:
         fields["cause"] = e.src
-    ctx.event(kind, **fields)  # type: ignore[arg-type]
+    return fields
 
 
 def _older(old: Entry, new: Entry) -> bool:
@@ -67,8 +69,8 @@ def take(ctx: Ctx, new: Entry, reason: str) -> bool:
     kept = [e for e in nav.entries if e is not old and e not in absorbed]
     _store(ctx, msgspec.structs.replace(nav, entries=[*kept, new]))
     for e in absorbed:
-        _event(ctx, "map_forget", e, "identified")
-    _event(ctx, "map_forget" if new.gone else "map_update", new, reason)
+        ctx.event("map_forget", **_fields(e, "identified"))
+    ctx.event("map_forget" if new.gone else "map_update", **_fields(new, reason))
     return True
 
 
@@ -79,7 +81,7 @@ def _store(ctx: Ctx, nav: Nav) -> None:
         unnamed = [e for e in entries if e.name is None]
         victim = min(unnamed or entries, key=lambda e: e.seen)
         entries = [e for e in entries if e is not victim]
-        _event(ctx, "map_forget", victim, "full")
+        ctx.event("map_forget", **_fields(victim, "full"))
     ctx.update(nav=msgspec.structs.replace(nav, entries=entries))
 
 
@@ -107,7 +109,7 @@ def _free(ctx: Ctx, at: tuple[int, int], seen: int, r: int) -> None:
     if gone:
         ctx.update(nav=msgspec.structs.replace(nav, entries=[e for e in nav.entries if e not in gone]))
         for e in gone:
-            _event(ctx, "map_forget", e, "moved_away")
+            ctx.event("map_forget", **_fields(e, "moved_away"))
 
 
 def feed_ring(ctx: Ctx) -> None:
@@ -136,7 +138,7 @@ def feed_ring(ctx: Ctx) -> None:
             if e.name is not None:
                 take(ctx, msgspec.structs.replace(e, seen=ctx.now, by=ctx.me, src=None, gone=True), why)
             else:
-                _event(ctx, "map_forget", e, why)
+                ctx.event("map_forget", **_fields(e, why))
     if ping is not None:
         _sensed(ctx, obstacle_point(here, ping), ping.angle)
     _track_arm(ctx)
@@ -165,7 +167,7 @@ def _sensed(ctx: Ctx, point: tuple[int, int], angle: int) -> None:
         return
     new = Entry(None, centre[0], centre[1], MAP_GUESS, ctx.now, ctx.me)
     _store(ctx, msgspec.structs.replace(nav, entries=[*nav.entries, new]))
-    _event(ctx, "map_update", new, "sensed")
+    ctx.event("map_update", **_fields(new, "sensed"))
 
 
 def _track_arm(ctx: Ctx) -> None:

@@ -45,6 +45,7 @@ __all__ = [
     "MAX_SEEN",
     "MAX_SEERS",
     "NAV_CORRIDOR",
+    "NAV_GIVE_UP",
     "NAV_MARGIN",
     "NAV_REPLAN",
     "NAV_RETRY",
@@ -137,6 +138,7 @@ MAP_OBJECT = 20  # the radius of a named object whose size nobody said (a locate
 MAP_UNNAMED_TTL = 150  # ticks an unnamed return is kept unrefreshed: it may have been a creature passing by
 NAV_MARGIN = 4  # room kept between a planned path and an obstacle, beyond the creature's radius
 NAV_REPLAN = 40  # ticks a path is followed before it is planned again on what the map knows then
+NAV_GIVE_UP = 6  # plans for one goal, no waypoint reached between them, after which the reactive way is taken
 NAV_RETRY = 5  # ticks at least between two plans for the same goal (a leg blocked by news waits this long)
 NAV_SIDES = 8  # waypoints around each obstacle (the vertices of a polygon drawn round its grown disc)
 NAV_CORRIDOR = 12  # obstacles a plan considers at most: those nearest the straight way

@@ -15,7 +15,7 @@ from protocol.robot_notation import ROBOT_GRAMMAR
 
 __all__ = ["FAULTS_COMMANDS", "add_faults_parsers", "campaign_parser"]
 
-VERBS = ("replay", "shrink", "beacons", "coverage")
+VERBS = ("replay", "shrink", "beacons", "maps", "coverage")
 
 CAMPAIGN_EPILOG = f"""{FAULT_GRAMMAR}
 
@@ -36,6 +36,7 @@ other verbs:
   coop faults shrink DIR RUN     remove faults from a failing run while it still fails; print the smallest
                                  reproduction command
   coop faults beacons [...]      the paper's beacon-placement experiment (coop faults beacons --help)
+  coop faults maps [...]         the paper's future work: space maps against the reactive co-op (--help)
 
 on a Dask cluster (pip install '.[cluster]'; deploy/cluster.md):
   --cluster tcp://HOST:PORT submits each run as a task to that scheduler: one real fleet on a worker, its
@@ -183,7 +184,7 @@ def add_faults_parsers(sub: Any) -> None:
         help="fault-injection campaigns, replay, shrink, and the paper's beacon experiment",
         description=campaign_parser().format_help(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        usage="coop faults SCENARIO [options] | coop faults {replay,shrink,beacons} ...",
+        usage="coop faults SCENARIO [options] | coop faults {replay,shrink,beacons,maps} ...",
     )
     p.add_argument("target", metavar="SCENARIO|VERB", help=argparse.SUPPRESS)
     p.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
@@ -214,6 +215,26 @@ def _add_cluster_parser(sub: Any) -> None:
     local.add_argument("--dashboard", action="store_true", help="serve Dask's dashboard (needs bokeh)")
 
 
+def _maps_parser() -> argparse.ArgumentParser:
+    from coop_actors.campaign import maps
+    from coop_actors.campaign.map_runs import add_maps_options
+
+    p = CoopParser(
+        prog="coop faults maps",
+        description="The paper's future work: the reactive co-op against space maps shared by broadcast.",
+        epilog=maps.__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_maps_options(p)
+    return p
+
+
+def _maps(ns: argparse.Namespace) -> int:
+    from coop_actors.campaign.map_runs import maps_command
+
+    return maps_command(ns)
+
+
 def _coverage_parser() -> argparse.ArgumentParser:
     from coop_actors.campaign.coverage import add_coverage_options
 
@@ -239,6 +260,7 @@ def _faults(args: argparse.Namespace) -> int:
         "replay": (_replay_parser, commands.replay),
         "shrink": (_shrink_parser, commands.shrink),
         "beacons": (_beacons_parser, commands.beacons),
+        "maps": (_maps_parser, _maps),
         "coverage": (_coverage_parser, _coverage_grid),
     }
     if args.target in handlers:

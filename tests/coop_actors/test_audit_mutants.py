@@ -10,7 +10,7 @@ import logging
 import pytest
 import structlog
 from mutants import MUTANTS, Mutant
-from mutation_score import GRID, flags, grid, hunt
+from mutation_score import GRID, MAP_GRID, flags, grid, hunt, map_grid
 
 from coop_actors.audit import CHECKERS
 
@@ -21,7 +21,7 @@ def _quiet() -> None:
 
 
 def test_the_grid_has_at_most_100_runs_and_every_mutant_names_a_real_checker() -> None:
-    assert GRID <= 100
+    assert GRID <= 100 and MAP_GRID <= 40
     names = {c.name for c in CHECKERS}
     assert {m.checker for m in MUTANTS} <= names
     assert len(MUTANTS) >= 12
@@ -30,6 +30,15 @@ def test_the_grid_has_at_most_100_runs_and_every_mutant_names_a_real_checker() -
 def test_the_unmodified_code_is_flagged_by_no_checker_on_the_whole_grid() -> None:
     flagged = {label: f for label, seed, sc in grid() if (f := flags(sc, seed))}
     assert flagged == {}
+
+
+def test_the_unmodified_space_maps_are_flagged_by_no_checker_on_the_map_grid() -> None:
+    flagged = {label: f for label, seed, sc in map_grid() if (f := flags(sc, seed))}
+    assert flagged == {}
+
+
+def test_at_least_four_planted_bugs_are_in_the_space_maps_code() -> None:
+    assert len([m for m in MUTANTS if m.grid == "maps"]) >= 4
 
 
 @pytest.mark.parametrize("mutant", MUTANTS, ids=lambda m: m.name)

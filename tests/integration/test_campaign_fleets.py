@@ -155,3 +155,22 @@ def test_the_beacon_experiment_prints_one_object_per_vision_range_and_placement_
     assert all(r["layouts"] == 3 and 0.0 <= r["success_rate"] <= 1.0 for r in rows)
     assert len(lines(tmp_path / "beacons.jsonl")) == 42
     assert (tmp_path / "beacons.png").stat().st_size > 1000
+
+
+def test_the_maps_experiment_runs_both_navigations_on_the_same_layouts_and_writes_its_table_and_plot(
+    tmp_path: Path,
+) -> None:
+    args = ("--layouts", "2", "--losses", "0,0.4", "--out", str(tmp_path), "--json")
+    proc = faults("maps", *args, timeout=180)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = [json.loads(line) for line in proc.stdout.splitlines()]
+    # layout 0 has no mischief, layout 1 has: four conditions, each reactive then map
+    keys = [(r["mischief"], r["loss"], r["navigation"]) for r in rows]
+    assert keys == [(m, loss, nav) for m in (False, True) for loss in (0.0, 0.4) for nav in ("reactive", "map")]
+    assert all(r["runs"] == 1 and r["violations"] == 0 and r["state_bytes"][0] > 0 for r in rows)
+    runs = lines(tmp_path / "maps.jsonl")
+    assert len(runs) == 8 and {r["layout"] for r in runs} == {0, 1}
+    assert all(r["plans"] == 0 for r in runs if r["navigation"] == "reactive")
+    assert (tmp_path / "maps.png").stat().st_size > 1000 and (tmp_path / "maps.csv").exists()
+    bad = faults("maps", "--losses", "1.5", "--out", str(tmp_path))
+    assert bad.returncode == 2 and "--losses" in bad.stderr

@@ -1,8 +1,8 @@
 """Real fleets keep the recorded digests (tests/data/digests.json), for one entry of every built-in scenario.
 
-The in-process engine is held to all 108 entries (tests/coop_actors/test_inproc_digests.py); this holds
+The in-process engine is held to all 117 entries (tests/coop_actors/test_inproc_digests.py); this holds
 fleets of real processes over Zenoh to a sample that walks every scenario, every seed and every fault set
-(`python benchmarks/digests.py check tests/data/digests.json` runs all 108 as fleets).
+(`python benchmarks/digests.py check tests/data/digests.json` runs all 117 as fleets).
 """
 
 from __future__ import annotations

@@ -254,7 +254,7 @@ def test_a_scenario_naming_an_unknown_message_kind_is_refused_naming_the_kind() 
         parse_scenario(data)
     assert str(err.value) == (
         "faults.kinds: 'help_requst' is not an RF message kind (chirp, locate_req, locate_reply, help_req, "
-        "help_claim, help_confirm, help_progress, help_done, help_cancel, task_note)"
+        "help_claim, help_confirm, help_progress, help_done, help_cancel, task_note, map_report)"
     )
     text = "[faults.kinds.help_req]\nloss = 0.5\nlatency = [4, 2]\n"
     toml = 'name = "x"\nradius = 100\n[[creatures]]\nname = "w1"\nkind = "wanderer"\nx = 0\ny = 0\n' + text

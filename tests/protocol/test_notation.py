@@ -107,7 +107,7 @@ def test_a_kind_spec_reads_back_in_one_canonical_spelling() -> None:
 
 KINDS = (
     "chirp, locate_req, locate_reply, help_req, help_claim, help_confirm, help_progress, help_done, help_cancel,"
-    " task_note"
+    " task_note, map_report"
 )
 
 

@@ -1,0 +1,228 @@
+"""``coop faults maps``: the reactive co-op against space maps, run, summarised with 95 % intervals, and plotted."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import signal
+import statistics
+import sys
+import time
+from concurrent.futures import Future, ProcessPoolExecutor
+from pathlib import Path
+
+import msgspec
+from msgspec import Struct
+from rich.table import Table
+
+from coop_actors.campaign.maps import LOSSES, MAX_TICKS, NAVIGATIONS, MapRun, run_map
+from coop_actors.campaign.plots import _plt
+from coop_actors.campaign.report import CampaignProgress
+from coop_actors.campaign.stats import percentile, wilson
+
+__all__ = ["MapRow", "add_maps_options", "maps_command", "plot_maps", "summarise_maps"]
+
+
+class MapRow(Struct, frozen=True, kw_only=True):
+    """One condition (navigation, loss, robot faults, mischief) over every layout: success and what it cost."""
+
+    navigation: str
+    loss: float
+    robot: bool
+    mischief: bool
+    runs: int
+    successes: int
+    success_rate: float
+    ci95: tuple[float, float]
+    median_ticks: float | None  # of the successful retrievals
+    help_requests: tuple[float, float]  # mean a run, and the half-width of its 95 % interval
+    stuck: tuple[float, float]
+    rf_bytes: tuple[float, float]
+    ops_per_tick: tuple[float, float]
+    state_bytes: tuple[float, float]  # the largest memory a retriever kept, mean over runs
+    map_error: float | None = None  # median of the runs' median map errors at plan time
+    map_stale: float | None = None  # mean share of map entries more than 20 units off when a path was planned
+    violations: int = 0
+
+
+def _mean_ci(xs: list[float]) -> tuple[float, float]:
+    if not xs:
+        return (0.0, 0.0)
+    m = statistics.fmean(xs)
+    half = 1.96 * statistics.stdev(xs) / math.sqrt(len(xs)) if len(xs) > 1 else 0.0
+    return (round(m, 2), round(half, 2))
+
+
+def summarise_maps(runs: list[MapRun]) -> list[MapRow]:
+    """One row per condition, navigations side by side."""
+    conditions = {(r.robot, r.mischief, r.loss, r.navigation) for r in runs}
+    keys = sorted(conditions, key=lambda k: (k[0], k[1], k[2], NAVIGATIONS.index(k[3])))
+    rows = []
+    for robot, mischief, loss, nav in keys:
+        rs = [r for r in runs if (r.robot, r.mischief, r.loss, r.navigation) == (robot, mischief, loss, nav)]
+        ok = sum(r.ok for r in rs)
+        lo, hi = wilson(ok, len(rs))
+        errors = [r.map_error for r in rs if r.map_error is not None]
+        stale = [r.map_stale for r in rs if r.map_stale is not None]
+        rows.append(
+            MapRow(
+                navigation=nav,
+                loss=loss,
+                robot=robot,
+                mischief=mischief,
+                runs=len(rs),
+                successes=ok,
+                success_rate=round(ok / len(rs), 4),
+                ci95=(round(lo, 4), round(hi, 4)),
+                median_ticks=percentile([r.ticks for r in rs if r.ok], 50),
+                help_requests=_mean_ci([r.help_requests for r in rs]),
+                stuck=_mean_ci([r.stuck for r in rs]),
+                rf_bytes=_mean_ci([r.rf_bytes for r in rs]),
+                ops_per_tick=_mean_ci([r.ops_per_tick for r in rs]),
+                state_bytes=_mean_ci([r.state_bytes for r in rs]),
+                map_error=percentile(errors, 50),
+                map_stale=round(statistics.fmean(stale), 3) if stale else None,
+                violations=sum(r.violations for r in rs),
+            )
+        )
+    return rows
+
+
+def _init() -> None:
+    from coop_actors.logs import configure_logging
+
+    configure_logging(json_lines=False, level=30)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to act on
+
+
+Job = tuple[int, str, float, bool]
+
+
+def _run(ns: argparse.Namespace, jobs: list[Job], prog: CampaignProgress) -> list[MapRun]:
+    results: list[MapRun] = []
+    with ProcessPoolExecutor(max_workers=ns.workers, initializer=_init) as pool:
+        futures: list[Future[MapRun]] = [
+            pool.submit(run_map, ns.seed, i, nav, loss, robot, ns.max_ticks) for i, nav, loss, robot in jobs
+        ]
+        try:
+            for f in futures:
+                results.append(f.result())
+                prog.record(results[-1])
+        except KeyboardInterrupt:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+    return results
+
+
+def _cell(v: tuple[float, float], nd: int = 1) -> str:
+    return f"{v[0]:.{nd}f} ±{v[1]:.{nd}f}"
+
+
+def render_maps(rows: list[MapRow], title: str) -> Table:
+    """The experiment's table: one row per condition, reactive and map one above the other."""
+    t = Table(title=title)
+    for col in ("faults", "mischief", "navigation", "runs", "success (95% CI)", "median ticks", "help", "stuck",
+                "RF bytes", "ops/tick", "state bytes", "map error"):
+        t.add_column(col)
+    for r in rows:
+        faults = f"loss {r.loss:g}" + (" robot" if r.robot else "")
+        t.add_row(
+            faults,
+            "yes" if r.mischief else "no",
+            r.navigation,
+            str(r.runs),
+            f"{r.success_rate:.2f} [{r.ci95[0]:.2f}, {r.ci95[1]:.2f}]",
+            f"{r.median_ticks:.0f}" if r.median_ticks is not None else "-",
+            _cell(r.help_requests, 2),
+            _cell(r.stuck, 2),
+            _cell(r.rf_bytes, 0),
+            _cell(r.ops_per_tick),
+            _cell(r.state_bytes, 0),
+            "-" if r.map_error is None or r.map_stale is None else f"{r.map_error:.0f} ({r.map_stale:.2f} off)",
+        )
+    return t
+
+
+def plot_maps(rows: list[MapRow], path: Path, title: str) -> Path:
+    """Success and ticks to finish against loss, reactive against map, with and without mischief."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
+    styles = {("reactive", False): ("tab:blue", "-"), ("reactive", True): ("tab:blue", "--"),
+              ("map", False): ("tab:red", "-"), ("map", True): ("tab:red", "--")}
+    for (nav, mischief), (colour, dash) in styles.items():
+        line = [r for r in rows if r.navigation == nav and r.mischief == mischief and not r.robot]
+        if not line:
+            continue
+        xs = [r.loss for r in line]
+        label = f"{nav}{', operator mischief' if mischief else ''}"
+        axes[0].plot(xs, [r.success_rate for r in line], dash, marker="o", color=colour, label=label)
+        axes[0].fill_between(xs, [r.ci95[0] for r in line], [r.ci95[1] for r in line], color=colour, alpha=0.1)
+        axes[1].plot(xs, [r.median_ticks or 0 for r in line], dash, marker="o", color=colour, label=label)
+        axes[2].plot(xs, [r.rf_bytes[0] for r in line], dash, marker="o", color=colour, label=label)
+    axes[0].set_ylabel("retrievals done (Wilson 95 % CI)")
+    axes[0].set_ylim(0, 1.05)
+    axes[1].set_ylabel("median ticks to finish (successful)")
+    axes[2].set_ylabel("RF bytes a run (all creatures)")
+    for ax in axes:
+        ax.set_xlabel("message loss")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="lower left")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def add_maps_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--layouts", type=int, default=400, help="random layouts (default 400; every other has mischief)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the layouts (default 1)")
+    p.add_argument("--losses", default=",".join(f"{v:g}" for v in LOSSES), metavar="P[,P...]",
+                   help="message loss rates, each run on every layout (default 0,0.2,0.4)")
+    p.add_argument("--robot", action="store_true", help="also run every layout at loss 0.2 with robot faults")
+    p.add_argument("--max-ticks", type=int, default=MAX_TICKS, help=f"tick limit per retrieval ({MAX_TICKS})")
+    p.add_argument("--workers", type=int, default=None, help="runs at once (default: one per core)")
+    p.add_argument("--out", default="maps-out", metavar="DIR", help="results folder (default maps-out)")
+    p.add_argument("--plot", default=None, metavar="PNG", help="where the plot goes (default DIR/maps.png)")
+    p.add_argument("--json", action="store_true", help="print one JSON object per condition")
+
+
+def maps_command(ns: argparse.Namespace) -> int:
+    """``coop faults maps``: run the experiment, write maps.jsonl and maps.csv, print the table, plot it."""
+    from coop_actors.campaign.commands import _workers, console_for
+    from protocol.errors import ScenarioError
+    from protocol.notation import parse_list, parse_probability
+
+    if ns.layouts < 1:
+        raise ScenarioError(f"--layouts: {ns.layouts} must be >= 1")
+    losses = sorted(parse_list(ns.losses, "--losses", parse_probability))
+    ns.workers = _workers(ns.workers)
+    out = Path(ns.out)
+    out.mkdir(parents=True, exist_ok=True)
+    conditions = [(loss, False) for loss in losses] + ([(0.2, True)] if ns.robot else [])
+    jobs = [(i, nav, loss, robot) for loss, robot in conditions for i in range(ns.layouts) for nav in NAVIGATIONS]
+    t0 = time.monotonic()
+    with CampaignProgress(f"maps, {ns.workers} workers") as prog:
+        prog.start(len(jobs), 0)
+        runs = _run(ns, jobs, prog)
+    encoder = msgspec.json.Encoder()
+    with open(out / "maps.jsonl", "wb") as f:
+        for r in runs:
+            f.write(encoder.encode(r) + b"\n")
+    rows = summarise_maps(runs)
+    with open(out / "maps.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow([*MapRow.__struct_fields__])
+        for row in rows:
+            w.writerow([getattr(row, k) for k in MapRow.__struct_fields__])
+    title = f"space maps: {ns.layouts} layouts, seed {ns.seed}"
+    plot = plot_maps(rows, Path(ns.plot) if ns.plot else out / "maps.png", title)
+    con = console_for(ns.json)
+    con.print(render_maps(rows, title))
+    con.print(f"results {out / 'maps.jsonl'}  table {out / 'maps.csv'}  plot {plot}", markup=False)
+    sys.stderr.write(f"{len(runs)} retrievals in {time.monotonic() - t0:.0f} s\n")
+    if ns.json:
+        for row in rows:
+            sys.stdout.write(msgspec.json.encode(row).decode() + "\n")
+    return 1 if any(r.violations for r in rows) else 0
