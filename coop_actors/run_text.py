@@ -38,14 +38,19 @@ def judged(summary: RunSummary) -> RunSummary:
 
 def _events(summary: RunSummary) -> list[str]:
     """The run's story, one line an event; what is left out is counted, with the command that shows it."""
-    notable = [e for e in summary.events if e.kind not in ("encounter", "robot_fault")]
+    notable = [e for e in summary.events if e.kind not in ("encounter", "robot_fault", *_MAP_KINDS)]
     encounters = sum(1 for e in summary.events if e.kind == "encounter")
+    maps: dict[str, int] = {}
+    for e in summary.events:
+        if e.kind in _MAP_KINDS:
+            maps[e.kind] = maps.get(e.kind, 0) + 1
     robot: dict[str, int] = {}
     for e in summary.events:
         if e.kind == "robot_fault":
             robot[e.reason or ""] = robot.get(e.reason or "", 0) + 1
     shown = notable[:EVENTS_SHOWN]
     aside = "encounters and robot faults" if robot else "encounters"
+    aside += ", space maps" if maps else ""
     lines = [f"  {count(len(notable), 'event')} ({aside} aside):"] if notable else []
     for e in shown:
         fields = msgspec.structs.asdict(e)
@@ -61,7 +66,14 @@ def _events(summary: RunSummary) -> list[str]:
     if robot:
         kinds = ", ".join(f"{k} {n}" for k, n in sorted(robot.items()))
         lines.append(f"  {count(sum(robot.values()), 'robot fault')} ({kinds}) left out: {show}")
+    if maps:
+        kinds = ", ".join(f"{k} {n}" for k, n in sorted(maps.items()))
+        lines.append(f"  {count(sum(maps.values()), 'space map event')} ({kinds}) left out: {show}")
     return lines
+
+
+# A map-guided run's maps change every few ticks: counted, not told line by line.
+_MAP_KINDS = ("map_update", "map_forget", "path_planned")
 
 
 def print_summary(summary: RunSummary) -> None:

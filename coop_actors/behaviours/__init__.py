@@ -1,12 +1,14 @@
-"""Pure creature brains (no clock, no I/O, no global randomness): Table 2, avoidance, the locate chain, help."""
+"""Pure creature brains (no clock, no I/O, no global randomness): Table 2, avoidance, the locate chain, help, maps."""
 
 from coop_actors.behaviours.brain import decide
 from coop_actors.behaviours.context import Output
 from coop_actors.behaviours.memory import (
     Answer,
     Claim,
+    Entry,
     Mark,
     Memory,
+    Nav,
     Note,
     Relay,
     Rescue,
@@ -19,8 +21,10 @@ from coop_actors.behaviours.persona import Persona, persona_from_spec
 __all__ = [
     "Answer",
     "Claim",
+    "Entry",
     "Mark",
     "Memory",
+    "Nav",
     "Note",
     "Output",
     "Persona",

@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import csv
-import signal
-from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 
 import msgspec
@@ -25,6 +23,7 @@ from coop_actors.campaign.beacons import (
     summarise_beacons,
     to_toml,
 )
+from coop_actors.campaign.pool import run_pool
 from coop_actors.campaign.report import CampaignProgress
 from coop_actors.campaign.runner import run_fleet, run_timeout_for
 from protocol.scenario import parse_scenario
@@ -33,41 +32,12 @@ from protocol.summary import RunSummary
 __all__ = ["render_beacons", "run_beacons", "write_beacons"]
 
 
-def _quiet() -> None:
-    from coop_actors.logs import configure_logging
-
-    configure_logging(json_lines=False, level=30)  # the world logs each join at info: not wanted per run
-
-
-def _worker_init() -> None:
-    _quiet()
-    # A terminal's Ctrl-C reaches the whole process group: only the parent should act on it.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 Job = tuple[int, Placement, float]  # layout, placement, vision range
 
 
 def _inproc(ns: argparse.Namespace, jobs: list[Job], workers: int, prog: CampaignProgress) -> list[Retrieval]:
-    results: list[Retrieval] = []
-    if workers == 1:
-        _quiet()
-        for i, p, vision in jobs:
-            results.append(run_layout(ns.seed, i, p, vision, ns.max_ticks, ns.radio))
-            prog.record(results[-1])
-        return results
-    with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
-        futures: list[Future[Retrieval]] = [
-            pool.submit(run_layout, ns.seed, i, p, vision, ns.max_ticks, ns.radio) for i, p, vision in jobs
-        ]
-        try:
-            for f in futures:
-                results.append(f.result())
-                prog.record(results[-1])
-        except KeyboardInterrupt:
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
-    return results
+    calls = [(ns.seed, i, p, vision, ns.max_ticks, ns.radio) for i, p, vision in jobs]
+    return run_pool(run_layout, calls, workers, prog)
 
 
 async def _fleets(

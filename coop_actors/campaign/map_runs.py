@@ -5,11 +5,9 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-import signal
 import statistics
 import sys
 import time
-from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 
 import msgspec
@@ -18,6 +16,7 @@ from rich.table import Table
 
 from coop_actors.campaign.maps import LOSSES, MAX_TICKS, NAVIGATIONS, MapRun, run_map
 from coop_actors.campaign.plots import _plt
+from coop_actors.campaign.pool import run_pool
 from coop_actors.campaign.report import CampaignProgress
 from coop_actors.campaign.stats import percentile, wilson
 
@@ -89,30 +88,12 @@ def summarise_maps(runs: list[MapRun]) -> list[MapRow]:
     return rows
 
 
-def _init() -> None:
-    from coop_actors.logs import configure_logging
-
-    configure_logging(json_lines=False, level=30)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to act on
-
-
 Job = tuple[int, str, float, bool]
 
 
 def _run(ns: argparse.Namespace, jobs: list[Job], prog: CampaignProgress) -> list[MapRun]:
-    results: list[MapRun] = []
-    with ProcessPoolExecutor(max_workers=ns.workers, initializer=_init) as pool:
-        futures: list[Future[MapRun]] = [
-            pool.submit(run_map, ns.seed, i, nav, loss, robot, ns.max_ticks) for i, nav, loss, robot in jobs
-        ]
-        try:
-            for f in futures:
-                results.append(f.result())
-                prog.record(results[-1])
-        except KeyboardInterrupt:
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
-    return results
+    calls = [(ns.seed, i, nav, loss, robot, ns.max_ticks) for i, nav, loss, robot in jobs]
+    return run_pool(run_map, calls, ns.workers, prog)
 
 
 def _cell(v: tuple[float, float], nd: int = 1) -> str:

@@ -72,6 +72,10 @@ def test_every_checker_has_a_name_and_a_one_line_statement() -> None:
         "late_acts",
         "power",
         "handover",
+        "map_provenance",
+        "map_order",
+        "map_ring",
+        "map_paths",
     ]
     assert all(c.statement and "\n" not in c.statement for c in CHECKERS)
 
