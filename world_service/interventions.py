@@ -52,6 +52,10 @@ def _placed(state: WorldState, o: Obj) -> None:
     for b in state.bodies:
         if penetration(body_footprint(b), fp) > EPS:
             raise InterventionError(f"{where} would overlap {b.name}")
+    # Nor onto another object: objects never overlap (the `objects` checker), and the operator may not make them.
+    for other in state.objects:
+        if other.name != o.name and penetration(object_footprint(other), fp) > EPS:
+            raise InterventionError(f"{where} would overlap {other.name}")
 
 
 def _object(state: WorldState, name: str) -> Obj:

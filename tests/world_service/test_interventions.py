@@ -81,9 +81,16 @@ def test_an_intervention_error_is_a_coop_error() -> None:
     assert issubclass(InterventionError, CoopError)
 
 
-def test_an_object_may_be_dropped_onto_another_object() -> None:
-    s = apply_intervention(start(), MoveObject(**ENV, name="Block1", x=125, y=5))
-    assert obj(s, "Block1").x == 125.0
+def test_an_object_dropped_onto_another_object_is_refused_naming_it() -> None:
+    # Objects never overlap (the `objects` checker); an operator's drop that would make them is refused.
+    with pytest.raises(InterventionError, match=r"Block1 at \(125, 5\) would overlap "):
+        apply_intervention(start(), MoveObject(**ENV, name="Block1", x=125, y=5))
+
+
+def test_an_object_moved_onto_its_own_old_place_is_not_refused_by_itself() -> None:
+    before = obj(start(), "Block1")
+    s = apply_intervention(start(), MoveObject(**ENV, name="Block1", x=before.x + 1, y=before.y))
+    assert obj(s, "Block1").x == before.x + 1
 
 
 @pytest.mark.parametrize(
