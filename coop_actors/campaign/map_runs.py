@@ -126,11 +126,15 @@ def render_maps(rows: list[MapRow], title: str) -> Table:
 
 
 def plot_maps(rows: list[MapRow], path: Path, title: str) -> Path:
-    """Success and ticks to finish against loss, reactive against map, with and without mischief."""
+    """Against loss, reactive against map, with and without mischief: success, ticks, help requests, RF bytes."""
     plt = _plt()
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
-    styles = {("reactive", False): ("tab:blue", "-"), ("reactive", True): ("tab:blue", "--"),
-              ("map", False): ("tab:red", "-"), ("map", True): ("tab:red", "--")}
+    fig, axes = plt.subplots(1, 4, figsize=(19, 4.6))
+    styles = {
+        ("reactive", False): ("tab:blue", "-"),
+        ("reactive", True): ("tab:blue", "--"),
+        ("map", False): ("tab:red", "-"),
+        ("map", True): ("tab:red", "--"),
+    }
     for (nav, mischief), (colour, dash) in styles.items():
         line = [r for r in rows if r.navigation == nav and r.mischief == mischief and not r.robot]
         if not line:
@@ -140,18 +144,23 @@ def plot_maps(rows: list[MapRow], path: Path, title: str) -> Path:
         axes[0].plot(xs, [r.success_rate for r in line], dash, marker="o", color=colour, label=label)
         axes[0].fill_between(xs, [r.ci95[0] for r in line], [r.ci95[1] for r in line], color=colour, alpha=0.1)
         axes[1].plot(xs, [r.median_ticks or 0 for r in line], dash, marker="o", color=colour, label=label)
-        axes[2].plot(xs, [r.rf_bytes[0] for r in line], dash, marker="o", color=colour, label=label)
+        for ax, key in ((axes[2], "help_requests"), (axes[3], "rf_bytes")):
+            mean = [getattr(r, key)[0] for r in line]
+            half = [getattr(r, key)[1] for r in line]
+            ax.errorbar(xs, mean, yerr=half, fmt=dash, marker="o", color=colour, capsize=3, label=label)
     axes[0].set_ylabel("retrievals done (Wilson 95 % CI)")
-    axes[0].set_ylim(0, 1.05)
-    axes[1].set_ylabel("median ticks to finish (successful)")
-    axes[2].set_ylabel("RF bytes a run (all creatures)")
+    axes[0].set_ylim(0.5, 1.0)
+    axes[1].set_ylabel("median ticks to finish (those done)")
+    axes[2].set_ylabel("help requests a run (mean, 95 % CI)")
+    axes[2].set_ylim(bottom=0)
+    axes[3].set_ylabel("RF bytes a run, all creatures (mean, 95 % CI)")
     for ax in axes:
         ax.set_xlabel("message loss")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, loc="lower left")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
 
