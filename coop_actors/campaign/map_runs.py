@@ -42,6 +42,7 @@ class MapRow(Struct, frozen=True, kw_only=True):
     state_bytes: tuple[float, float]  # the largest memory a retriever kept, mean over runs
     map_error: float | None = None  # median of the runs' median map errors at plan time
     map_stale: float | None = None  # mean share of map entries more than 20 units off when a path was planned
+    map_age: float | None = None  # median of the runs' median ages (ticks since seen) of those entries
     violations: int = 0
 
 
@@ -64,6 +65,7 @@ def summarise_maps(runs: list[MapRun]) -> list[MapRow]:
         lo, hi = wilson(ok, len(rs))
         errors = [r.map_error for r in rs if r.map_error is not None]
         stale = [r.map_stale for r in rs if r.map_stale is not None]
+        ages = [r.map_age for r in rs if r.map_age is not None]
         rows.append(
             MapRow(
                 navigation=nav,
@@ -82,6 +84,7 @@ def summarise_maps(runs: list[MapRun]) -> list[MapRow]:
                 state_bytes=_mean_ci([r.state_bytes for r in rs]),
                 map_error=percentile(errors, 50),
                 map_stale=round(statistics.fmean(stale), 3) if stale else None,
+                map_age=percentile(ages, 50),
                 violations=sum(r.violations for r in rs),
             )
         )
@@ -100,11 +103,17 @@ def _cell(v: tuple[float, float], nd: int = 1) -> str:
     return f"{v[0]:.{nd}f} ±{v[1]:.{nd}f}"
 
 
+def _staleness(r: MapRow) -> str:
+    if r.map_error is None or r.map_stale is None or r.map_age is None:
+        return "-"
+    return f"{r.map_error:.0f} ({r.map_stale:.2f} off), {r.map_age:.0f}"
+
+
 def render_maps(rows: list[MapRow], title: str) -> Table:
     """The experiment's table: one row per condition, reactive and map one above the other."""
     t = Table(title=title)
     for col in ("faults", "mischief", "navigation", "runs", "success (95% CI)", "median ticks", "help", "stuck",
-                "RF bytes", "ops/tick", "state bytes", "map error"):
+                "RF bytes", "ops/tick", "state bytes", "map error, age"):
         t.add_column(col)
     for r in rows:
         faults = f"loss {r.loss:g}" + (" robot" if r.robot else "")
@@ -120,7 +129,7 @@ def render_maps(rows: list[MapRow], title: str) -> Table:
             _cell(r.rf_bytes, 0),
             _cell(r.ops_per_tick),
             _cell(r.state_bytes, 0),
-            "-" if r.map_error is None or r.map_stale is None else f"{r.map_error:.0f} ({r.map_stale:.2f} off)",
+            _staleness(r),
         )
     return t
 

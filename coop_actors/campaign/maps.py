@@ -191,6 +191,7 @@ class MapRun(Struct, frozen=True, kw_only=True):
     violations: int = 0  # every checker's, summed (0 expected)
     map_error: float | None = None  # median distance of the maps' named entries from the truth at the end
     map_stale: float | None = None  # share of those entries more than 20 units off
+    map_age: float | None = None  # median ticks since those entries were seen
     trace_digest: str = ""
 
 
@@ -223,5 +224,6 @@ def run_map(seed: int, index: int, navigation: str, loss: float, robot: bool, ma
         violations=sum(r.count for r in s.checks.audit.values()),
         map_error=stale.get("median_error"),
         map_stale=stale.get("stale_share"),
+        map_age=stale.get("median_age"),
         trace_digest=s.trace_digest,
     )
