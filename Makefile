@@ -23,9 +23,9 @@ test: $(STAMP)
 	$(BIN)/mypy
 	$(BIN)/pytest -q -n 2 --dist loadgroup --durations=20
 
-# Everything but tests/integration (no browser, few fleets), for the inner loop.
+# Everything but tests/integration (no browser, few fleets) and the in-process grids, for the inner loop.
 test-fast: $(STAMP)
-	$(BIN)/pytest -q -n 2 --dist loadgroup tests/protocol tests/world_service tests/coop_actors tests/test_architecture.py tests/test_fidelity.py
+	$(BIN)/pytest -q -n 2 --dist loadgroup -m "not grid" tests/protocol tests/world_service tests/coop_actors tests/test_architecture.py tests/test_fidelity.py
 
 bench: $(STAMP)
 	$(BIN)/coop bench fleet

@@ -14,6 +14,8 @@ from mutation_score import GRID, MAP_GRID, flags, grid, hunt, map_grid
 
 from coop_actors.audit import CHECKERS
 
+pytestmark = pytest.mark.grid  # the mutation grid and the recorded digests: make test, not test-fast
+
 
 @pytest.fixture(autouse=True)
 def _quiet() -> None:

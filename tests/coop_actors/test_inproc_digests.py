@@ -12,6 +12,8 @@ from pathlib import Path
 import pytest
 from helpers.benchmarks import load
 
+pytestmark = pytest.mark.grid  # the mutation grid and the recorded digests: make test, not test-fast
+
 ROOT = Path(__file__).resolve().parents[2]
 RECORDED: dict[str, str] = json.loads((ROOT / "tests" / "data" / "digests.json").read_text())
 
