@@ -20,7 +20,7 @@ from coop_actors.campaign.pool import run_pool
 from coop_actors.campaign.report import CampaignProgress
 from coop_actors.campaign.stats import percentile, wilson
 
-__all__ = ["MapRow", "add_maps_options", "maps_command", "plot_maps", "summarise_maps"]
+__all__ = ["MapRow", "Paired", "add_maps_options", "maps_command", "pair_maps", "plot_maps", "summarise_maps"]
 
 
 class MapRow(Struct, frozen=True, kw_only=True):
@@ -44,6 +44,55 @@ class MapRow(Struct, frozen=True, kw_only=True):
     map_stale: float | None = None  # mean share of map entries more than 20 units off when a path was planned
     map_age: float | None = None  # median of the runs' median ages (ticks since seen) of those entries
     violations: int = 0
+
+
+class Paired(Struct, frozen=True, kw_only=True):
+    """One condition, layout by layout: where one navigation finished and the other did not (McNemar's test)."""
+
+    loss: float
+    robot: bool
+    mischief: bool
+    layouts: int
+    map_only: int  # layouts the map-guided r1 finished and the reactive one did not
+    reactive_only: int
+    both: int
+    map_faster: int  # of those both finished, the layouts where the map-guided run took fewer ticks
+    p_value: float  # exact two-sided McNemar test on map_only against reactive_only
+
+
+def pair_maps(runs: list[MapRun]) -> list[Paired]:
+    """Each condition's layouts paired across the two navigations (the same layout, seed and faults)."""
+    by: dict[tuple[bool, bool, float], dict[tuple[int, str], MapRun]] = {}
+    for r in runs:
+        by.setdefault((r.robot, r.mischief, r.loss), {})[(r.layout, r.navigation)] = r
+    out = []
+    for (robot, mischief, loss), d in sorted(by.items()):
+        layouts = sorted({i for i, nav in d if (i, "map") in d and (i, "reactive") in d})
+        pairs = [(d[(i, "reactive")], d[(i, "map")]) for i in layouts]
+        mo = sum(1 for a, b in pairs if b.ok and not a.ok)
+        ro = sum(1 for a, b in pairs if a.ok and not b.ok)
+        both = [(a, b) for a, b in pairs if a.ok and b.ok]
+        n = mo + ro
+        p = min(1.0, 2 * sum(math.comb(n, k) for k in range(min(mo, ro) + 1)) / 2**n) if n else 1.0
+        out.append(
+            Paired(
+                loss=loss, robot=robot, mischief=mischief, layouts=len(layouts), map_only=mo, reactive_only=ro,
+                both=len(both), map_faster=sum(1 for a, b in both if b.ticks < a.ticks), p_value=round(p, 4),
+            )
+        )  # fmt: skip
+    return out
+
+
+def render_paired(rows: list[Paired], title: str) -> Table:
+    t = Table(title=title)
+    for col in ("faults", "mischief", "layouts", "map done, reactive not", "reactive done, map not", "both done",
+                "map faster", "McNemar p"):  # fmt: skip
+        t.add_column(col)
+    for r in rows:
+        faults = f"loss {r.loss:g}" + (" robot" if r.robot else "")
+        cells = (r.layouts, r.map_only, r.reactive_only, r.both, r.map_faster)
+        t.add_row(faults, "yes" if r.mischief else "no", *map(str, cells), f"{r.p_value:.3f}")
+    return t
 
 
 def _mean_ci(xs: list[float]) -> tuple[float, float]:
@@ -185,6 +234,7 @@ def add_maps_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="maps-out", metavar="DIR", help="results folder (default maps-out)")
     p.add_argument("--plot", default=None, metavar="PNG", help="where the plot goes (default DIR/maps.png)")
     p.add_argument("--json", action="store_true", help="print one JSON object per condition")
+    p.add_argument("--report", action="store_true", help="summarise DIR/maps.jsonl again (tables, plot); run nothing")
 
 
 def maps_command(ns: argparse.Namespace) -> int:
@@ -199,28 +249,41 @@ def maps_command(ns: argparse.Namespace) -> int:
     ns.workers = _workers(ns.workers)
     out = Path(ns.out)
     out.mkdir(parents=True, exist_ok=True)
-    conditions = [(loss, False) for loss in losses] + ([(0.2, True)] if ns.robot else [])
-    jobs = [(i, nav, loss, robot) for loss, robot in conditions for i in range(ns.layouts) for nav in NAVIGATIONS]
     t0 = time.monotonic()
-    with CampaignProgress(f"maps, {ns.workers} workers") as prog:
-        prog.start(len(jobs), 0)
-        runs = _run(ns, jobs, prog)
-    encoder = msgspec.json.Encoder()
-    with open(out / "maps.jsonl", "wb") as f:
-        for r in runs:
-            f.write(encoder.encode(r) + b"\n")
+    if ns.report:
+        # Summarise a finished experiment again: its runs as they were recorded, nothing rerun.
+        if not (out / "maps.jsonl").exists():
+            raise ScenarioError(f"--report: {out / 'maps.jsonl'} does not exist")
+        decoder = msgspec.json.Decoder(MapRun)
+        runs = [decoder.decode(line) for line in (out / "maps.jsonl").read_bytes().splitlines() if line.strip()]
+        ns.layouts = len({r.layout for r in runs})
+    else:
+        conditions = [(loss, False) for loss in losses] + ([(0.2, True)] if ns.robot else [])
+        jobs = [(i, nav, loss, robot) for loss, robot in conditions for i in range(ns.layouts) for nav in NAVIGATIONS]
+        with CampaignProgress(f"maps, {ns.workers} workers") as prog:
+            prog.start(len(jobs), 0)
+            runs = _run(ns, jobs, prog)
+        encoder = msgspec.json.Encoder()
+        with open(out / "maps.jsonl", "wb") as f:
+            for r in runs:
+                f.write(encoder.encode(r) + b"\n")
     rows = summarise_maps(runs)
-    with open(out / "maps.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow([*MapRow.__struct_fields__])
-        for row in rows:
-            w.writerow([getattr(row, k) for k in MapRow.__struct_fields__])
+    paired = pair_maps(runs)
+    for name, items, cls in (("maps.csv", rows, MapRow), ("maps_paired.csv", paired, Paired)):
+        with open(out / name, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow([*cls.__struct_fields__])
+            for item in items:
+                w.writerow([getattr(item, k) for k in cls.__struct_fields__])
     title = f"space maps: {ns.layouts} layouts, seed {ns.seed}"
     plot = plot_maps(rows, Path(ns.plot) if ns.plot else out / "maps.png", title)
     con = console_for(ns.json)
     con.print(render_maps(rows, title))
-    con.print(f"results {out / 'maps.jsonl'}  table {out / 'maps.csv'}  plot {plot}", markup=False)
-    sys.stderr.write(f"{len(runs)} retrievals in {time.monotonic() - t0:.0f} s\n")
+    con.print(render_paired(paired, f"{title}: the same layouts, paired"))
+    tables = f"{out / 'maps.csv'} {out / 'maps_paired.csv'}"
+    con.print(f"results {out / 'maps.jsonl'}  tables {tables}  plot {plot}", markup=False)
+    done = "summarised again" if ns.report else f"in {time.monotonic() - t0:.0f} s"
+    sys.stderr.write(f"{len(runs)} retrievals {done}\n")
     if ns.json:
         for row in rows:
             sys.stdout.write(msgspec.json.encode(row).decode() + "\n")

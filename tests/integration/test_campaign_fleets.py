@@ -172,5 +172,10 @@ def test_the_maps_experiment_runs_both_navigations_on_the_same_layouts_and_write
     assert len(runs) == 8 and {r["layout"] for r in runs} == {0, 1}
     assert all(r["plans"] == 0 for r in runs if r["navigation"] == "reactive")
     assert (tmp_path / "maps.png").stat().st_size > 1000 and (tmp_path / "maps.csv").exists()
+    paired = (tmp_path / "maps_paired.csv").read_text().splitlines()
+    assert paired[0].startswith("loss,robot,mischief,layouts,map_only") and len(paired) == 5
+    again = faults("maps", "--report", "--out", str(tmp_path), "--json")
+    assert again.returncode == 0 and [json.loads(line) for line in again.stdout.splitlines()] == rows
+    assert "8 retrievals summarised again" in again.stderr
     bad = faults("maps", "--losses", "1.5", "--out", str(tmp_path))
     assert bad.returncode == 2 and "--losses" in bad.stderr
