@@ -5,7 +5,19 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from coop_actors.view.legend import DROPPED, FAMILY, INK, LEGEND, SCAN, SONAR, TOW_RING, Rect, label_spots, place_label
+from coop_actors.view.legend import (
+    DROPPED,
+    FAMILY,
+    INK,
+    LEGEND,
+    PATH,
+    SCAN,
+    SONAR,
+    TOW_RING,
+    Rect,
+    label_spots,
+    place_label,
+)
 
 __all__ = ["draw_legend", "draw_scene"]
 
@@ -129,6 +141,17 @@ def _help(ax: Any, scene: dict[str, Any], where: dict[str, Any]) -> None:
             ax.add_patch(Circle((h["x"], h["y"]), h["radius"] + 4, fill=False, ec=colour, lw=1.2, zorder=5))
 
 
+def _paths(ax: Any, scene: dict[str, Any], where: dict[str, Any]) -> None:
+    """Each map-guided creature's last planned path, from where it stands through the corners it planned to its goal."""
+    for p in scene.get("paths", []):
+        b = where.get(p["creature"])
+        if b is None or not p["points"]:
+            continue
+        xs, ys = zip(*[(b["x"], b["y"]), *p["points"]], strict=True)
+        ax.plot(xs, ys, color=PATH, lw=1.3, ls=(0, (3, 2)), zorder=4)
+        ax.plot(xs[1:], ys[1:], ls="", marker="o", ms=2.5, color=PATH, zorder=4)
+
+
 def _bodies(ax: Any, scene: dict[str, Any], objects: dict[str, Any], placed: list[Rect]) -> None:
     from matplotlib.patches import Circle
 
@@ -217,5 +240,6 @@ def draw_scene(ax: Any, scene: dict[str, Any], title: str) -> None:
     _scans(ax, scene, where, objects)
     _messages(ax, scene, where)
     _help(ax, scene, where)
+    _paths(ax, scene, where)
     _bodies(ax, scene, objects, placed)
     ax.set_title(title, fontsize=10, family=SERIF)

@@ -14,6 +14,7 @@ __all__ = [
     "FAMILY",
     "INK",
     "LEGEND",
+    "PATH",
     "SCAN",
     "SONAR",
     "TOW_RING",
@@ -30,6 +31,7 @@ DROPPED = "#c0392b"
 SCAN = "#2e8b57"
 TOW_RING = "#8e44ad"
 SONAR = "#444444"
+PATH = "#2a9d8f"
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,6 +61,7 @@ LEGEND: tuple[Mark, ...] = (
     Mark("located: where, and who saw it", FAMILY["locate"], (6, 3), 1.2, "ring"),
     Mark("help: stuck (ring), where (+), helper", FAMILY["help"], (8, 4), 1.5, "ring"),
     Mark("trail", "#888888", (1, 3), 0.8),
+    Mark("planned path (space map): corners, goal", PATH, (3, 2), 1.3, "dot"),
 )
 
 

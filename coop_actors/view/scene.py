@@ -189,6 +189,7 @@ class Status:
     asleep: frozenset[str] = frozenset()
     gone: frozenset[str] = frozenset()
     located: tuple[Located, ...] = ()
+    paths: Mapping[str, tuple[tuple[int, int], ...]] = field(default_factory=dict)  # navigation = "map": corners
 
 
 _CLOSES_EPISODE = ("help_received", "help_withdrawn", "help_timeout")
@@ -199,6 +200,7 @@ def fold_status(status: Status, events: Iterable[Event]) -> Status:
     episodes = dict(status.episodes)
     asleep, gone = set(status.asleep), set(status.gone)
     located = list(status.located)
+    paths = dict(status.paths)
     for ev in events:
         k, who = ev.kind, ev.creature
         if k == "help_requested":
@@ -225,9 +227,17 @@ def fold_status(status: Status, events: Iterable[Event]) -> Status:
             asleep.discard(who)
         elif k == "located":
             located.append(Located(ev.tick, who, ev.by, ev.object, ev.x, ev.y, ev.hops))
+        if k == "path_planned" and ev.path:
+            paths[who] = tuple((int(x), int(y)) for x, y in ev.path)
+        elif k in _ENDS_PATH:
+            paths.pop(who, None)
     last = max((loc.tick for loc in located), default=0)
     located = [loc for loc in located if last - loc.tick <= LOCATED_FADE]
-    return Status(episodes, frozenset(asleep), frozenset(gone), tuple(located))
+    return Status(episodes, frozenset(asleep), frozenset(gone), tuple(located), paths)
+
+
+# A planned path is drawn until another replaces it, or its errand ends, or no way is found.
+_ENDS_PATH = ("path_planned", "task_done", "help_done", "task_yielded", "died", "killed", "restarted")
 
 
 @dataclass(frozen=True, slots=True)
@@ -360,6 +370,7 @@ def build_scene(m: Moment, members: Mapping[str, Member], fade: int = FADE) -> d
             for x in m.status.located
             if 0 <= t - x.tick <= LOCATED_FADE
         ],
+        "paths": [{"creature": name, "points": [list(p) for p in pts]} for name, pts in sorted(m.status.paths.items())],
         "faults": [_fault_row(x) for x in flights if x.cause != "deliver"][-20:],
         "tally": dict(sorted(m.tally.items())),
     }

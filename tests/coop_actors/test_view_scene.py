@@ -252,3 +252,14 @@ def test_with_every_spot_taken_a_label_keeps_the_first() -> None:
     spots = label_spots(0, 0, 5, 10, 10)
     everything = [(-1000.0, -1000.0, 1000.0, 1000.0)]
     assert place_label(spots, 10, 10, everything) == (spots[0][0], spots[0][1] - 10, spots[0][0] + 10, spots[0][1])
+
+
+def test_a_planned_path_is_drawn_until_a_new_plan_no_way_or_the_errands_end_replaces_it() -> None:
+    st = fold_status(Status(), [ev(5, "path_planned", "r3", x=200, y=0, path=[(100, 40), (200, 0)])])
+    assert build_scene(Moment(frame=frame(6), status=st), {})["paths"] == [
+        {"creature": "r3", "points": [[100, 40], [200, 0]]}
+    ]
+    replanned = fold_status(st, [ev(9, "path_planned", "r3", x=200, y=0, path=[(90, -40), (200, 0)])])
+    assert replanned.paths == {"r3": ((90, -40), (200, 0))}
+    assert fold_status(replanned, [ev(12, "path_planned", "r3", x=200, y=0, path=[], reason="no_path")]).paths == {}
+    assert fold_status(replanned, [ev(30, "task_done", "r3")]).paths == {}

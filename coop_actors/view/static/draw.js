@@ -7,6 +7,7 @@ const FADE = 12; // ticks a message line or scan stays visible (coop_actors/view
 const LOCATED_FADE = 3 * FADE;
 const INK = "#111";
 const FAMILY = { locate: "#1f5fbf", help: "#d2691e", chirp: "#999999", other: "#666666" };
+const PATH = "#2a9d8f"; // legend.py PATH
 const DROPPED = "#c0392b";
 const SCAN = "#2e8b57";
 const SONAR = "#444";
@@ -287,6 +288,28 @@ function drawBodies(ctx, v, scene, selected, objects, placed) {
 }
 
 // Draw a whole scene; `ui` carries what only the page knows (the selected creature, an object being dragged).
+// A map-guided creature's last planned path: from where it stands through its corners to its goal.
+function drawPaths(ctx, v, scene, where) {
+  ctx.strokeStyle = PATH;
+  ctx.fillStyle = PATH;
+  ctx.lineWidth = 1.3;
+  for (const p of scene.paths || []) {
+    const b = where[p.creature];
+    if (!b || !p.points.length) continue;
+    ctx.setLineDash([3, 2]);
+    ctx.beginPath();
+    ctx.moveTo(v.px(b.x), v.py(b.y));
+    for (const [x, y] of p.points) ctx.lineTo(v.px(x), v.py(y));
+    ctx.stroke();
+    ctx.setLineDash([]);
+    for (const [x, y] of p.points) {
+      ctx.beginPath();
+      ctx.arc(v.px(x), v.py(y), 2, 0, 2 * Math.PI);
+      ctx.fill();
+    }
+  }
+}
+
 function drawScene(canvas, scene, ui) {
   const ctx = canvas.getContext("2d");
   ctx.fillStyle = "#fff";
@@ -306,6 +329,7 @@ function drawScene(canvas, scene, ui) {
   drawScans(ctx, v, scene, where, objects);
   drawMessages(ctx, v, scene, where);
   drawHelp(ctx, v, scene, where);
+  drawPaths(ctx, v, scene, where);
   drawBodies(ctx, v, scene, ui.selected, objects, placed);
   ctx.fillStyle = INK;
   const when = scene.tick === null ? "before the first tick" : `tick ${scene.tick}`;
