@@ -155,9 +155,10 @@ def check_map_order(tr: Transcript) -> list[Finding]:
     maps: dict[tuple[str, int], Rebuilt] = {}
     deferred: dict[tuple[str, int], int] = {}
     trimmed: set[tuple[str, int]] = set()
+    mapped = {c.name for c in tr.scenario.creatures if _mapped(tr, c.name)}
     for act in tr.all_acts():
         key = (act.sender, act.inc)
-        if key in trimmed or act.counters.state_trims > 0 or not _mapped(tr, act.sender):
+        if key in trimmed or act.counters.state_trims > 0 or act.sender not in mapped:
             trimmed.add(key)
             continue
         m = maps.setdefault(key, Rebuilt())

@@ -44,14 +44,7 @@ Point = tuple[int, int]
 
 def blocked(a: tuple[float, float], b: tuple[float, float], discs: list[Disc], slack: float = 0.5) -> bool:
     """Whether the segment a-b enters any disc (deeper than `slack`)."""
-    ax, ay = a
-    dx, dy = b[0] - ax, b[1] - ay
-    ll = dx * dx + dy * dy
-    for cx, cy, r in discs:
-        t = 0.0 if ll == 0 else max(0.0, min(1.0, ((cx - ax) * dx + (cy - ay) * dy) / ll))
-        if math.hypot(ax + t * dx - cx, ay + t * dy - cy) < r - slack:
-            return True
-    return False
+    return any(_off_line(a, b, (cx, cy)) < r - slack for cx, cy, r in discs)
 
 
 def _corners(discs: list[Disc], area: float, radius: float) -> list[tuple[float, float]]:
@@ -134,8 +127,8 @@ def _plan(ctx: Ctx, here: Point, target: Point, discs: list[Disc], every: list[D
     return None, spent
 
 
-def _discs(ctx: Ctx, start: Point, goal: Point, entries: list[Entry], keep: int | None = NAV_CORRIDOR) -> list[Disc]:
-    """The obstacles grown by the traveller, the `keep` nearest the straight way, none holding start or goal."""
+def _discs(ctx: Ctx, start: Point, goal: Point, entries: list[Entry]) -> list[Disc]:
+    """The obstacles grown by the traveller, nearest the straight way first, none holding start or goal."""
     grow = ctx.p.radius + NAV_MARGIN + (ctx.p.arm_length / 2 if ctx.obs.holding is not None else 0.0)
     discs: list[tuple[float, Disc]] = []
     for e in entries:
@@ -146,10 +139,10 @@ def _discs(ctx: Ctx, start: Point, goal: Point, entries: list[Entry], keep: int 
             continue
         discs.append((_off_line(start, goal, (e.x, e.y)) - r, (float(e.x), float(e.y), r)))
     discs.sort(key=lambda d: d[0])
-    return [d for _, d in discs[:keep]]
+    return [d for _, d in discs]
 
 
-def _off_line(a: Point, b: Point, c: Point) -> float:
+def _off_line(a: tuple[float, float], b: tuple[float, float], c: tuple[float, float]) -> float:
     """How far c is from the segment a-b."""
     dx, dy = b[0] - a[0], b[1] - a[1]
     ll = dx * dx + dy * dy
@@ -180,7 +173,8 @@ def waypoint(ctx: Ctx, target: Point) -> Point:
         # Plan after plan for this goal and no waypoint reached: the map misleads it here. The reactive way, whose
         # :see-if-stalled and help requests handle a jam, until a plan is worth trying again.
         return target
-    discs = _discs(ctx, here, target, obstacles(ctx, _exclude(ctx)))
+    every = _discs(ctx, here, target, obstacles(ctx, _exclude(ctx)))
+    discs = every[:NAV_CORRIDOR]  # a plan starts with the corridor's; one it crosses of the rest is added
     legs = list(zip([here, *path], [*path, target], strict=True))
     same = nav.goal == target
     if same and ctx.now - nav.planned < NAV_REPLAN:
@@ -197,7 +191,7 @@ def waypoint(ctx: Ctx, target: Point) -> Point:
     ops = len(discs) * NAV_SIDES * COST_PLAN_NODE  # the least a plan costs: its corners
     if not ctx.affords(ops, ctx.send_reserve):
         return target  # no ops to plan this tick: the reactive way, and a plan on a later tick
-    found, spent = _plan(ctx, here, target, discs, _discs(ctx, here, target, obstacles(ctx, _exclude(ctx)), None))
+    found, spent = _plan(ctx, here, target, discs, every)
     ctx.charge(spent)
     replans = nav.replans + 1 if nav.goal == target else 1
     ctx.update(
