@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from fleet_figures import cpu_per_tick, pss_of
+from fleet_figures import cpu_per_tick, pss_of, ticking_cpu_per_tick
 from floor import FLOOR_TRANSPORT, floor_run
 
 from coop_actors.launcher import ZENOH_RUNTIME, BusProfile, RunConfig, launch, new_run_id
@@ -60,6 +60,8 @@ def measure(buses: list[BusProfile], repeat: int, floor_ticks: int) -> list[dict
     floors: dict[str, list[float]] = {b: [] for b in buses}
     digests: dict[str, set[str]] = {b: set() for b in buses}
     cpu: dict[str, list[float]] = {b: [] for b in buses}
+    ticking: dict[str, list[float]] = {b: [] for b in buses}
+    floor_cpu: dict[str, list[float]] = {b: [] for b in buses}
     pss: dict[str, list[float]] = {b: [] for b in buses}
     failed: dict[str, list[str]] = {b: [] for b in buses}
     inproc: list[float] = []
@@ -73,11 +75,13 @@ def measure(buses: list[BusProfile], repeat: int, floor_ticks: int) -> list[dict
             tps[b].append(s.timing.ticks_per_s or 0.0)
             digests[b].add(s.trace_digest or "")
             cpu[b].extend(cpu_per_tick([s]))
+            ticking[b].extend(ticking_cpu_per_tick([s]))
             pss[b].extend(kb / 1024 for kb in pss_of([s]))
         for b in buses:
-            floors[b].append(
-                floor_run(5, floor_ticks, "loop", transport=FLOOR_TRANSPORT[b], loop_impl="uvloop")["ticks_per_s"]
-            )
+            floor = floor_run(5, floor_ticks, "loop", transport=FLOOR_TRANSPORT[b], loop_impl="uvloop")
+            floors[b].append(floor["ticks_per_s"])
+            if floor["answer_cpu_us_per_tick"] is not None:
+                floor_cpu[b].append(floor["answer_cpu_us_per_tick"])
     rows = []
     for b in buses:
         med, floor, alone = _median(tps[b]), _median(floors[b]), _median(inproc)
@@ -96,6 +100,10 @@ def measure(buses: list[BusProfile], repeat: int, floor_ticks: int) -> list[dict
                 "period_over_floor_plus_inproc": round(gap, 2) if gap else None,
                 "of_target": round(med / TARGET_TPS, 2),
                 "creature_cpu_us_per_tick": _median(cpu[b]),
+                # Its first step to its last act only: what a tick costs, without the start-up and the leaving.
+                "creature_ticking_cpu_us_per_tick": _median(ticking[b]),
+                # A creature of the floor, which takes the tick and answers it and does nothing else.
+                "floor_creature_cpu_us_per_tick": _median(floor_cpu[b]),
                 "creature_pss_mb": _median(pss[b]),
                 "digests": sorted(digests[b]),
                 "failed": failed[b],
@@ -125,7 +133,12 @@ def _main(argv: list[str]) -> int:
     if args.profile:
         from paper_profile import profile_paper
 
-        prof = profile_paper(Path(args.profile), rows[-1]["creature_cpu_us_per_tick"] or None)
+        last = rows[-1]
+        prof = profile_paper(
+            Path(args.profile),
+            last["creature_ticking_cpu_us_per_tick"] or None,
+            last["floor_creature_cpu_us_per_tick"] or None,
+        )
     if args.json:
         doc = {"repeat": args.repeat, "target_ticks_per_s": TARGET_TPS, "rows": rows, "agree": agree, "profile": prof}
         print(json.dumps(doc))
@@ -135,15 +148,16 @@ def _main(argv: list[str]) -> int:
     )
     print(
         "| bus | paper ticks/s | zero-work floor, same hops | share of floor | in-process engine | fleet period /"
-        " (floor + in-process) | of 600 | creature CPU a tick | PSS |"
+        " (floor + in-process) | of 600 | creature CPU a tick, whole process | while ticking | floor creature | PSS |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(
             f"| {r['bus']} | {r['ticks_per_s']} ({min(r['runs_ticks_per_s'])}-{max(r['runs_ticks_per_s'])})"
             f" | {r['floor_ticks_per_s']} | {r['of_floor']:.0%} | {r['inproc_ticks_per_s']}"
             f" | {r['period_over_floor_plus_inproc']}x | {r['of_target']:.0%}"
-            f" | {r['creature_cpu_us_per_tick']:.0f} us | {r['creature_pss_mb']} MB |"
+            f" | {r['creature_cpu_us_per_tick']:.0f} us | {r['creature_ticking_cpu_us_per_tick']:.0f} us"
+            f" | {r['floor_creature_cpu_us_per_tick']:.0f} us | {r['creature_pss_mb']} MB |"
         )
     if len(rows) > 1:
         base = rows[0]

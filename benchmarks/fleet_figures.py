@@ -7,7 +7,7 @@ from typing import Any
 
 from protocol.summary import RunSummary
 
-__all__ = ["carried", "cpu_per_tick", "everywhere_row", "everywhere_text", "heard", "pss_of"]
+__all__ = ["carried", "cpu_per_tick", "everywhere_row", "everywhere_text", "heard", "pss_of", "ticking_cpu_per_tick"]
 
 
 def heard(runs: list[RunSummary]) -> float:
@@ -36,6 +36,12 @@ def pss_of(runs: list[RunSummary]) -> list[int]:
 def cpu_per_tick(runs: list[RunSummary]) -> list[float]:
     """Each run's CPU time a tick per creature process, in microseconds (from the byes)."""
     return [sum(r.cpu_ms.values()) / max(1, len(r.cpu_ms)) / max(1, r.ticks) * 1000 for r in runs if r.cpu_ms]
+
+
+def ticking_cpu_per_tick(runs: list[RunSummary]) -> list[float]:
+    """Each run's CPU a tick per creature process from its first step to its last act (no start-up, no leaving)."""
+    per = [(sum(r.ticking_cpu_ms.values()) / len(r.ticking_cpu_ms), r.ticks) for r in runs if r.ticking_cpu_ms]
+    return [ms / max(1, ticks) * 1000 for ms, ticks in per]
 
 
 def everywhere_row(runs: list[RunSummary], everywhere: list[RunSummary]) -> dict[str, Any]:

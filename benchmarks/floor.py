@@ -178,7 +178,14 @@ async def _hellos(bus: Bus, hello: dict[str, int], n: int, peers: bool, waker: W
 
 
 async def _drive(
-    bus: Bus, n: int, ticks: int, warmup: int, option: Option, router: int | None, router_gone: bool
+    bus: Bus,
+    n: int,
+    ticks: int,
+    warmup: int,
+    option: Option,
+    router: int | None,
+    router_gone: bool,
+    answering: list[int] | None = None,
 ) -> dict[str, Any]:
     prefix, express, peers = bus.run_id, not option[2], option[0] == "peer"
     hello: dict[str, int] = {}  # who said hello, and how many direct peer links it has
@@ -205,9 +212,12 @@ async def _drive(
     tick_key, repeats = f"{prefix}/tick", 0
     periods: list[float] = []
     t0 = cpu0 = router0 = 0.0
+    pids = answering or []
+    answer0: list[float] = []
     for t in range(warmup + ticks):
         if t == warmup:
             t0, cpu0, router0, samples[0] = time.perf_counter(), time.process_time(), _cpu_s(router), 0
+            answer0 = [_cpu_s(p) for p in pids]
         answered.clear()
         current[0] = t.to_bytes(4, "little")
         answers.wake_at = n  # like the world: one wake-up once every answer may be in
@@ -229,6 +239,12 @@ async def _drive(
         "repeats": repeats,
         "answers_per_tick": round(samples[0] / ticks, 2),
         "driver_cpu_us_per_tick": round((time.process_time() - cpu0) / ticks * 1e6, 1),
+        # What one answering process spends a tick doing nothing but take the tick and answer it.
+        "answer_cpu_us_per_tick": (
+            round(statistics.median(_cpu_s(p) - c for p, c in zip(pids, answer0, strict=True)) / ticks * 1e6, 1)
+            if pids
+            else None
+        ),
         # About zero for a router that carries nothing: with `peer`, a sign that every message took one hop.
         "router_cpu_us_per_tick": round((_cpu_s(router) - router0) / ticks * 1e6, 1) if router else None,
         "unmeshed": unmeshed,
@@ -310,7 +326,7 @@ async def _floor(n: int, ticks: int, mode: FloorMode, warmup: int, option: Optio
             for i in range(n):
                 argv = [endpoint, f"c{i + 1}", mode, bus.run_id, loop_impl, transport, "batched" if batched else "-"]
                 procs.append(await asyncio.create_subprocess_exec(sys.executable, __file__, *argv))
-            out = await _drive(bus, n, ticks, warmup, option, router_pid, router_gone)
+            out = await _drive(bus, n, ticks, warmup, option, router_pid, router_gone, [p.pid for p in procs])
             for p in procs:
                 with contextlib.suppress(TimeoutError):
                     await asyncio.wait_for(p.wait(), 10)

@@ -56,8 +56,10 @@ def main() -> int:
     p.add_argument("--scenarios", default="maps,paper,crowded,tight-budget")
     p.add_argument("--seed", type=int, default=1)
     ns = p.parse_args()
-    print(f"{'scenario':<13} {'creature':<8} {'budget':>7}  {'state peak':>17}  {'ops a tick':>13}  "
-          f"{'RF bytes':>15}  {'trims':>11}")
+    print(
+        f"{'scenario':<13} {'creature':<8} {'budget':>7}  {'state peak':>17}  {'ops a tick':>13}  "
+        f"{'RF bytes':>15}  {'trims':>11}"
+    )
     print(f"{'':<13} {'':<8} {'':>7}  {'reactive -> map':>17}  {'':>13}  {'':>15}  {'':>11}")
     for name in ns.scenarios.split(","):
         sc = resolve_scenario(name)

@@ -60,9 +60,7 @@ def map_grid() -> Iterator[tuple[str, int, Scenario]]:
     for name in MAP_SCENARIOS:
         for label, faults in MAP_FAULTS:
             base = resolve_scenario(name)
-            sc = msgspec.structs.replace(
-                base, navigation="map", faults=msgspec.structs.replace(base.faults, **faults)
-            )
+            sc = msgspec.structs.replace(base, navigation="map", faults=msgspec.structs.replace(base.faults, **faults))
             for seed in MAP_SEEDS:
                 yield f"{name} maps seed {seed}{label}", seed, sc
 

@@ -73,7 +73,7 @@ def inproc_step_us(repeat: int = 5) -> float:
     return round(statistics.median(per_run), 1)
 
 
-def profile_paper(folder: Path, creature_cpu_us: float | None) -> dict[str, Any]:
+def profile_paper(folder: Path, creature_cpu_us: float | None, floor_cpu_us: float | None = None) -> dict[str, Any]:
     """Run the sampled fleet into folder; each role's profiled CPU a tick, its split, and the baselines."""
     folder.mkdir(parents=True, exist_ok=True)
     ticks = _profiled_run(folder)
@@ -100,6 +100,9 @@ def profile_paper(folder: Path, creature_cpu_us: float | None) -> dict[str, Any]
         "inproc_step_us": step,
         "creature_cpu_us_per_tick": creature_cpu_us,
         "creature_over_step": round(creature_cpu_us / step, 1) if creature_cpu_us and step else None,
+        # A zero-work creature of the floor: its CPU a tick bounds from below what any creature's shell costs.
+        "floor_creature_cpu_us_per_tick": floor_cpu_us,
+        "floor_over_step": round(floor_cpu_us / step, 1) if floor_cpu_us and step else None,
     }
 
 
@@ -115,8 +118,13 @@ def profile_table(doc: dict[str, Any]) -> list[str]:
         lines.append(f"| {role} | {row['cpu_us_per_tick']:.0f} us | {shares} |")
     if doc["creature_cpu_us_per_tick"]:
         lines.append(
-            f"a creature unprofiled: {doc['creature_cpu_us_per_tick']:.0f} us of CPU a tick (the timed runs above);"
-            f" its brain and budgeted loop in the in-process engine: {doc['inproc_step_us']:.1f} us a tick,"
-            f" so {doc['creature_over_step']}x (the target is 2x)"
+            f"a creature unprofiled: {doc['creature_cpu_us_per_tick']:.0f} us of CPU a tick from its first step to"
+            f" its last act (the timed runs above); its brain and budgeted loop in the in-process engine:"
+            f" {doc['inproc_step_us']:.1f} us a tick, so {doc['creature_over_step']}x (the target is 2x)"
+        )
+    if doc.get("floor_creature_cpu_us_per_tick"):
+        lines.append(
+            f"a zero-work creature of the floor (it takes the tick and answers, nothing else):"
+            f" {doc['floor_creature_cpu_us_per_tick']:.0f} us of CPU a tick, {doc['floor_over_step']}x the loop step"
         )
     return lines

@@ -75,6 +75,7 @@ class _Shell:
         self.waker = Waker()
         self.phases = PhaseMarks(f"{opts.name}.{opts.inc}")
         self._faults: list[FaultItem] = []
+        self._cpu_at_start = self._cpu_at_last_act = 0.0  # process CPU seconds at the first step and the last act
         self.log = log.bind(run=opts.run_id, creature=opts.name)
 
     # A tick and its observation travel on two keys. The world puts the observation first and the
@@ -210,6 +211,8 @@ class _Shell:
             self._drop_through(t)
             self.loop.c.rejected = self.bus.rejects.total
             self.loop.c.queue_overflow = self.bus.handoff_overflow
+            if not self._cpu_at_start:
+                self._cpu_at_start = _cpu_s()
             out = self.loop.step(tick, obs, missing)
             if out.late is not None:
                 self.bus.put(self.keys.act(me), out.late)  # what a stall held: the world takes it as late
@@ -222,6 +225,7 @@ class _Shell:
             if not out.hold:
                 self.bus.put(self.keys.act(me), out.act)
             self.phases.mark("act", t)
+            self._cpu_at_last_act = _cpu_s()
             if out.faults is not None:
                 self._faults.extend(out.faults.items)
             if len(self._faults) >= 256 or t % FAULTS_EVERY == 0:
@@ -238,10 +242,17 @@ class _Shell:
             peak_rss_kb=usage.ru_maxrss,
             cpu_ms=min(2**32 - 1, round((usage.ru_utime + usage.ru_stime) * 1000)),
             pss_kb=min(2**32 - 1, pss_kb()),
+            ticking_cpu_ms=min(2**32 - 1, round(max(0.0, self._cpu_at_last_act - self._cpu_at_start) * 1000)),
         )
         self.bus.put(self.keys.act(me), bye)
         self.phases.dump()
         self.log.info("creature_stopped", tick=self.loop.last_tick)
+
+
+def _cpu_s() -> float:
+    """This process's CPU time so far, user and system, every thread (Zenoh's own included)."""
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
 
 
 def pss_kb(path: str = "/proc/self/smaps_rollup") -> int:

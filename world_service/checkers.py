@@ -8,6 +8,7 @@ delivered exactly at each tick it was due, as often as it was due, and never whe
 from __future__ import annotations
 
 import bisect
+import math
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -17,9 +18,9 @@ from protocol.faults import FaultPlan, decide
 from protocol.messages import Link, MsgId, Verdict
 from protocol.radio import LINK_TICKS
 from world_service.geometry import cc_radius, circle_inside_area, circle_overlaps_object, circles_overlap, near_pairs
-from world_service.state import WorldState
+from world_service.state import Body, WorldState
 
-__all__ = ["Late", "RfLedger", "Violation", "safety_violations"]
+__all__ = ["SCALAR_PAIRS", "Late", "RfLedger", "Violation", "safety_violations"]
 
 _Key = tuple[str, int, int, str, int]  # sender, inc, seq, receiver, tick
 
@@ -261,6 +262,10 @@ def _next_after(ticks: list[int], t: int) -> int | None:
     return ticks[i] if i < len(ticks) else None
 
 
+SCALAR_PAIRS = 256
+"""Up to this many body-object pairs, plain Python is faster than numpy's per-call cost (5 bodies, 10 objects)."""
+
+
 def safety_violations(state: WorldState) -> list[Violation]:
     """Invariants of one world state: one holder per object (the exclusive rule), no overlap, nothing outside."""
     out: list[Violation] = []
@@ -275,7 +280,40 @@ def safety_violations(state: WorldState) -> list[Violation]:
     alive = [b for b in state.bodies if b.alive]
     if not alive:
         return out
-    # Vectorised prefilters (this runs every tick on the world's critical path); exact tests after.
+    if len(alive) * max(1, len(state.objects)) <= SCALAR_PAIRS:
+        return out + _scalar_violations(state, alive)
+    return out + _vector_violations(state, alive)
+
+
+def _scalar_violations(state: WorldState, alive: list[Body]) -> list[Violation]:
+    """The same violations as _vector_violations, in the same order, with plain arithmetic."""
+    out: list[Violation] = []
+    t, hypot = state.tick, math.hypot
+    for a in alive:
+        if hypot(a.x, a.y) + a.radius > state.radius and not circle_inside_area(a.x, a.y, a.radius, state.radius):
+            out.append(Violation("inside_area", t, f"{a.name} at ({a.x:.1f}, {a.y:.1f}) leaves the work area"))
+    for i, a in enumerate(alive):
+        for b in alive[i + 1 :]:
+            if hypot(a.x - b.x, a.y - b.y) < a.radius + b.radius and circles_overlap(
+                a.x, a.y, a.radius, b.x, b.y, b.radius
+            ):
+                out.append(Violation("no_overlap", t, f"{a.name} and {b.name} interpenetrate"))
+    occ = [cc_radius(o) for o in state.objects]
+    for a in alive:
+        for o, rho in zip(state.objects, occ, strict=True):
+            if (
+                hypot(a.x - o.x, a.y - o.y) < a.radius + rho
+                and o.held_by != a.name
+                and circle_overlaps_object(a.x, a.y, a.radius, o)
+            ):
+                out.append(Violation("no_overlap", t, f"{a.name} interpenetrates {o.name}"))
+    return out
+
+
+def _vector_violations(state: WorldState, alive: list[Body]) -> list[Violation]:
+    """Overlaps and strays of many bodies: vectorised prefilters, exact tests after."""
+    out: list[Violation] = []
+    t = state.tick
     xy = np.array([(b.x, b.y) for b in alive])
     r = np.array([b.radius for b in alive])
     for i in np.nonzero(np.hypot(xy[:, 0], xy[:, 1]) + r > state.radius)[0].tolist():

@@ -17,6 +17,7 @@ from world_service.state import Body, Obj, Shape
 
 __all__ = [
     "EPS",
+    "SCALAR_BODIES",
     "Footprint",
     "area_excess",
     "body_footprint",
@@ -27,6 +28,7 @@ __all__ = [
     "circles_overlap",
     "distance_to_object",
     "gap_to_object",
+    "hypot_np",
     "inner_radius",
     "near_pairs",
     "object_footprint",
@@ -216,6 +218,15 @@ def pair_indices(n: int) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
     ii.setflags(write=False)
     jj.setflags(write=False)
     return ii, jj
+
+
+SCALAR_BODIES = 16
+"""Up to this many bodies, plain Python beats numpy, whose every call costs more than five bodies' arithmetic."""
+
+
+def hypot_np(dx: float, dy: float) -> float:
+    """numpy's hypot of two floats, to the last bit: the C library's, which math.hypot is not (0.6 % differ)."""
+    return abs(complex(dx, dy))
 
 
 SPATIAL_FROM = 64

@@ -10,12 +10,15 @@ from msgspec import structs
 
 from protocol.messages import Act, Event
 from protocol.wire import to_int16
+from world_service.encounters import meetings
 from world_service.geometry import (
     EPS,
+    SCALAR_BODIES,
     Footprint,
     area_excess,
     body_footprint,
     gap_to_object,
+    hypot_np,
     near_pairs,
     object_footprint,
     penetration,
@@ -221,6 +224,9 @@ def _resolve_pairs(units: list[_Unit]) -> None:
     n = len(units)
     if n < 2:
         return
+    if n <= SCALAR_BODIES:
+        _resolve_pairs_scalar(units)
+        return
     old = np.array([(u.body.x, u.body.y) for u in units])
     disp = np.array([(u.gx, u.gy) for u in units])
     moving = (disp != 0.0).any(axis=1)
@@ -242,6 +248,28 @@ def _resolve_pairs(units: list[_Unit]) -> None:
         for k in revert:
             units[k].gx = units[k].gy = 0.0
             disp[k] = 0.0
+            moving[k] = False
+
+
+def _resolve_pairs_scalar(units: list[_Unit]) -> None:
+    """_resolve_pairs with plain arithmetic, the same operations in the same order (so the same bits)."""
+    n = len(units)
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    moving = [u.gx != 0.0 or u.gy != 0.0 for u in units]
+    while any(moving):
+        pos = [(u.body.x + u.gx, u.body.y + u.gy) for u in units]
+        revert: set[int] = set()
+        for i, j in pairs:
+            if not (moving[i] or moving[j]):
+                continue
+            gx, gy = pos[i][0] - pos[j][0], pos[i][1] - pos[j][1]
+            reach = units[i].reach + units[j].reach  # numpy squares by multiplying, as here
+            if gx * gx + gy * gy < reach * reach and _conflict(units[i], units[j]):
+                revert.update(k for k in (i, j) if moving[k])
+        if not revert:
+            return
+        for k in revert:
+            units[k].gx = units[k].gy = 0.0
             moving[k] = False
 
 
@@ -277,6 +305,27 @@ def _move(units: list[_Unit], objects: dict[str, Obj], radius: float) -> None:
         return
     towed = {u.towed for u in units if u.towed is not None}
     statics = [object_footprint(o) for o in objects.values() if o.name not in towed]
+    if len(movers) <= SCALAR_BODIES:
+        clear = [_clear_path(u, statics, radius) for u in movers]
+    else:
+        clear = _clear_paths(movers, statics, radius)
+    for u, free in zip(movers, clear, strict=True):
+        f = 1.0 if free else _largest_fraction(u, statics, radius)
+        u.gx, u.gy = f * u.dx, f * u.dy
+
+
+def _clear_path(u: _Unit, statics: list[Footprint], radius: float) -> bool:
+    """_clear_paths for one mover, with plain arithmetic (the same bits)."""
+    b = u.body
+    x, y, r, dx, dy = b.x, b.y, b.radius, u.dx, u.dy
+    if len(u.parts) != 1 or not hypot_np(x + dx, y + dy) + r <= radius:
+        return False
+    sweep = r + hypot_np(dx, dy)
+    return not any(hypot_np(x - f.x, y - f.y) < f.r + sweep for f in statics)
+
+
+def _clear_paths(movers: list[_Unit], statics: list[Footprint], radius: float) -> list[bool]:
+    """Which movers surely move all the way: the broad phase for all of them at once."""
     m = np.array([(u.body.x, u.body.y, u.body.radius, u.dx, u.dy, len(u.parts)) for u in movers])
     x, y, r, dx, dy = m[:, 0], m[:, 1], m[:, 2], m[:, 3], m[:, 4]
     # Broad phase for all movers at once: a lone disc whose whole path stays clear of every static
@@ -286,29 +335,8 @@ def _move(units: list[_Unit], objects: dict[str, Obj], radius: float) -> None:
         s = np.array([(f.x, f.y, f.r) for f in statics])
         d = np.hypot(x[:, None] - s[None, :, 0], y[:, None] - s[None, :, 1])
         clear &= ~(d < s[None, :, 2] + (r + np.hypot(dx, dy))[:, None]).any(axis=1)
-    for u, free in zip(movers, clear.tolist(), strict=True):
-        f = 1.0 if free else _largest_fraction(u, statics, radius)
-        u.gx, u.gy = f * u.dx, f * u.dy
-
-
-def _encounters(
-    state: WorldState, bodies: dict[str, Body], tick: int
-) -> tuple[tuple[tuple[str, str], ...], list[Event]]:
-    alive = [bodies[b.name] for b in state.bodies if b.alive]
-    if len(alive) < 2:
-        return (), []
-    xy = np.array([(b.x, b.y) for b in alive])
-    reach = np.array([b.range_factor * b.radius for b in alive])
-    r = np.array([b.radius for b in alive])
-    ii, jj = near_pairs(xy, float(reach.max() + r.max()))
-    # An encounter is what a ring would register: one body's rim within the other's sensing range.
-    near = np.nonzero(np.hypot(*(xy[ii] - xy[jj]).T) <= np.maximum(reach[ii] + r[jj], reach[jj] + r[ii]))[0]
-    ii, jj = ii[near], jj[near]
-    # Bodies are sorted by name, so i < j already gives each pair in name order.
-    pairs = tuple(sorted((alive[i].name, alive[j].name) for i, j in zip(ii.tolist(), jj.tolist(), strict=True)))
-    before = set(state.encounters)
-    events = [Event(tick=tick, kind="encounter", creature=a, other=b) for a, b in pairs if (a, b) not in before]
-    return pairs, events
+    out: list[bool] = clear.tolist()
+    return out
 
 
 def step(state: WorldState, actions: Mapping[str, Act]) -> tuple[WorldState, list[Event]]:
@@ -332,7 +360,7 @@ def step(state: WorldState, actions: Mapping[str, Act]) -> tuple[WorldState, lis
     for b in state.bodies:
         if not b.alive and (b.speed or b.moved):
             bodies[b.name] = structs.replace(b, speed=0.0, moved=False)
-    encounters, met = _encounters(state, bodies, tick)
+    encounters, met = meetings(state, bodies, tick)
     events.extend(met)
     events.sort(key=_event_key)
     new = WorldState(

@@ -76,4 +76,5 @@ class RunSummaries:
             peak_rss_kb={k: b.peak_rss_kb for k, b in self.byes.items() if b.peak_rss_kb},
             cpu_ms={k: b.cpu_ms for k, b in self.byes.items()},
             pss_kb={k: b.pss_kb for k, b in self.byes.items() if b.pss_kb},
+            ticking_cpu_ms={k: b.ticking_cpu_ms for k, b in self.byes.items() if b.ticking_cpu_ms},
         )

@@ -3,114 +3,39 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from typing import Generic, TypeVar
+from collections.abc import Sequence
 
 import numpy as np
-import numpy.typing as npt
-import shapely
-from shapely import STRtree
 
 from protocol.messages import Command, Observation, Ping, SenseRequest, VisionResult
 from protocol.wire import to_degrees, to_int16
-from world_service.geometry import cc_radius, distance_to_object, inner_radius, near_pairs, vertices
+from world_service.arrays import (
+    BodyArrays,
+    Floats,
+    IdentityCache,
+    ObjectArrays,
+    body_arrays,
+    object_arrays,
+)
+from world_service.geometry import (
+    SCALAR_BODIES,
+    cc_radius,
+    distance_to_object,
+    hypot_np,
+    inner_radius,
+    near_pairs,
+)
 from world_service.state import Body, Obj, WorldState, body, find_obj, holders
 from world_service.tow_ring import tow_proximity
 
-__all__ = ["IDENTIFY_MIN_RADIUS", "TREE_MIN_OBJECTS", "identify_at", "locate", "observe", "proximity"]
+__all__ = ["IDENTIFY_MIN_RADIUS", "identify_at", "locate", "observe", "proximity"]
 
 IDENTIFY_MIN_RADIUS = 60.0
 """`:identify-object-at` looks this far from the point at least (or 3 cc-radii of the largest object)."""
 
-TREE_MIN_OBJECTS = 32
-"""Above this many objects an STRtree picks the nearby ones; below it a numpy scan is faster."""
-
-Floats = npt.NDArray[np.float64]
-Ints = npt.NDArray[np.intp]
-
 _RAYS = np.radians(np.arange(360, dtype=np.float64))
 _UX = np.cos(_RAYS)[:, None]
 _UY = np.sin(_RAYS)[:, None]
-
-
-class _Objects:
-    """Arrays describing every object of one state, built once per objects tuple."""
-
-    def __init__(self, objects: tuple[Obj, ...]) -> None:
-        self.objects = objects
-        self.index = {o.name: i for i, o in enumerate(objects)}
-        self.xy = np.array([(o.x, o.y) for o in objects], dtype=np.float64).reshape(-1, 2)
-        self.cc = np.array([cc_radius(o) for o in objects], dtype=np.float64)
-        self.size = np.array([o.size for o in objects], dtype=np.float64)
-        self.cylinder = np.array([o.shape == "cylinder" for o in objects], dtype=bool)
-        self.max_cc = float(self.cc.max()) if objects else 0.0
-        a: list[tuple[float, float]] = []
-        b: list[tuple[float, float]] = []
-        self.edges: list[range] = []
-        for o in objects:
-            vs = vertices(o.shape, o.size, o.x, o.y, o.heading)
-            self.edges.append(range(len(a), len(a) + len(vs)))
-            a.extend(vs)
-            b.extend(vs[1:] + vs[:1])
-        self.ea = np.array(a, dtype=np.float64).reshape(-1, 2)
-        self.eb = np.array(b, dtype=np.float64).reshape(-1, 2)
-        self.tree: STRtree | None = None
-        if len(objects) > TREE_MIN_OBJECTS:
-            # Exact bounding boxes of the circumscribing circles, so a box query never misses an object.
-            lo, hi = self.xy - self.cc[:, None], self.xy + self.cc[:, None]
-            self.tree = STRtree(shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
-
-    def near(self, x: float, y: float, reach: float) -> Ints:
-        """Indices (ascending) of objects whose circumscribing circle comes within `reach` of (x, y)."""
-        if self.tree is None:
-            d = np.hypot(self.xy[:, 0] - x, self.xy[:, 1] - y) - self.cc
-            return np.nonzero(d <= reach)[0]
-        idx: Ints = self.tree.query(shapely.box(x - reach, y - reach, x + reach, y + reach))
-        d = np.hypot(self.xy[idx, 0] - x, self.xy[idx, 1] - y) - self.cc[idx]
-        return np.sort(idx[d <= reach])
-
-    def edges_of(self, idx: Ints) -> Ints:
-        """Indices of the polygon edges of those objects."""
-        return np.array([e for j in idx.tolist() for e in self.edges[j]], dtype=np.intp)
-
-
-class _Bodies:
-    """Arrays of alive bodies of one state, built once per bodies tuple."""
-
-    def __init__(self, bodies: tuple[Body, ...]) -> None:
-        alive = [b for b in bodies if b.alive]
-        self.index = {b.name: i for i, b in enumerate(alive)}
-        self.xy = np.array([(b.x, b.y) for b in alive], dtype=np.float64).reshape(-1, 2)
-        self.r = np.array([b.radius for b in alive], dtype=np.float64)
-        self.reach = np.array([b.range_factor * b.radius for b in alive], dtype=np.float64)
-
-
-_T = TypeVar("_T")
-_K = TypeVar("_K")
-
-
-class _IdentityCache(Generic[_K, _T]):
-    """Arrays built once per tuple object: keyed by identity, since hashing a tuple of structs
-    each call would cost more than the ray casting it saves."""
-
-    def __init__(self, build: Callable[[_K], _T], size: int = 8) -> None:
-        self._build = build
-        self._size = size
-        self._items: dict[int, tuple[_K, _T]] = {}
-
-    def __call__(self, key: _K) -> _T:
-        hit = self._items.get(id(key))
-        if hit is not None and hit[0] is key:
-            return hit[1]
-        value = self._build(key)
-        if len(self._items) >= self._size:
-            self._items.pop(next(iter(self._items)))
-        self._items[id(key)] = (key, value)  # holding key keeps its id from being reused
-        return value
-
-
-_objects: _IdentityCache[tuple[Obj, ...], _Objects] = _IdentityCache(_Objects)
-_bodies: _IdentityCache[tuple[Body, ...], _Bodies] = _IdentityCache(_Bodies)
 
 
 def _clearances(state: WorldState) -> dict[str, float]:
@@ -120,10 +45,11 @@ def _clearances(state: WorldState) -> dict[str, float]:
     searching bodies, objects and the rim for that ring alone: one vectorised pass for every body
     is cheaper than those per-ring numpy calls (13-15 % of an in-process tick at 5 and 20 wanderers).
     """
-    bs, objs = _bodies(state.bodies), _objects(state.objects)
+    alive = [b for b in state.bodies if b.alive]
+    if len(alive) <= SCALAR_BODIES:
+        return _clearances_scalar(alive, state.objects, state.radius)
+    bs, objs = body_arrays(state.bodies), object_arrays(state.objects)
     n = len(bs.r)
-    if n == 0:
-        return {}
     gap = state.radius - np.hypot(bs.xy[:, 0], bs.xy[:, 1])
     if n > 1:
         # Only a body within some ring's reach of another's rim can decide a ring: the index finds those pairs.
@@ -138,7 +64,24 @@ def _clearances(state: WorldState) -> dict[str, float]:
     return {name: values[i] for name, i in bs.index.items()}
 
 
-_clearance: _IdentityCache[WorldState, dict[str, float]] = _IdentityCache(_clearances, size=2)
+def _clearances_scalar(alive: list[Body], objects: tuple[Obj, ...], radius: float) -> dict[str, float]:
+    """_clearances with plain arithmetic: the same operations, so the same bits (and no arrays to build for a
+    state whose tow moved an object)."""
+    gap = [radius - hypot_np(b.x, b.y) for b in alive]
+    for i, a in enumerate(alive):
+        for j in range(i + 1, len(alive)):
+            b = alive[j]
+            d = hypot_np(a.x - b.x, a.y - b.y)
+            gap[i] = min(gap[i], d - b.radius)
+            gap[j] = min(gap[j], d - a.radius)
+    if objects:
+        at = [(o.x, o.y, cc_radius(o)) for o in objects]
+        for i, a in enumerate(alive):
+            gap[i] = min(gap[i], min(hypot_np(a.x - x, a.y - y) - cc for x, y, cc in at))
+    return {b.name: g for b, g in zip(alive, gap, strict=True)}
+
+
+_clearance: IdentityCache[WorldState, dict[str, float]] = IdentityCache(_clearances, size=2)
 
 
 def _ray_circles(px: float, py: float, cx: Floats, cy: Floats, rho: Floats) -> Floats:
@@ -182,7 +125,7 @@ def proximity(state: WorldState, name: str) -> Ping | None:
     if reach <= 0.0 or not me.alive or _clearance(state)[name] > reach:
         return None
     px, py = me.x, me.y
-    bs, objs = _bodies(state.bodies), _objects(state.objects)
+    bs, objs = body_arrays(state.bodies), object_arrays(state.objects)
     others = np.nonzero(np.hypot(bs.xy[:, 0] - px, bs.xy[:, 1] - py) - bs.r <= reach)[0]
     others = others[others != bs.index[name]]
     near = objs.near(px, py, reach)
@@ -227,7 +170,15 @@ def _circle_hits(
 
 
 def _sight_blockers(
-    objs: _Objects, bs: _Bodies, me: str, px: float, py: float, qx: float, qy: float, target: int, half: float = 0.0
+    objs: ObjectArrays,
+    bs: BodyArrays,
+    me: str,
+    px: float,
+    py: float,
+    qx: float,
+    qy: float,
+    target: int,
+    half: float = 0.0,
 ) -> list[str]:
     """Names of what hides the object centred at q from p, nearest first: objects other than `target`, bodies but mine.
 
@@ -307,8 +258,8 @@ def locate(state: WorldState, name: str, sought: str) -> VisionResult:
         return VisionResult(request="locate", found=False, object=sought, reason="out_of_range")
     # The clockwise scan recognises each object in range whose centre is in sight; under that rule the
     # sought object is found exactly when its own sight line is clear, so only that line is traced.
-    objs = _objects(state.objects)
-    bs, j = _bodies(state.bodies), objs.index[sought]
+    objs = object_arrays(state.objects)
+    bs, j = body_arrays(state.bodies), objs.index[sought]
     blockers = _sight_blockers(objs, bs, name, me.x, me.y, target.x, target.y, j, inner_radius(target))
     if blockers:
         return VisionResult(request="locate", found=False, object=sought, reason="obstructed", obstructed_by=blockers)
@@ -325,7 +276,7 @@ def identify_at(state: WorldState, name: str, x: float, y: float, exclude: str |
     refused = _blind(me, "identify", None)
     if refused is not None:
         return VisionResult(request="identify", found=False, x=qx, y=qy, reason=refused.reason)
-    objs = _objects(state.objects)
+    objs = object_arrays(state.objects)
     search = max(3.0 * objs.max_cc, IDENTIFY_MIN_RADIUS)
     best: tuple[float, int] | None = None
     for j in objs.near(x, y, search).tolist():
@@ -339,7 +290,7 @@ def identify_at(state: WorldState, name: str, x: float, y: float, exclude: str |
     o = objs.objects[best[1]]
     if math.hypot(o.x - me.x, o.y - me.y) > me.vision_range:
         return VisionResult(request="identify", found=False, x=qx, y=qy, reason="out_of_range")
-    blockers = _sight_blockers(objs, _bodies(state.bodies), name, me.x, me.y, o.x, o.y, best[1], inner_radius(o))
+    blockers = _sight_blockers(objs, body_arrays(state.bodies), name, me.x, me.y, o.x, o.y, best[1], inner_radius(o))
     if blockers:
         return VisionResult(request="identify", found=False, x=qx, y=qy, reason="obstructed", obstructed_by=blockers)
     return VisionResult(

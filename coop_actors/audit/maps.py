@@ -21,6 +21,7 @@ from protocol.summary import Finding
 
 __all__ = ["check_map_order", "check_map_paths", "check_map_provenance", "check_map_ring", "map_staleness", "walk"]
 
+
 @dataclass(slots=True)
 class Known:
     """One entry of a rebuilt map."""

@@ -10,12 +10,13 @@ import math
 from coop_actors.audit.transcript import Transcript
 from protocol.messages import MoveTo, ObjectPose, Retrieve, WorldFrame
 from protocol.summary import Finding
-from world_service.geometry import distance_to_object, object_footprint, penetration
+from world_service.geometry import cc_radius_of, distance_to_object, object_footprint, penetration
 from world_service.state import Obj
 
 __all__ = ["check_objects", "check_sensing", "check_tasks", "object_of"]
 
 ROUNDING = 1.5  # frames hold whole units and degrees: this much slack in every geometric test
+SLACK = 1e-6  # a prefilter keeps this much more than its exact test would, against rounding
 RELEASE_WITHIN = 2  # ticks after task_done within which the world must show the object let go
 
 
@@ -137,7 +138,7 @@ def check_sensing(tr: Transcript) -> list[Finding]:
         before, now = tr.frames.get(t - 1), tr.frames[t]
         if before is None:
             continue
-        objs_before = {p.name: object_of(p) for p in before.objects}
+        poses_before = {p.name: p for p in before.objects}
         for b in now.bodies:
             reach = ring.get(b.name, 0.0)
             o_seen = tr.obs.get((b.name, t))
@@ -147,12 +148,16 @@ def check_sensing(tr: Transcript) -> list[Finding]:
             for p in now.objects:
                 if p.name == b.holding:
                     continue
+                # No point of an object is farther out than its circumscribing circle: a body that far off does
+                # not touch it, and most are (the exact distance to a polygon costs 20 times this).
+                if math.hypot(b.x - p.x, b.y - p.y) - cc_radius_of(p.shape, p.size) > b.radius + ROUNDING + SLACK:
+                    continue
                 if distance_to_object(b.x, b.y, object_of(p)) > b.radius + ROUNDING:
                     continue  # not touching
-                ob = objs_before.get(p.name)
-                if prev is None or ob is None or _holds(before, p.name, b.name):
+                pb = poses_before.get(p.name)
+                if prev is None or pb is None or _holds(before, p.name, b.name):
                     continue  # new, or its own tow a tick before (the ring is mounted to ignore the tow)
-                if distance_to_object(*prev, ob) > reach - ROUNDING:
+                if distance_to_object(*prev, object_of(pb)) > reach - ROUNDING:
                     continue  # out of the ring's range a tick before: nothing to have sensed
                 if (b.name, p.name) not in reported:
                     reported.add((b.name, p.name))

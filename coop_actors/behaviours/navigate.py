@@ -202,4 +202,3 @@ def waypoint(ctx: Ctx, target: Point) -> Point:
     reason = "ok" if found else "no_path"
     ctx.event("path_planned", x=target[0], y=target[1], hops=len(found or []), path=found or [], reason=reason)
     return found[0] if found else target
-

@@ -161,8 +161,20 @@ def _staleness(r: MapRow) -> str:
 def render_maps(rows: list[MapRow], title: str) -> Table:
     """The experiment's table: one row per condition, reactive and map one above the other."""
     t = Table(title=title)
-    for col in ("faults", "mischief", "navigation", "runs", "success (95% CI)", "median ticks", "help", "stuck",
-                "RF bytes", "ops/tick", "state bytes", "map error, age"):
+    for col in (
+        "faults",
+        "mischief",
+        "navigation",
+        "runs",
+        "success (95% CI)",
+        "median ticks",
+        "help",
+        "stuck",
+        "RF bytes",
+        "ops/tick",
+        "state bytes",
+        "map error, age",
+    ):
         t.add_column(col)
     for r in rows:
         faults = f"loss {r.loss:g}" + (" robot" if r.robot else "")
@@ -226,8 +238,12 @@ def plot_maps(rows: list[MapRow], path: Path, title: str) -> Path:
 def add_maps_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--layouts", type=int, default=400, help="random layouts (default 400; every other has mischief)")
     p.add_argument("--seed", type=int, default=1, help="seed of the layouts (default 1)")
-    p.add_argument("--losses", default=",".join(f"{v:g}" for v in LOSSES), metavar="P[,P...]",
-                   help="message loss rates, each run on every layout (default 0,0.2,0.4)")
+    p.add_argument(
+        "--losses",
+        default=",".join(f"{v:g}" for v in LOSSES),
+        metavar="P[,P...]",
+        help="message loss rates, each run on every layout (default 0,0.2,0.4)",
+    )
     p.add_argument("--robot", action="store_true", help="also run every layout at loss 0.2 with robot faults")
     p.add_argument("--max-ticks", type=int, default=MAX_TICKS, help=f"tick limit per retrieval ({MAX_TICKS})")
     p.add_argument("--workers", type=int, default=None, help="runs at once (default: one per core)")

@@ -106,8 +106,14 @@ def make_map_layout(seed: int, index: int) -> MapLayout:
             x, y = _point(rng, RADIUS - cc - 10)
             if _clear(x, y, cc, taken):
                 objects.append(
-                    {"name": f"{shape.capitalize()}{i + 2}", "shape": shape, "size": size, "x": x, "y": y,
-                     "heading": rng.randrange(360)}
+                    {
+                        "name": f"{shape.capitalize()}{i + 2}",
+                        "shape": shape,
+                        "size": size,
+                        "x": x,
+                        "y": y,
+                        "heading": rng.randrange(360),
+                    }
                 )
                 taken.append((x, y, cc))
                 break

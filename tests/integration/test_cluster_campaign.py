@@ -212,7 +212,8 @@ def test_a_killed_worker_s_run_is_rerun_elsewhere_and_the_campaign_has_each_run_
     left = [p.name for p in (cluster.logs / "tmp-a").iterdir() if p.name.startswith(("coop-task-", "coop-run-"))]
     assert not left, "the worker that lived kept a run's files"
     local = tmp_path / "local"
-    proc = subprocess.run([*COOP, "faults", *GRID, "--workers", "2", "--no-trace", "--out", str(local)],
+    # The in-process engine gives a fleet's digest (tests/data/digests.json holds both to it), in a fifth of the time.
+    proc = subprocess.run([*COOP, "faults", *GRID, "--engine", "inproc", "--workers", "2", "--out", str(local)],
                           capture_output=True, text=True, timeout=180)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert {r["key"]: r["trace_digest"] for r in done} == {r["key"]: r["trace_digest"] for r in records(local)}

@@ -12,6 +12,7 @@ import select
 import shutil
 import signal
 import subprocess
+import sys
 import time
 import urllib.request
 from collections.abc import Iterator
@@ -67,6 +68,7 @@ def view(*args: str) -> Iterator[Viewer]:
     """`coop view ARGS` in the background; stopped by its pid at the end, its log then in `log`."""
     proc = subprocess.Popen([*COOP, "view", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     viewer = Viewer(proc, "")
+    failed = True
     try:
         assert proc.stdout is not None
         ready, _, _ = select.select([proc.stdout], [], [], 30)
@@ -74,6 +76,7 @@ def view(*args: str) -> Iterator[Viewer]:
         assert line.startswith("view http://127.0.0.1:"), line
         viewer.url = line.split()[1]
         yield viewer
+        failed = False
     finally:
         if proc.poll() is None:
             started = time.monotonic()
@@ -85,6 +88,8 @@ def view(*args: str) -> Iterator[Viewer]:
                 proc.wait()
             viewer.stopped_in_s = time.monotonic() - started
         viewer.log = proc.stderr.read() if proc.stderr is not None else ""
+        if failed:  # shown with the failure: what the view said, and whether it had exited
+            sys.stderr.write(f"coop view exit code {proc.returncode}; its log:\n{viewer.log}\n")
         for stream in (proc.stdout, proc.stderr):
             if stream is not None:
                 stream.close()

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 from helpers.world import mk_body, world
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from protocol.faults import FaultPlan, decide
 from protocol.messages import MsgId
+from world_service import checkers
 from world_service.checkers import RfLedger, safety_violations
 from world_service.state import Body, Obj, WorldState
 
@@ -49,6 +52,27 @@ def test_a_body_leaving_the_work_area_is_named() -> None:
 def test_an_object_held_by_two_creatures_is_named() -> None:
     s = area([mk("a", 0, 0, holding="C"), mk("b", 50, 0, holding="C")])
     assert [v.checker for v in safety_violations(s)] == ["one_holder"]
+
+
+_coord = st.floats(-110.0, 110.0, allow_nan=False)
+_bodies = st.lists(st.tuples(_coord, _coord, st.floats(3.0, 15.0), st.booleans()), min_size=1, max_size=12)
+_objs = st.lists(
+    st.tuples(st.sampled_from(["cylinder", "block", "triangle"]), st.floats(2.0, 20.0), _coord, _coord), max_size=20
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(_bodies, _objs)
+def test_plain_and_vectorised_checks_name_the_same_violations_in_the_same_order(
+    bodies: list[tuple[float, float, float, bool]], objs: list[tuple[str, float, float, float]]
+) -> None:
+    state = area(
+        [mk_body(f"c{i}", x, y, radius=r, alive=alive) for i, (x, y, r, alive) in enumerate(bodies)],
+        [Obj(f"O{k}", shape, size, x, y) for k, (shape, size, x, y) in enumerate(objs)],
+    )
+    alive = [b for b in state.bodies if b.alive]
+    if alive:
+        assert checkers._scalar_violations(state, alive) == checkers._vector_violations(state, alive)
 
 
 def test_the_ledger_passes_a_run_that_delivered_exactly_what_the_injector_decided() -> None:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import pytest
@@ -13,6 +15,7 @@ from msgspec import structs
 
 from protocol.messages import Act, ArmCommand
 from protocol.scenario import parse_scenario
+from world_service import encounters, physics, sensing
 from world_service.geometry import area_excess, body_footprint, cc_radius, gap_to_object, object_footprint, penetration
 from world_service.physics import step
 from world_service.state import Body, Obj, WorldState, body, holders, initial_state, obj, set_alive
@@ -407,6 +410,32 @@ def test_each_object_gets_at_most_one_holder_when_many_grab_it(s: WorldState, gr
     assert len(holders) == len(set(holders))
     answered = sorted(e.creature for e in events if e.kind in ("grasped", "grasp_refused"))
     assert answered == sorted(n for n in grabs if n in {b.name for b in s.bodies})
+
+
+@contextmanager
+def vectorised_always() -> Iterator[None]:
+    """Every path the numpy way, whatever the number of bodies (the plain-Python paths off)."""
+    saved = physics.SCALAR_BODIES, encounters.SCALAR_BODIES, sensing.SCALAR_BODIES
+    physics.SCALAR_BODIES = encounters.SCALAR_BODIES = sensing.SCALAR_BODIES = -1
+    try:
+        yield
+    finally:
+        physics.SCALAR_BODIES, encounters.SCALAR_BODIES, sensing.SCALAR_BODIES = saved
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.one_of(layouts(), crowds()), plans)
+def test_the_plain_and_the_vectorised_paths_step_and_sense_to_the_same_bits(
+    s: WorldState, script: list[dict[str, Act]]
+) -> None:
+    plain = vector = s
+    for actions in script:
+        plain, plain_events = step(plain, actions)
+        with vectorised_always():
+            vector, vector_events = step(vector, actions)
+            vector_rings = [sensing.proximity(vector, b.name) for b in vector.bodies]
+        assert (plain, plain_events) == (vector, vector_events)
+        assert [sensing.proximity(plain, b.name) for b in plain.bodies] == vector_rings
 
 
 # ---------------------------------------------------------------- the paper's grasp rule: the tug-of-war
