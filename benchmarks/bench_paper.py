@@ -78,10 +78,10 @@ def measure(buses: list[BusProfile], repeat: int, floor_ticks: int) -> list[dict
             ticking[b].extend(ticking_cpu_per_tick([s]))
             pss[b].extend(kb / 1024 for kb in pss_of([s]))
         for b in buses:
-            floor = floor_run(5, floor_ticks, "loop", transport=FLOOR_TRANSPORT[b], loop_impl="uvloop")
-            floors[b].append(floor["ticks_per_s"])
-            if floor["answer_cpu_us_per_tick"] is not None:
-                floor_cpu[b].append(floor["answer_cpu_us_per_tick"])
+            zero = floor_run(5, floor_ticks, "loop", transport=FLOOR_TRANSPORT[b], loop_impl="uvloop")
+            floors[b].append(zero["ticks_per_s"])
+            if zero["answer_cpu_us_per_tick"] is not None:
+                floor_cpu[b].append(zero["answer_cpu_us_per_tick"])
     rows = []
     for b in buses:
         med, floor, alone = _median(tps[b]), _median(floors[b]), _median(inproc)

@@ -9,8 +9,9 @@ import math
 
 from coop_actors.audit.transcript import Transcript
 from protocol.messages import MoveTo, ObjectPose, Retrieve, WorldFrame
+from protocol.radio import circumradius
 from protocol.summary import Finding
-from world_service.geometry import cc_radius_of, distance_to_object, object_footprint, penetration
+from world_service.geometry import distance_to_object, object_footprint, penetration
 from world_service.state import Obj
 
 __all__ = ["check_objects", "check_sensing", "check_tasks", "object_of"]
@@ -150,7 +151,7 @@ def check_sensing(tr: Transcript) -> list[Finding]:
                     continue
                 # No point of an object is farther out than its circumscribing circle: a body that far off does
                 # not touch it, and most are (the exact distance to a polygon costs 20 times this).
-                if math.hypot(b.x - p.x, b.y - p.y) - cc_radius_of(p.shape, p.size) > b.radius + ROUNDING + SLACK:
+                if math.hypot(b.x - p.x, b.y - p.y) - circumradius(p.shape, p.size) > b.radius + ROUNDING + SLACK:
                     continue
                 if distance_to_object(b.x, b.y, object_of(p)) > b.radius + ROUNDING:
                     continue  # not touching
