@@ -23,9 +23,10 @@ test: $(STAMP)
 	$(BIN)/mypy
 	$(BIN)/pytest -q -n 2 --dist loadgroup --durations=20
 
-# Everything but tests/integration (no browser, few fleets) and the in-process grids, for the inner loop.
+# The unit tests alone, for the inner loop: no real processes (tests/integration and every test marked
+# integration) and none of the in-process grids; `make test` runs all of them.
 test-fast: $(STAMP)
-	$(BIN)/pytest -q -n 2 --dist loadgroup -m "not grid" tests/protocol tests/world_service tests/coop_actors tests/test_architecture.py tests/test_fidelity.py
+	$(BIN)/pytest -q -n 2 --dist loadgroup -m "not grid and not integration" tests/protocol tests/world_service tests/coop_actors tests/test_architecture.py tests/test_fidelity.py
 
 bench: $(STAMP)
 	$(BIN)/coop bench fleet

@@ -10,7 +10,7 @@ import logging
 import pytest
 import structlog
 from mutants import MUTANTS, Mutant
-from mutation_score import GRID, MAP_GRID, flags, grid, hunt, map_grid
+from mutation_score import GRID, MAP_GRID, SCENARIOS, flags, grid, hunt, map_grid
 
 from coop_actors.audit import CHECKERS
 
@@ -29,9 +29,17 @@ def test_the_grid_has_at_most_100_runs_and_every_mutant_names_a_real_checker() -
     assert len(MUTANTS) >= 12
 
 
-def test_the_unmodified_code_is_flagged_by_no_checker_on_the_whole_grid() -> None:
-    flagged = {label: f for label, seed, sc in grid() if (f := flags(sc, seed))}
-    assert flagged == {}
+def test_the_grid_is_the_union_of_its_scenarios_runs() -> None:
+    labels = [label for label, _seed, _sc in grid()]
+    assert len(labels) == GRID and all(label.split(" seed ")[0] in SCENARIOS for label in labels)
+
+
+# One test a scenario, so that the two workers of `make test` share the grid instead of one running it alone.
+@pytest.mark.parametrize("scenario", SCENARIOS)
+def test_the_unmodified_code_is_flagged_by_no_checker_on_the_whole_grid(scenario: str) -> None:
+    runs = [(label, seed, sc) for label, seed, sc in grid() if label.split(" seed ")[0] == scenario]
+    flagged = {label: f for label, seed, sc in runs if (f := flags(sc, seed))}
+    assert runs and flagged == {}
 
 
 def test_the_unmodified_space_maps_are_flagged_by_no_checker_on_the_map_grid() -> None:

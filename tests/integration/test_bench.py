@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -23,19 +24,31 @@ def bench(*args: str) -> tuple[dict[str, object], str]:
     return json.loads(proc.stdout), proc.stderr
 
 
-def test_the_json_document_is_all_of_stdout_and_the_human_lines_go_to_stderr() -> None:
-    doc, err = bench()
-    [row] = doc["fleets"]  # type: ignore[misc]
+@pytest.fixture(scope="module")
+def both_buses() -> tuple[dict[str, object], str]:
+    """One small fleet on each bus beside its floor, read by every test below that only reads it."""
+    return bench("--bus", "router,world")
+
+
+@pytest.mark.xdist_group("bench_both_buses")  # one worker runs the fixture they share, once
+def test_the_json_document_is_all_of_stdout_and_the_human_lines_go_to_stderr(
+    both_buses: tuple[dict[str, object], str],
+) -> None:
+    doc, err = both_buses
+    [row] = [r for r in doc["fleets"] if r["bus"] == "router"]  # type: ignore[attr-defined]
     assert "fleet of   4 creature processes" in err and "zero-work lockstep" in err
     assert row["ticks_per_s"] > 0 and row["of_zero_work_floor"] is not None and row["missed_ticks"] == 0
     assert row["cpu_us_per_tick_per_process"] > 0 and row["peak_rss_mb_max"] > 0
     assert row["rf_bytes_carried_per_tick"] == pytest.approx(row["rf_bytes_sent_per_tick"] * 3, rel=0.01)
 
 
-def test_a_radio_range_cuts_the_deliveries_to_the_neighbours_within_it() -> None:
-    wide, _ = bench("--no-floor")
+@pytest.mark.xdist_group("bench_both_buses")  # one worker runs the fixture they share, once
+def test_a_radio_range_cuts_the_deliveries_to_the_neighbours_within_it(
+    both_buses: tuple[dict[str, object], str],
+) -> None:
+    [wide] = [r for r in both_buses[0]["fleets"] if r["bus"] == "router"]  # type: ignore[attr-defined]
     near, _ = bench("--no-floor", "--radio", "150:100")
-    assert near["fleets"][0]["rf_deliveries_per_tick"] < wide["fleets"][0]["rf_deliveries_per_tick"]  # type: ignore[index]
+    assert near["fleets"][0]["rf_deliveries_per_tick"] < wide["rf_deliveries_per_tick"]  # type: ignore[index]
 
 
 def test_coop_bench_runs_the_checkouts_benchmarks_and_refuses_an_unknown_one() -> None:
@@ -51,8 +64,11 @@ def test_coop_bench_runs_the_checkouts_benchmarks_and_refuses_an_unknown_one() -
     assert unknown.returncode == 2 and "not one of fleet, paper, world, secure" in unknown.stderr
 
 
-def test_the_world_bus_fleet_is_measured_beside_the_floor_of_its_own_hops() -> None:
-    doc, err = bench("--bus", "router,world")
+@pytest.mark.xdist_group("bench_both_buses")  # one worker runs the fixture they share, once
+def test_the_world_bus_fleet_is_measured_beside_the_floor_of_its_own_hops(
+    both_buses: tuple[dict[str, object], str],
+) -> None:
+    doc, err = both_buses
     rows = {r["bus"]: r for r in doc["fleets"]}  # type: ignore[attr-defined]
     assert set(rows) == {"router", "world"} and "via the driver's session as router" in err
     floors = {f["bus"]: f["loop"]["ticks_per_s"] for f in doc["floors"]}  # type: ignore[attr-defined]
@@ -61,17 +77,23 @@ def test_the_world_bus_fleet_is_measured_beside_the_floor_of_its_own_hops() -> N
         assert row["missed_ticks"] == 0
 
 
-def test_coop_bench_paper_runs_the_paper_fleet_on_both_buses_with_one_digest() -> None:
+@pytest.fixture(scope="module")
+def paper_bench(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Path]:
+    """`coop bench paper` once on both buses, one fleet of it sampled: its document and the profiles' folder."""
     from fleet import COOP
 
-    proc = subprocess.run(
-        [*COOP, "bench", "paper", "--repeat", "1", "--floor-ticks", "100", "--json"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    folder = tmp_path_factory.mktemp("profiles")
+    args = ["--repeat", "1", "--floor-ticks", "100", "--profile", str(folder), "--json"]
+    proc = subprocess.run([*COOP, "bench", "paper", *args], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    rows = json.loads(proc.stdout)["rows"]
+    return json.loads(proc.stdout), folder
+
+
+@pytest.mark.xdist_group("bench_paper")  # one worker runs the fixture they share, once
+def test_coop_bench_paper_runs_the_paper_fleet_on_both_buses_with_one_digest(
+    paper_bench: tuple[dict[str, Any], Path],
+) -> None:
+    rows = paper_bench[0]["rows"]
     assert [r["bus"] for r in rows] == ["router", "world"]
     recorded = json.loads((Path(__file__).parents[1] / "data" / "digests.json").read_text())["paper 1 none"]
     assert {d for r in rows for d in r["digests"]} == {recorded}
@@ -99,25 +121,18 @@ def test_a_realtime_run_under_a_cpu_hog_and_live_commands_explains_every_late_co
     assert "refused: world faults --loss 0.2" not in proc.stdout and "refused: cmd kill b2" not in proc.stdout
 
 
-def test_coop_bench_paper_profile_splits_every_processs_cpu_a_tick_and_writes_its_call_tree(tmp_path: Path) -> None:
-    from fleet import COOP
-
+@pytest.mark.xdist_group("bench_paper")  # one worker runs the fixture they share, once
+def test_coop_bench_paper_profile_splits_every_processs_cpu_a_tick_and_writes_its_call_tree(
+    paper_bench: tuple[dict[str, Any], Path],
+) -> None:
     from coop_actors.sampling import KINDS
 
-    args = ["--repeat", "1", "--bus", "world", "--floor-ticks", "100", "--profile", str(tmp_path), "--json"]
-    proc = subprocess.run(
-        [*COOP, "bench", "paper", *args],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    prof = json.loads(proc.stdout)["profile"]
+    prof, folder = paper_bench[0]["profile"], paper_bench[1]
     assert set(prof["roles"]) == {"world", "recorder", "creature (the median of 5)"}
     for role, row in prof["roles"].items():
         shares = [row[k] for k in [*KINDS, "zenoh threads"]]
         assert abs(sum(shares) - 1) < 0.02 and row["cpu_us_per_tick"] > 0, (role, row)
     assert prof["inproc_step_us"] > 0 and prof["creature_over_step"] > 0
-    assert "CreatureLoop.step" in (tmp_path / "r1.txt").read_text()  # the call tree of each process
-    assert "WorldCore.step_tick" in (tmp_path / "world.txt").read_text()
-    assert (tmp_path / "recorder.txt").stat().st_size > 0
+    assert "CreatureLoop.step" in (folder / "r1.txt").read_text()  # the call tree of each process
+    assert "WorldCore.step_tick" in (folder / "world.txt").read_text()
+    assert (folder / "recorder.txt").stat().st_size > 0
