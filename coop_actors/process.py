@@ -75,7 +75,7 @@ class _Shell:
         self.waker = Waker()
         self.phases = PhaseMarks(f"{opts.name}.{opts.inc}")
         self._faults: list[FaultItem] = []
-        self._cpu_at_start = self._cpu_at_last_act = 0.0  # process CPU seconds at the first step and the last act
+        self._cpu_at_start = 0.0  # the process's CPU seconds as its first step begins
         self.log = log.bind(run=opts.run_id, creature=opts.name)
 
     # A tick and its observation travel on two keys. The world puts the observation first and the
@@ -225,11 +225,11 @@ class _Shell:
             if not out.hold:
                 self.bus.put(self.keys.act(me), out.act)
             self.phases.mark("act", t)
-            self._cpu_at_last_act = _cpu_s()
             if out.faults is not None:
                 self._faults.extend(out.faults.items)
             if len(self._faults) >= 256 or t % FAULTS_EVERY == 0:
                 self._flush_faults(t)
+        ticked_until = _cpu_s()  # the run has ended for it: what follows is the leaving
         self._flush_faults(self.loop.last_tick)
         usage = resource.getrusage(resource.RUSAGE_SELF)
         bye = Bye(
@@ -242,7 +242,9 @@ class _Shell:
             peak_rss_kb=usage.ru_maxrss,
             cpu_ms=min(2**32 - 1, round((usage.ru_utime + usage.ru_stime) * 1000)),
             pss_kb=min(2**32 - 1, pss_kb()),
-            ticking_cpu_ms=min(2**32 - 1, round(max(0.0, self._cpu_at_last_act - self._cpu_at_start) * 1000)),
+            ticking_cpu_ms=min(2**32 - 1, round(max(0.0, ticked_until - self._cpu_at_start) * 1000))
+            if self._cpu_at_start
+            else 0,
         )
         self.bus.put(self.keys.act(me), bye)
         self.phases.dump()
