@@ -25,9 +25,10 @@ from bench_fleet import swarm_scenario
 from protocol.messages import Act
 from protocol.notation import parse_radio
 from protocol.scenario import parse_scenario
-from world_service import geometry
+from world_service import checkers, encounters, geometry, physics, sensing
+from world_service.checkers import SCALAR_PAIRS
 from world_service.frames import links_of
-from world_service.geometry import SPATIAL_FROM
+from world_service.geometry import SCALAR_BODIES, SPATIAL_FROM
 from world_service.physics import step
 from world_service.sensing import observe
 from world_service.state import initial_state
@@ -35,13 +36,25 @@ from world_service.state import initial_state
 __all__ = ["measure"]
 
 
-def measure(n: int, ticks: int, radio: str | None, index: bool = True) -> dict[str, Any]:
-    """Median ms per tick of the step, the observations and the links for a swarm of n (index off: every pair)."""
+_PLAIN = (encounters, physics, sensing)  # the modules whose small sizes run in plain Python (SCALAR_BODIES)
+
+
+def measure(n: int, ticks: int, radio: str | None, index: bool = True, plain: bool = True) -> dict[str, Any]:
+    """Median ms per tick of the step, the observations, the links and the safety checks for a swarm of n.
+
+    index off: every pair tested; plain off: numpy at every size, as before the plain-Python paths.
+    """
     geometry.SPATIAL_FROM = SPATIAL_FROM if index else sys.maxsize
+    for m in _PLAIN:
+        m.SCALAR_BODIES = SCALAR_BODIES if plain else -1  # type: ignore[attr-defined]
+    checkers.SCALAR_PAIRS = SCALAR_PAIRS if plain else -1
     try:
         return _measure(n, ticks, radio)
     finally:
         geometry.SPATIAL_FROM = SPATIAL_FROM
+        for m in _PLAIN:
+            m.SCALAR_BODIES = SCALAR_BODIES  # type: ignore[attr-defined]
+        checkers.SCALAR_PAIRS = SCALAR_PAIRS
 
 
 def _measure(n: int, ticks: int, radio: str | None) -> dict[str, Any]:
@@ -52,6 +65,7 @@ def _measure(n: int, ticks: int, radio: str | None) -> dict[str, Any]:
     step_ms: list[float] = []
     obs_ms: list[float] = []
     link_ms: list[float] = []
+    check_ms: list[float] = []
     for t in range(1, ticks + 1):
         acts = {
             b.name: Act(run="b", sender=b.name, inc=1, seq=t, tick=t, heading=round(b.heading), speed=5)
@@ -65,17 +79,21 @@ def _measure(n: int, ticks: int, radio: str | None) -> dict[str, Any]:
         t2 = time.perf_counter()
         links_of(r, state, names)
         t3 = time.perf_counter()
+        checkers.safety_violations(state)
+        t4 = time.perf_counter()
         step_ms.append((t1 - t0) * 1e3)
         obs_ms.append((t2 - t1) * 1e3)
         link_ms.append((t3 - t2) * 1e3)
+        check_ms.append((t4 - t3) * 1e3)
     row: dict[str, Any] = {
         "creatures": n,
         "final_state": hash(msgspec.msgpack.encode(state)),
         "step_ms": round(statistics.median(step_ms), 3),
         "observations_ms": round(statistics.median(obs_ms), 3),
         "links_ms": round(statistics.median(link_ms), 3),
+        "checks_ms": round(statistics.median(check_ms), 3),
     }
-    for k in ("step_ms", "observations_ms", "links_ms"):
+    for k in ("step_ms", "observations_ms", "links_ms", "checks_ms"):
         row[k.replace("_ms", "_us_per_creature")] = round(row[k] * 1e3 / n, 1)
     return row
 
@@ -92,15 +110,19 @@ def main(argv: list[str] | None = None) -> int:
     for n in (int(x) for x in args.sizes.split(",")):
         row = measure(n, args.ticks, args.radio)
         base = measure(n, args.ticks, args.radio, index=False)
-        same = row.pop("final_state") == base.pop("final_state")
-        row |= {"every_pair": base, "same_states": same}
+        vector = measure(n, args.ticks, args.radio, plain=False)
+        final = row.pop("final_state")
+        same = final == base.pop("final_state") == vector.pop("final_state")
+        row |= {"every_pair": base, "numpy_always": vector, "same_states": same}
         rows.append(row)
         line = (
             f"{n:>4} creatures: step {row['step_ms']:.2f} ms ({row['step_us_per_creature']} us each), observations"
             f" {row['observations_ms']:.2f} ms ({row['observations_us_per_creature']} us each), radio links"
             f" {row['links_ms']:.2f} ms ({row['links_us_per_creature']} us each); every pair tested instead:"
             f" step {base['step_us_per_creature']} us, observations {base['observations_us_per_creature']} us each;"
-            f" same states: {same}"
+            f" numpy at this size too: step {vector['step_us_per_creature']} us, observations"
+            f" {vector['observations_us_per_creature']} us, checks {vector['checks_us_per_creature']} us each"
+            f" (plain: checks {row['checks_us_per_creature']} us); same states: {same}"
         )
         print(line, file=sys.stderr if args.json else sys.stdout, flush=True)
     if args.json:

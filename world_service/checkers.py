@@ -262,8 +262,8 @@ def _next_after(ticks: list[int], t: int) -> int | None:
     return ticks[i] if i < len(ticks) else None
 
 
-SCALAR_PAIRS = 256
-"""Up to this many body-object pairs, plain Python is faster than numpy's per-call cost (5 bodies, 10 objects)."""
+SCALAR_PAIRS = 128
+"""Up to this many pairs to test (body-body and body-object), plain Python beats numpy's cost per call."""
 
 
 def safety_violations(state: WorldState) -> list[Violation]:
@@ -280,7 +280,8 @@ def safety_violations(state: WorldState) -> list[Violation]:
     alive = [b for b in state.bodies if b.alive]
     if not alive:
         return out
-    if len(alive) * max(1, len(state.objects)) <= SCALAR_PAIRS:
+    n = len(alive)
+    if n * (n - 1) // 2 + n * len(state.objects) <= SCALAR_PAIRS:
         return out + _scalar_violations(state, alive)
     return out + _vector_violations(state, alive)
 
