@@ -25,7 +25,7 @@ from bench_fleet import swarm_scenario
 from protocol.messages import Act
 from protocol.notation import parse_radio
 from protocol.scenario import parse_scenario
-from world_service import checkers, encounters, geometry, physics, sensing
+from world_service import checkers, encounters, geometry, physics
 from world_service.checkers import SCALAR_PAIRS
 from world_service.frames import links_of
 from world_service.geometry import SCALAR_BODIES, SPATIAL_FROM
@@ -36,7 +36,7 @@ from world_service.state import initial_state
 __all__ = ["measure"]
 
 
-_PLAIN = (encounters, physics, sensing)  # the modules whose small sizes run in plain Python (SCALAR_BODIES)
+_PLAIN = (encounters, physics)  # the modules whose small sizes run in plain Python (SCALAR_BODIES)
 
 
 def measure(n: int, ticks: int, radio: str | None, index: bool = True, plain: bool = True) -> dict[str, Any]:

@@ -220,7 +220,7 @@ def pair_indices(n: int) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
     return ii, jj
 
 
-SCALAR_BODIES = 16
+SCALAR_BODIES = 12
 """Up to this many bodies, plain Python beats numpy, whose every call costs more than five bodies' arithmetic."""
 
 

@@ -18,14 +18,11 @@ from world_service.arrays import (
     object_arrays,
 )
 from world_service.geometry import (
-    SCALAR_BODIES,
-    cc_radius,
     distance_to_object,
-    hypot_np,
     inner_radius,
     near_pairs,
 )
-from world_service.state import Body, Obj, WorldState, body, find_obj, holders
+from world_service.state import Body, WorldState, body, find_obj, holders
 from world_service.tow_ring import tow_proximity
 
 __all__ = ["IDENTIFY_MIN_RADIUS", "identify_at", "locate", "observe", "proximity"]
@@ -45,11 +42,10 @@ def _clearances(state: WorldState) -> dict[str, float]:
     searching bodies, objects and the rim for that ring alone: one vectorised pass for every body
     is cheaper than those per-ring numpy calls (13-15 % of an in-process tick at 5 and 20 wanderers).
     """
-    alive = [b for b in state.bodies if b.alive]
-    if len(alive) <= SCALAR_BODIES:
-        return _clearances_scalar(alive, state.objects, state.radius)
     bs, objs = body_arrays(state.bodies), object_arrays(state.objects)
     n = len(bs.r)
+    if n == 0:
+        return {}
     gap = state.radius - np.hypot(bs.xy[:, 0], bs.xy[:, 1])
     if n > 1:
         # Only a body within some ring's reach of another's rim can decide a ring: the index finds those pairs.
@@ -62,23 +58,6 @@ def _clearances(state: WorldState) -> dict[str, float]:
         gap = np.minimum(gap, (d - objs.cc[None, :]).min(axis=1))
     values = gap.tolist()
     return {name: values[i] for name, i in bs.index.items()}
-
-
-def _clearances_scalar(alive: list[Body], objects: tuple[Obj, ...], radius: float) -> dict[str, float]:
-    """_clearances with plain arithmetic: the same operations, so the same bits (and no arrays to build for a
-    state whose tow moved an object)."""
-    gap = [radius - hypot_np(b.x, b.y) for b in alive]
-    for i, a in enumerate(alive):
-        for j in range(i + 1, len(alive)):
-            b = alive[j]
-            d = hypot_np(a.x - b.x, a.y - b.y)
-            gap[i] = min(gap[i], d - b.radius)
-            gap[j] = min(gap[j], d - a.radius)
-    if objects:
-        at = [(o.x, o.y, cc_radius(o)) for o in objects]
-        for i, a in enumerate(alive):
-            gap[i] = min(gap[i], min(hypot_np(a.x - x, a.y - y) - cc for x, y, cc in at))
-    return {b.name: g for b, g in zip(alive, gap, strict=True)}
 
 
 _clearance: IdentityCache[WorldState, dict[str, float]] = IdentityCache(_clearances, size=2)

@@ -415,12 +415,12 @@ def test_each_object_gets_at_most_one_holder_when_many_grab_it(s: WorldState, gr
 @contextmanager
 def vectorised_always() -> Iterator[None]:
     """Every path the numpy way, whatever the number of bodies (the plain-Python paths off)."""
-    saved = physics.SCALAR_BODIES, encounters.SCALAR_BODIES, sensing.SCALAR_BODIES
-    physics.SCALAR_BODIES = encounters.SCALAR_BODIES = sensing.SCALAR_BODIES = -1
+    saved = physics.SCALAR_BODIES, encounters.SCALAR_BODIES
+    physics.SCALAR_BODIES = encounters.SCALAR_BODIES = -1
     try:
         yield
     finally:
-        physics.SCALAR_BODIES, encounters.SCALAR_BODIES, sensing.SCALAR_BODIES = saved
+        physics.SCALAR_BODIES, encounters.SCALAR_BODIES = saved
 
 
 @settings(max_examples=60, deadline=None)
