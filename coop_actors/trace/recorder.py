@@ -25,7 +25,7 @@ from protocol.keys import Keys
 from protocol.messages import RunEnd, WorldFrame
 from protocol.transport import Bus, client_config
 
-__all__ = ["RecorderOptions", "run_recorder"]
+__all__ = ["TIMER_S", "RecorderOptions", "run_recorder"]
 
 log = structlog.get_logger("coop.recorder")
 

@@ -21,6 +21,8 @@ from coop_actors.trace.channels import topic_of
 from coop_actors.trace.lost import lost
 from coop_actors.trace.query import info
 from coop_actors.trace.reader import TraceError, TraceReader
+from coop_actors.trace.recorder import TIMER_S
+from coop_actors.trace.writer import FLUSH_S
 from protocol.codec import encode
 from protocol.faults import FaultPlan
 from protocol.keys import Keys
@@ -29,6 +31,7 @@ from protocol.transport import Bus, client_config
 pytestmark = pytest.mark.integration
 
 PY = [sys.executable, "-m"]
+SCHEDULING_S = 0.25  # how late a loaded 2-core machine may run the recorder's timer
 
 
 def _ready(proc: subprocess.Popen[bytes], what: str, timeout: float = 15.0) -> None:
@@ -234,4 +237,6 @@ async def test_a_recorder_killed_at_20_random_moments_leaves_files_whole_to_with
         losses.append(killed_at - sent_at[cut])
         rig.stop()
     print(f"20 SIGKILLs: run lost before each kill, median {sorted(losses)[10]:.2f} s, worst {max(losses):.2f} s")
-    assert max(losses) <= 0.5 + 3 / 100, losses  # the flush interval and timer, and the ticks left to settle
+    # The flush interval and its timer, the ticks left to settle, and a recorder the machine let wait: with both
+    # workers of `make test` busy, one kill in 20 found it once 0.18 s behind its timer.
+    assert max(losses) <= FLUSH_S + TIMER_S + 3 / 100 + SCHEDULING_S, losses
