@@ -11,6 +11,7 @@ import time
 from collections import Counter
 from contextlib import ExitStack
 from pathlib import Path
+from typing import Any
 
 import msgspec
 import pytest
@@ -43,18 +44,22 @@ def _ready(proc: subprocess.Popen[bytes], what: str, timeout: float = 15.0) -> N
     assert line.startswith(b"ready"), f"{what} did not say ready: {line!r}"
 
 
-class Rig:
-    """A router and a recorder for one synthetic run, stopped by their own pids."""
+def _router() -> Any:
+    return router_on_free_port(lambda endpoint: [*PY, "coop_actors", "router", "--listen", endpoint])
 
-    def __init__(self, tmp: Path, opts: SynthOptions) -> None:
+
+class Rig:
+    """A recorder for one synthetic run, with a router of its own unless given one; stopped by their own pids."""
+
+    def __init__(self, tmp: Path, opts: SynthOptions, endpoint: str | None = None) -> None:
         self.opts = opts
         self.out = tmp / "trace.mcap"
         scenario = tmp / "scenario.json"
         scenario.write_bytes(msgspec.json.encode(synthetic_scenario(opts)))
         self._router = ExitStack()
-        self.router, self.endpoint = self._router.enter_context(
-            router_on_free_port(lambda endpoint: [*PY, "coop_actors", "router", "--listen", endpoint])
-        )
+        if endpoint is None:
+            _proc, endpoint = self._router.enter_context(_router())
+        self.endpoint = endpoint
         self.log = open(tmp / "recorder.log", "wb")  # noqa: SIM115
         self.recorder = subprocess.Popen(
             [
@@ -122,8 +127,8 @@ async def publish(rig: Rig, per_tick_pause: float = 0.0, stop_after_s: float | N
 def rig_factory(tmp_path: Path):  # type: ignore[no-untyped-def]
     rigs: list[Rig] = []
 
-    def make(opts: SynthOptions) -> Rig:
-        rig = Rig(tmp_path, opts)
+    def make(opts: SynthOptions, endpoint: str | None = None) -> Rig:
+        rig = Rig(tmp_path, opts, endpoint)
         rigs.append(rig)
         return rig
 
@@ -215,28 +220,34 @@ async def test_a_recorder_killed_at_20_random_moments_leaves_files_whole_to_with
 
     draw = random.Random(24)
     losses: list[float] = []
-    for i in range(20):
-        opts = SynthOptions(run_id=f"cut-{i}-00000{i % 10}", ticks=100_000, wanderers=5, retrievers=2, beacons=1)
-        rig = rig_factory(opts)
-        kill_after = draw.uniform(0.5, 1.5)
-        started = time.monotonic()
-        task = asyncio.ensure_future(_publish_paced(rig, started + kill_after + 0.5, 1 / 100))
-        await asyncio.sleep(kill_after + 0.3)  # the publisher's own wait for the subscription, then the run
-        os.kill(rig.recorder.pid, signal.SIGKILL)
-        killed_at = time.monotonic()
-        assert rig.recorder.wait(5) == -signal.SIGKILL
-        sent_at = await task
-        with TraceReader(str(rig.out)) as r:
-            cut = r.cut_at
-            assert cut is not None and cut >= 1, (i, cut)
-            frames = [msgspec.json.decode(d)["tick"] for _t, _x, d in r.messages(["/world/frame"])]
-            acts = {msgspec.json.decode(d)["tick"] for _t, _x, d in r.messages(["/act/act"])}
-        # Every tick up to the cut is whole: its frame and its acts are there, and nothing after it is read.
-        assert frames == list(range(1, cut + 1)) and acts >= set(range(1, cut + 1)), i
-        assert max(acts) <= cut
-        losses.append(killed_at - sent_at[cut])
-        rig.stop()
+    # One router carries the 20 runs (each its own run id); each recorder is started and killed anew.
+    with _router() as (_proc, endpoint):
+        for i in range(20):
+            losses.append(await _kill_one(rig_factory, endpoint, i, draw.uniform(0.5, 1.5)))
     print(f"20 SIGKILLs: run lost before each kill, median {sorted(losses)[10]:.2f} s, worst {max(losses):.2f} s")
     # The flush interval and its timer, the ticks left to settle, and a recorder the machine let wait: with both
     # workers of `make test` busy, one kill in 20 found it once 0.18 s behind its timer.
     assert max(losses) <= FLUSH_S + TIMER_S + 3 / 100 + SCHEDULING_S, losses
+
+
+async def _kill_one(rig_factory: Any, endpoint: str, i: int, kill_after: float) -> float:
+    """Record one paced run, SIGKILL its recorder after kill_after s; how much of the run it lost (s)."""
+    opts = SynthOptions(run_id=f"cut-{i}-00000{i % 10}", ticks=100_000, wanderers=5, retrievers=2, beacons=1)
+    rig = rig_factory(opts, endpoint)
+    started = time.monotonic()
+    task = asyncio.ensure_future(_publish_paced(rig, started + kill_after + 0.5, 1 / 100))
+    await asyncio.sleep(kill_after + 0.3)  # the publisher's own wait for the subscription, then the run
+    os.kill(rig.recorder.pid, signal.SIGKILL)
+    killed_at = time.monotonic()
+    assert rig.recorder.wait(5) == -signal.SIGKILL
+    sent_at = await task
+    with TraceReader(str(rig.out)) as r:
+        cut = r.cut_at
+        assert cut is not None and cut >= 1, (i, cut)
+        frames = [msgspec.json.decode(d)["tick"] for _t, _x, d in r.messages(["/world/frame"])]
+        acts = {msgspec.json.decode(d)["tick"] for _t, _x, d in r.messages(["/act/act"])}
+    # Every tick up to the cut is whole: its frame and its acts are there, and nothing after it is read.
+    assert frames == list(range(1, cut + 1)) and acts >= set(range(1, cut + 1)), i
+    assert max(acts) <= cut
+    rig.stop()
+    return killed_at - sent_at[cut]
