@@ -100,7 +100,7 @@ def measure(buses: list[BusProfile], repeat: int, floor_ticks: int) -> list[dict
                 "period_over_floor_plus_inproc": round(gap, 2) if gap else None,
                 "of_target": round(med / TARGET_TPS, 2),
                 "creature_cpu_us_per_tick": _median(cpu[b]),
-                # Its first step to its last act only: what a tick costs, without the start-up and the leaving.
+                # Its first step to its run's end only: what a tick costs, without the start-up and the leaving.
                 "creature_ticking_cpu_us_per_tick": _median(ticking[b]),
                 # A creature of the floor, which takes the tick and answers it and does nothing else.
                 "floor_creature_cpu_us_per_tick": _median(floor_cpu[b]),

@@ -39,7 +39,7 @@ def cpu_per_tick(runs: list[RunSummary]) -> list[float]:
 
 
 def ticking_cpu_per_tick(runs: list[RunSummary]) -> list[float]:
-    """Each run's CPU a tick per creature process from its first step to its last act (no start-up, no leaving)."""
+    """Each run's CPU a tick per creature process from its first step to its run's end (no start-up, no leaving)."""
     per = [(sum(r.ticking_cpu_ms.values()) / len(r.ticking_cpu_ms), r.ticks) for r in runs if r.ticking_cpu_ms]
     return [ms / max(1, ticks) * 1000 for ms, ticks in per]
 

@@ -119,7 +119,7 @@ def profile_table(doc: dict[str, Any]) -> list[str]:
     if doc["creature_cpu_us_per_tick"]:
         lines.append(
             f"a creature unprofiled: {doc['creature_cpu_us_per_tick']:.0f} us of CPU a tick from its first step to"
-            f" its last act (the timed runs above); its brain and budgeted loop in the in-process engine:"
+            f" its run's end (the timed runs above); its brain and budgeted loop in the in-process engine:"
             f" {doc['inproc_step_us']:.1f} us a tick, so {doc['creature_over_step']}x (the target is 2x)"
         )
     if doc.get("floor_creature_cpu_us_per_tick"):

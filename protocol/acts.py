@@ -136,7 +136,7 @@ class Bye(Msg, frozen=True, tag="bye"):
     # Its proportional set size as it leaves: the RSS with each shared page (Zenoh's library, the fork
     # server's imports) divided among the processes sharing it, so N processes cost N times this (0: unknown).
     pss_kb: UInt32 = 0
-    # CPU from its first step to its last act: a tick's cost without the start-up (opening the session,
+    # CPU from its first step to its run's end: a tick's cost without the start-up (opening the session,
     # building the persona) and the leaving that cpu_ms also counts, which are most of it in a short run.
     ticking_cpu_ms: UInt32 = 0
 

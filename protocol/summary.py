@@ -117,4 +117,4 @@ class RunSummary(Struct, frozen=True, kw_only=True):
     exit_code: int | None = None
     verdict: str = ""
     coverage: dict[str, int] = {}  # what the run walked: probe -> times (coop_actors.audit.coverage)
-    ticking_cpu_ms: dict[str, int] = {}  # each creature incarnation's CPU from its first step to its last act
+    ticking_cpu_ms: dict[str, int] = {}  # each creature incarnation's CPU from its first step to its run's end

@@ -33,7 +33,7 @@ from msgspec import Struct
 from coop_actors.campaign.classify import failures
 from coop_actors.campaign.context import context_of
 from coop_actors.campaign.stats import percentile, wilson
-from protocol.radio import Radio
+from protocol.radio import Radio, circumradius
 from protocol.scenario import Scenario, parse_scenario
 from protocol.summary import RunSummary
 
@@ -100,10 +100,6 @@ SIDE_SITES = [rim_sites(4)[0], rim_sites(4)[1]]
 FIXED_SITES = sorted({xy for n in (1, 2, 3, 4) for xy in rim_sites(n)})
 
 
-def _cc(shape: str, size: float) -> float:
-    return size * math.sqrt(2.0) if shape == "block" else size
-
-
 @dataclass(frozen=True, slots=True)
 class Layout:
     """One seeded layout: objects, the retrievers' starts (x, y, heading), r1's target, sites for random beacons."""
@@ -132,7 +128,7 @@ def make_layout(seed: int, index: int) -> Layout:
     for i in range(rng.randint(8, 10)):
         shape = rng.choice(sorted(SIZES))
         size = round(rng.uniform(*SIZES[shape]), 1)
-        cc = _cc(shape, size)
+        cc = circumradius(shape, size)
         for _ in range(2000):
             x, y = _point(rng, RADIUS - cc - GAP)
             if _clear(x, y, cc, taken):

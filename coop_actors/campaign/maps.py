@@ -30,7 +30,8 @@ import msgspec
 from msgspec import Struct
 
 from coop_actors.audit.maps import map_staleness
-from coop_actors.campaign.beacons import RADIUS, RETRIEVERS, _cc, _clear, _point
+from coop_actors.campaign.beacons import RADIUS, RETRIEVERS, _clear, _point
+from protocol.radio import circumradius
 from protocol.robot_notation import parse_robot_specs
 from protocol.scenario import Scenario, parse_scenario
 
@@ -42,6 +43,7 @@ NAVIGATIONS = ("reactive", "map")
 BEACONS = ((300.0, 200.0), (-300.0, -200.0))
 ARM = 40.0
 MISCHIEF_TICK = 120
+DROPPED = 18.0  # the dropped block's size
 ROBOT = "sonar_miss=0.05,sonar_noise=2,vision_fail=0.1,vision_noise=3,slip=0.1,grasp_fail=0.2,tow_slip=0.02"
 SIZES = {"cylinder": (10.0, 20.0), "block": (10.0, 24.0), "triangle": (14.0, 30.0)}
 
@@ -69,7 +71,7 @@ def _wall(rng: random.Random, start: tuple[float, float], goal: tuple[float, flo
     n = rng.choice((3, 4))
     sizes = [round(rng.uniform(12.0, 20.0), 1) for _ in range(n)]
     gaps = [rng.uniform(8.0, 30.0) for _ in range(n - 1)]
-    widths = [s * math.sqrt(2.0) for s in sizes]
+    widths = [circumradius("block", s) for s in sizes]
     total = sum(2 * w for w in widths) + sum(gaps)
     pos = -total / 2
     out = []
@@ -97,11 +99,11 @@ def make_map_layout(seed: int, index: int) -> MapLayout:
     for k, (wx, wy, s) in enumerate(_wall(rng, (sx, sy), (tx, ty))):
         if math.hypot(wx, wy) + s * 1.5 < RADIUS and all(math.hypot(wx - x, wy - y) >= r + s + 4 for x, y, r in taken):
             objects.append({"name": f"Wall{k + 1}", "shape": "block", "size": s, "x": wx, "y": wy, "heading": 0})
-            taken.append((wx, wy, s * math.sqrt(2.0)))
+            taken.append((wx, wy, circumradius("block", s)))
     for i in range(rng.randint(10, 14)):
         shape = rng.choice(sorted(SIZES))
         size = round(rng.uniform(*SIZES[shape]), 1)
-        cc = _cc(shape, size)
+        cc = circumradius(shape, size)
         for _ in range(500):
             x, y = _point(rng, RADIUS - cc - 10)
             if _clear(x, y, cc, taken):
@@ -132,9 +134,9 @@ def make_map_layout(seed: int, index: int) -> MapLayout:
         for k in range(40):
             f = 0.75 + 0.01 * (k if k % 2 == 0 else -k)
             x, y = round(sx + f * (tx - sx), 1), round(sy + f * (ty - sy), 1)
-            if _clear(x, y, 18.0 * math.sqrt(2.0), taken):
+            if _clear(x, y, circumradius("block", DROPPED), taken):
                 dropped = (x, y)
-                taken.append((x, y, 18.0 * math.sqrt(2.0)))
+                taken.append((x, y, circumradius("block", DROPPED)))
                 break
         for _ in range(2000):
             mx, my = _point(rng, RADIUS - 60)
@@ -160,7 +162,7 @@ def map_scenario(layout: MapLayout, navigation: str, loss: float, robot: bool, m
         commands.append({"tick": MISCHIEF_TICK, "cmd": "move-object", "object": layout.target, "x": mx, "y": my})
     if layout.dropped is not None:
         dx, dy = layout.dropped
-        drop = {"tick": MISCHIEF_TICK, "cmd": "add-obstacle", "object": "Dropped", "x": dx, "y": dy, "size": 18.0}
+        drop = {"tick": MISCHIEF_TICK, "cmd": "add-obstacle", "object": "Dropped", "x": dx, "y": dy, "size": DROPPED}
         commands.append(drop)
     data: dict[str, Any] = {
         "name": f"maps-{navigation}-L{layout.index}",

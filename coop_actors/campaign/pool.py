@@ -9,12 +9,12 @@ from typing import Any, TypeVar
 
 from coop_actors.campaign.report import CampaignProgress, Finished
 
-__all__ = ["quiet", "run_pool"]
+__all__ = ["run_pool"]
 
 R = TypeVar("R", bound=Finished)
 
 
-def quiet() -> None:
+def _quiet() -> None:
     """Log warnings and worse only: the world logs each join at info, not wanted per run."""
     from coop_actors.logs import configure_logging
 
@@ -22,7 +22,7 @@ def quiet() -> None:
 
 
 def _worker_init() -> None:
-    quiet()
+    _quiet()
     # A terminal's Ctrl-C reaches the whole process group: only the parent should act on it.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
@@ -31,7 +31,7 @@ def run_pool(fn: Callable[..., R], calls: Sequence[tuple[Any, ...]], workers: in
     """fn(*args) for each args of calls, on `workers` processes (1: in this one), in order; each result recorded."""
     results: list[R] = []
     if workers == 1:
-        quiet()
+        _quiet()
         for args in calls:
             results.append(fn(*args))
             prog.record(results[-1])

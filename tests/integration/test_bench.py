@@ -103,7 +103,8 @@ def test_coop_bench_paper_runs_the_paper_fleet_on_both_buses_with_one_digest(
     assert all(r["inproc_ticks_per_s"] > 0 and r["period_over_floor_plus_inproc"] > 0 for r in rows)
     # A creature's CPU while it ticks is part of its whole process's (4 us a tick of slack: both are whole ms).
     assert all(0 < r["creature_ticking_cpu_us_per_tick"] <= r["creature_cpu_us_per_tick"] + 4 for r in rows), rows
-    assert all(isinstance(r["floor_creature_cpu_us_per_tick"], float) for r in rows)
+    # Beside it, a creature of the floor, which does nothing but answer: it costs less than one that works.
+    assert all(0 <= r["floor_creature_cpu_us_per_tick"] < r["creature_ticking_cpu_us_per_tick"] for r in rows), rows
 
 
 def test_a_realtime_run_under_a_cpu_hog_and_live_commands_explains_every_late_copy_and_violates_nothing() -> None:
